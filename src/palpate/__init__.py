@@ -12,12 +12,12 @@ __all__ = ["simulate", "load_scenario", "Run", "estimators", "models"]
 
 def __getattr__(name):  # PEP 562 lazy attributes
     if name in ("simulate", "Run"):
-        from . import simulate as _sim
+        from . import simulation as _sim
         return getattr(_sim, name)
     if name == "load_scenario":
         from .scenario import load_scenario
         return load_scenario
-    if name in ("estimators", "models", "detection", "identify", "io", "plots", "transfer", "fitting"):
+    if name in ("simulation", "scenario", "reference", "estimators", "models", "detection", "identify", "io", "plots", "transfer", "fitting"):
         import importlib
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'palpate' has no attribute {name!r}")

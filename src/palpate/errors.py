@@ -1,0 +1,20 @@
+"""Exceptions for bad user input.
+
+The command line turns a :class:`PalpateInputError` into one line on stderr and exit code 2;
+library users can catch it (it is a :class:`ValueError`).
+"""
+
+
+class PalpateInputError(ValueError):
+    """Bad input from a user: a scenario, a recording or a command-line argument.
+
+    The message names the file, key, row or column at fault and says what is allowed.
+    """
+
+
+class ScenarioError(PalpateInputError):
+    """A scenario key is unknown, has the wrong type or an out-of-range value."""
+
+
+class RecordingError(PalpateInputError):
+    """A recording cannot be read or has a missing or malformed column."""

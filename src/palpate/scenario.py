@@ -1,0 +1,450 @@
+"""Scenarios: every constant of the thesis' Appendix A, and what lies beyond it, as named keys.
+
+A scenario is a set of ``section.key`` values (design.md section 3).  It is read from a TOML
+file or a built-in preset, overridden with ``--set section.key=value`` (or keyword arguments of
+:func:`load_scenario`), and validated against :data:`SCHEMA`: unknown keys, wrong types and
+out-of-range values raise :class:`~palpate.errors.ScenarioError` naming the key and what is
+allowed.  The defaults are exactly the listing's, so the default scenario *is* ``appendix-a``.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any, Callable
+
+from .errors import ScenarioError
+
+__all__ = ["Scenario", "load_scenario", "presets", "SCHEMA"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Key:
+    """Declaration of one scenario key.
+
+    Parameters
+    ----------
+    default : object
+        Default value (``None``: derived from other keys, see the key's doc).
+    kind : {"float", "int", "bool", "str", "choice", "path", "float-or-none"}
+        Accepted TOML type.
+    doc : str
+        One line with the unit.
+    choices : tuple of str, optional
+        Allowed values of a "choice" key.
+    check : callable, optional
+        ``check(value) -> str | None``; returns what is wrong, or None.
+    """
+
+    default: Any
+    kind: str
+    doc: str
+    choices: tuple = ()
+    check: Callable[[Any], str | None] | None = None
+
+
+def _positive(v):
+    return None if v > 0 else "must be > 0"
+
+
+def _non_negative(v):
+    return None if v >= 0 else "must be >= 0"
+
+
+def _at_least_one(v):
+    return None if v >= 1 else "must be >= 1"
+
+
+def _unit_interval(v):
+    return None if 0 < v <= 1 else "must be in (0, 1]"
+
+
+def _exponent(v):
+    return None if v > 0 else "must be > 0"
+
+
+STAGES = ("appendix-basic", "standard", "fixed")
+ENVIRONMENT_MODELS = ("kelvin-voigt", "hunt-crossley", "elasto-plastic")
+OPERATOR_PROFILES = ("appendix-a", "constant", "sine", "ramp", "from-file")
+#: Estimators the simulator can run; "double-stage" is the listing's, inside the loop.
+ESTIMATOR_METHODS = ("double-stage", "kelvin-voigt", "double-stage-rls", "log", "kalman",
+                     "nlms", "sliding-window", "gauss-newton", "unbiased")
+
+#: Model-dependent defaults of ``environment.stiffness/damping/exponent`` (design.md section 3).
+ENVIRONMENT_DEFAULTS = {
+    "kelvin-voigt": {"stiffness": 1000.0, "damping": 100.0, "exponent": 1.0},
+    "hunt-crossley": {"stiffness": 1e5, "damping": 1e4, "exponent": 1.2},
+    "elasto-plastic": {"stiffness": 11200.0, "damping": 10.0, "exponent": 1.0},
+}
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "simulation": {
+        "sample_time": Key(1e-4, "float", "T, sample time [s]", check=_positive),
+        "steps": Key(100000, "int", "STEP, number of time steps", check=_at_least_one),
+        "log_every": Key(10, "int", "COUNT, log one row every this many steps",
+                         check=_at_least_one),
+        "seed": Key(0, "int", "seed of the noise generators (numpy default_rng)"),
+        "transient_time": Key(0.5, "float",
+                              "tracking/transparency figures are taken after this time [s]",
+                              check=_non_negative),
+    },
+    "plant": {
+        "mass": Key(0.5, "float", "Mn, nominal mass of each motor [kg]", check=_positive),
+        "force_constant": Key(33.0, "float", "Kt, nominal force constant [N/A]",
+                              check=_positive),
+        "actual_mass": Key(None, "float-or-none",
+                           "real mass of each motor [kg] (default: nominal)", check=_positive),
+        "actual_force_constant": Key(None, "float-or-none",
+                                     "real force constant [N/A] (default: nominal)",
+                                     check=_positive),
+        "master_disturbance": Key(2.0, "float", "FMDIS, constant disturbance on the master [N]"),
+        "slave_disturbance": Key(1.0, "float", "FSDIS, constant disturbance on the slave [N]"),
+        "coulomb_friction": Key(0.0, "float", "Coulomb friction force of each motor [N]",
+                                check=_non_negative),
+        "viscous_friction": Key(0.0, "float", "viscous friction of each motor [N s/m]",
+                                check=_non_negative),
+        "ripple_amplitude": Key(0.0, "float",
+                                "supply ripple on the motor current, amplitude [A] (fig. 7.3)",
+                                check=_non_negative),
+        "ripple_frequency": Key(50.0, "float", "supply ripple frequency [Hz]",
+                                check=_positive),
+        "encoder_resolution": Key(0.0, "float",
+                                  "encoder quantization step [m] (Table 7.2: 1e-7; 0 = ideal)",
+                                  check=_non_negative),
+        "current_noise": Key(0.0, "float", "white noise on each motor current, std [A]",
+                             check=_non_negative),
+        "force_noise": Key(0.0, "float", "white noise on the slave RFOB force, std [N]",
+                           check=_non_negative),
+    },
+    "controller": {
+        "force_gain": Key(1.0, "float", "Kf, force gain"),
+        "position_gain": Key(5000.0, "float", "Kp, position gain [1/s^2]"),
+        "velocity_gain": Key(200.0, "float", "Kv, velocity gain [1/s]"),
+        "acceleration_gain": Key(0.0, "float", "Ka, acceleration gain"),
+        "dob_cutoff": Key(600.0, "float", "Gobs, DOB and RFOB cutoff [rad/s]", check=_positive),
+        "rfob_cutoff": Key(2000.0, "float", "Greac, fast RFOB cutoff [rad/s]", check=_positive),
+        "pseudo_derivative": Key(True, "bool", "PD, use pseudo-derivative feedback"),
+        "derivative_cutoff": Key(4000.0, "float", "Gpd, pseudo-derivative cutoff [rad/s]",
+                                 check=_positive),
+        "disturbance_identification_time": Key(0.25, "float",
+                                               "end of the standstill identification [s]",
+                                               check=_non_negative),
+        "disturbance_identification": Key("last-sample", "choice",
+                                          "capture the DOB at the last standstill sample "
+                                          "(listing) or average it (section 7.2)",
+                                          choices=("last-sample", "average")),
+        "disturbance_average_from": Key(0.05, "float",
+                                        "start of the averaging window [s]",
+                                        check=_non_negative),
+    },
+    "operator": {
+        "profile": Key("appendix-a", "choice", "operator force profile",
+                       choices=OPERATOR_PROFILES),
+        "force": Key(10.0, "float", "F_CMD, force amplitude [N]"),
+        "frequency": Key(1.0, "float", "f, frequency of the sinusoidal force [Hz]",
+                         check=_non_negative),
+        "start_time": Key(None, "float-or-none",
+                          "start of the operator force [s] (default: end of identification)",
+                          check=_non_negative),
+        "ramp_time": Key(1.0, "float", "duration of the 'ramp' profile [s]", check=_positive),
+        "file": Key("", "path", "CSV of time [s], force [N] for the 'from-file' profile"),
+        "approach_force_ratio": Key(0.001, "float",
+                                    "approach force before contact, fraction of F_CMD"),
+        "dither_amplitude": Key(0.04, "float", "listing's master dither amplitude [N]"),
+        "dither_frequency": Key(150.0, "float", "fd, listing's master dither frequency [Hz]",
+                                check=_non_negative),
+    },
+    "environment": {
+        "model": Key("hunt-crossley", "choice", "ENVIRONMENT", choices=ENVIRONMENT_MODELS),
+        "position": Key(0.02, "float", "X_ENV, position of the environment surface [m]"),
+        "stiffness": Key(None, "float-or-none",
+                         "Ke (KV) [N/m] or K (HC) [N/m^n]; default depends on the model",
+                         check=_non_negative),
+        "damping": Key(None, "float-or-none",
+                       "De (KV) [N s/m] or Lambda (HC) [N s/m^(n+1)]; default by model",
+                       check=_non_negative),
+        "exponent": Key(None, "float-or-none", "n (HC); default by model", check=_exponent),
+    },
+    "estimator": {
+        "method": Key("double-stage", "choice", "estimator run on the slave signals",
+                      choices=ESTIMATOR_METHODS),
+        "forgetting_factor": Key(0.99, "float", "BETA, initial/constant forgetting factor",
+                                 check=_unit_interval),
+        "forgetting": Key("error-dependent", "choice", "UPDATE: forgetting law (4.23)",
+                          choices=("error-dependent", "constant", "exponential")),
+        "alpha1": Key(0.05, "float", "alpha1 of (4.23)"),
+        "alpha2": Key(500.0, "float", "alpha2 of (4.23) [1/N]"),
+        "alpha3": Key(2.0, "float", "alpha3 of (4.23) [N]"),
+        "initial_stiffness": Key(1e3, "float", "KINIT"),
+        "initial_damping": Key(1e2, "float", "LINIT"),
+        "initial_exponent": Key(1.5, "float", "NINIT"),
+        "initial_covariance": Key(100.0, "float", "GAMMA, initial diagonal of P",
+                                  check=_positive),
+        "exponent_initial_covariance": Key(0.001, "float", "r, initial covariance of n",
+                                           check=_positive),
+        "stage1": Key("standard", "choice", "KL_EST", choices=STAGES),
+        "stage2": Key("standard", "choice", "N_EST", choices=STAGES),
+        "penetration_reference": Key("true-position", "choice",
+                                     "penetration from the true or the detected position",
+                                     choices=("true-position", "detected")),
+    },
+    "contact": {
+        "method": Key("threshold", "choice", "contact detection", choices=("threshold",)),
+        "force_threshold": Key(0.1, "float", "force threshold [N]"),
+        "arm_time": Key(0.3, "float", "detection armed after this time [s]",
+                        check=_non_negative),
+    },
+}
+
+
+def _format_allowed(section: str) -> str:
+    return ", ".join(SCHEMA[section])
+
+
+def _coerce(key: str, spec: Key, value: Any) -> Any:
+    """Check the TOML type of ``value`` against ``spec`` and return the normalised value."""
+    kind = spec.kind
+    if kind in ("float", "float-or-none"):
+        if value is None and kind == "float-or-none":
+            return None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"key '{key}' must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ScenarioError(f"key '{key}' must be finite, got {value!r}")
+    elif kind == "int":
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"key '{key}' must be an integer, got {value!r}")
+    elif kind == "bool":
+        if not isinstance(value, bool):
+            raise ScenarioError(f"key '{key}' must be true or false, got {value!r}")
+    elif kind in ("str", "path", "choice"):
+        if not isinstance(value, str):
+            raise ScenarioError(f"key '{key}' must be a string, got {value!r}")
+        if kind == "choice" and value not in spec.choices:
+            raise ScenarioError(
+                f"key '{key}' must be one of {', '.join(spec.choices)}; got {value!r}")
+    if spec.check is not None and value is not None:
+        problem = spec.check(value)
+        if problem:
+            raise ScenarioError(f"key '{key}' {problem}, got {value!r}")
+    return value
+
+
+class _Section:
+    """Read-only attribute view of one scenario section."""
+
+    def __init__(self, name: str, values: dict):
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_values", values)
+
+    def __getattr__(self, item):
+        try:
+            return self._values[item]
+        except KeyError:
+            raise AttributeError(f"scenario section '{self._name}' has no key '{item}'") from None
+
+    def __setattr__(self, key, value):
+        raise AttributeError("scenarios are immutable; use Scenario.with_overrides")
+
+    def __repr__(self):
+        return f"<{self._name} {self._values}>"
+
+
+class Scenario:
+    """A validated scenario: ``scenario.plant.mass``, ``scenario["plant.mass"]``.
+
+    Build one with :func:`load_scenario`.  ``values`` holds every key of :data:`SCHEMA` with
+    model-dependent defaults already resolved.
+    """
+
+    def __init__(self, name: str, values: dict[str, dict[str, Any]], description: str = "",
+                 base_dir: Path | None = None):
+        self.name = name
+        self.description = description
+        self.base_dir = base_dir
+        self.values = values
+        for section, vals in values.items():
+            object.__setattr__(self, section, _Section(section, vals))
+
+    def __getitem__(self, dotted: str):
+        section, key = dotted.split(".", 1)
+        return self.values[section][key]
+
+    def to_dict(self) -> dict:
+        """Nested plain dict of every key (``None`` values omitted, as TOML has no null)."""
+        return {s: {k: v for k, v in vals.items() if v is not None}
+                for s, vals in self.values.items()}
+
+    def to_toml(self) -> str:
+        """The scenario as a TOML document that :func:`load_scenario` reads back."""
+        lines = [f'description = {_toml_value(self.description)}']
+        for section, vals in self.to_dict().items():
+            lines.append(f"\n[{section}]")
+            lines += [f"{k} = {_toml_value(v)}" for k, v in vals.items()]
+        return "\n".join(lines) + "\n"
+
+    def with_overrides(self, **overrides) -> "Scenario":
+        """A new scenario with ``section__key=value`` or ``{"section.key": value}`` overrides."""
+        raw = copy.deepcopy(self._explicit)
+        _apply_overrides(raw, _normalise_overrides(overrides))
+        return _build(self.name, raw, self.description, self.base_dir)
+
+    def __repr__(self):
+        return f"Scenario({self.name!r})"
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    s = str(v).replace("\\", "\\\\").replace('"', '\\"')
+    return f'"{s}"'
+
+
+def parse_value(text: str):
+    """Parse the VALUE of ``--set KEY=VALUE`` as TOML; a bare word stays a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _normalise_overrides(overrides) -> dict[str, Any]:
+    out = {}
+    for k, v in dict(overrides).items():
+        dotted = k if "." in k else k.replace("__", ".", 1)
+        out[dotted] = v
+    return out
+
+
+def _apply_overrides(raw: dict, overrides: dict[str, Any]) -> None:
+    for dotted, value in overrides.items():
+        if "." not in dotted:
+            raise ScenarioError(f"key '{dotted}' must be written section.key "
+                                f"(sections: {', '.join(SCHEMA)})")
+        section, key = dotted.split(".", 1)
+        raw.setdefault(section, {})
+        if not isinstance(raw[section], dict):
+            raise ScenarioError(f"'{section}' must be a table of keys")
+        raw[section][key] = value
+
+
+def _build(name: str, raw: dict, description: str, base_dir: Path | None) -> Scenario:
+    values: dict[str, dict[str, Any]] = {}
+    for section, keys in raw.items():
+        if section not in SCHEMA:
+            raise ScenarioError(f"unknown section '{section}' (allowed: {', '.join(SCHEMA)})")
+        if not isinstance(keys, dict):
+            raise ScenarioError(f"'{section}' must be a table of keys, got {keys!r}")
+        for key in keys:
+            if key not in SCHEMA[section]:
+                raise ScenarioError(f"unknown key '{section}.{key}' "
+                                    f"(allowed in [{section}]: {_format_allowed(section)})")
+    for section, keys in SCHEMA.items():
+        given = raw.get(section, {})
+        values[section] = {k: (_coerce(f"{section}.{k}", spec, given[k]) if k in given
+                               else spec.default) for k, spec in keys.items()}
+    env = values["environment"]
+    for k, v in ENVIRONMENT_DEFAULTS[env["model"]].items():
+        if env[k] is None:
+            env[k] = v
+    if values["operator"]["start_time"] is None:
+        values["operator"]["start_time"] = values["controller"]["disturbance_identification_time"]
+    if values["operator"]["profile"] == "from-file" and not values["operator"]["file"]:
+        raise ScenarioError("key 'operator.file' must name a CSV when operator.profile "
+                            "is 'from-file'")
+    scenario = Scenario(name, values, description, base_dir)
+    scenario._explicit = copy.deepcopy(raw)
+    return scenario
+
+
+def _preset_files() -> dict[str, Any]:
+    root = resources.files("palpate") / "presets"
+    return {p.name[:-5]: p for p in root.iterdir() if p.name.endswith(".toml")}
+
+
+def presets() -> dict[str, str]:
+    """Built-in preset names and their one-line descriptions."""
+    out = {}
+    for name, path in sorted(_preset_files().items()):
+        out[name] = tomllib.loads(path.read_text()).get("description", "")
+    return out
+
+
+def _read_toml(text: str, origin: str) -> dict:
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{origin}: malformed TOML: {exc}") from None
+
+
+def load_scenario(path_or_preset: str | Path = "appendix-a", overrides: dict | None = None,
+                  **kw_overrides) -> Scenario:
+    """Load a scenario from a TOML file or a preset name, then apply overrides.
+
+    Parameters
+    ----------
+    path_or_preset : str or Path
+        A preset name (see :func:`presets`) or the path of a TOML file.  A TOML file may say
+        ``base = "preset-name"`` to start from a preset.
+    overrides : dict, optional
+        ``{"section.key": value}``.
+    **kw_overrides
+        ``section__key=value`` (e.g. ``environment__stiffness=2e3``).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown preset or key, a wrong type, an out-of-range value or malformed TOML.
+    """
+    raw, name, description, base_dir = _load_raw(path_or_preset)
+    ov = _normalise_overrides(overrides or {})
+    ov.update(_normalise_overrides(kw_overrides))
+    _apply_overrides(raw, ov)
+    return _build(name, raw, description, base_dir)
+
+
+def _load_raw(path_or_preset, _depth=0):
+    files = _preset_files()
+    text_name = str(path_or_preset)
+    if text_name in files:
+        origin, text, base_dir, name = f"preset '{text_name}'", files[text_name].read_text(), None, text_name
+    else:
+        path = Path(path_or_preset)
+        if not path.suffix and not path.exists():
+            raise ScenarioError(f"unknown scenario '{text_name}': not a preset "
+                                f"({', '.join(sorted(files))}) nor a TOML file")
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ScenarioError(f"{path}: cannot read scenario: {exc.strerror}") from None
+        origin, base_dir, name = str(path), path.parent, path.stem
+    doc = _read_toml(text, origin)
+    description = doc.pop("description", "")
+    if not isinstance(description, str):
+        raise ScenarioError(f"{origin}: key 'description' must be a string")
+    base = doc.pop("base", None)
+    raw: dict = {}
+    if base is not None:
+        if not isinstance(base, str) or base not in files or _depth > 4:
+            raise ScenarioError(f"{origin}: key 'base' must be a preset name "
+                                f"({', '.join(sorted(files))}), got {base!r}")
+        raw, _, base_description, _ = _load_raw(base, _depth + 1)
+        description = description or base_description
+    for section, keys in doc.items():
+        if not isinstance(keys, dict):
+            raise ScenarioError(f"{origin}: unknown top-level key '{section}' "
+                                f"(allowed: description, base, [{'], ['.join(SCHEMA)}])")
+        raw.setdefault(section, {}).update(keys)
+    return raw, name, description, base_dir
