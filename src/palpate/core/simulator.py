@@ -14,7 +14,6 @@ listing's arithmetic.
 """
 import math
 
-import numpy as np
 from numba import njit
 
 from . import layout as L
@@ -34,7 +33,31 @@ def _operator_force(profile, t, t0, amplitude, frequency, ramp_time, table_t, ta
     if profile == 3:
         s = (t - t0) / ramp_time
         return amplitude * (s if s < 1.0 else 1.0)
-    return np.interp(t - t0, table_t, table_f)
+    return _interp(t - t0, table_t, table_f)
+
+
+@njit(cache=True, fastmath=False)
+def _interp(x, xp, fp):
+    """Linear interpolation in a strictly increasing table, held constant outside it."""
+    n = xp.shape[0]
+    if x <= xp[0]:
+        return fp[0]
+    if x >= xp[n - 1]:
+        return fp[n - 1]
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if xp[mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    w = (x - xp[lo]) / (xp[hi] - xp[lo])
+    return fp[lo] + w * (fp[hi] - fp[lo])
+
+
+@njit(cache=True, fastmath=False)
+def _sign(v):
+    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
 
 
 @njit(cache=True, fastmath=False)
@@ -234,8 +257,8 @@ def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contac
         Fs_tot = Fs_ref * kt_ratio + (Fs + FSDIS)
         if nonideal:
             ripple = Kt * ripple_amp * math.sin(2 * PI * ripple_f * time)
-            Fm_tot += ripple - (Fc * np.sign(dxm_res) + Bv * dxm_res)
-            Fs_tot += ripple - (Fc * np.sign(dxs_res) + Bv * dxs_res)
+            Fm_tot += ripple - (Fc * _sign(dxm_res) + Bv * dxm_res)
+            Fs_tot += ripple - (Fc * _sign(dxs_res) + Bv * dxs_res)
         if slave_dither and time >= sd_t0:
             Fs_tot += sd_amp * kt_ratio * math.sin(2 * PI * sd_f * (time - sd_t0))
         if noisy:

@@ -1,0 +1,726 @@
+"""numba kernels of the online estimators (thesis chapter 4, eqs 4.18-4.34, and beyond).
+
+Everything here works on raw float64 arrays in SI units.  An estimator is fully described by
+
+* ``state`` -- float64 vector of length :data:`STATE_SIZE` (layout ``S_*`` below), mutated in place;
+* ``prm``   -- float64 vector of length :data:`PARAM_SIZE` (layout ``M_*`` below), read only;
+* ``buf``   -- float64 ``(window, 4)`` ring buffer of the sliding-window method (``(1, 4)`` otherwise).
+
+There are exactly two entry points, both ``@njit(cache=True, fastmath=False)``:
+
+* :func:`update_one` -- one sample (what ``Estimator.update`` calls);
+* :func:`update_block` -- a block of samples, writing theta after each sample and, optionally,
+  the per-sample trace (what ``update_many`` and ``trace`` call).
+
+Both run the same per-sample function :func:`_step`, so a block gives bit-for-bit the result of
+the same samples fed one by one.  No exceptions are used for control flow: a failed gate or a
+non-finite candidate update simply leaves the parameters where they were (the rejection is
+counted in ``state[S_NREJ]``).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# --------------------------------------------------------------------------------------------
+# method and option codes
+KV, DS, LOG, KALMAN, NLMS, SW, GN = 0, 1, 2, 3, 4, 5, 6
+MODEL_KV, MODEL_LOG, MODEL_HCN = 0, 1, 2  # regression of the generic linear methods
+FF_CONSTANT, FF_EXPONENTIAL, FF_ERROR = 0, 1, 2
+OBS_OFF, OBS_EULER_DELAYED, OBS_EULER, OBS_EXACT = 0, 1, 2, 3
+AW_NONE, AW_TRACE, AW_DIRECTIONAL = 0, 1, 2
+STAGE_BASIC, STAGE_STANDARD, STAGE_FIXED = 0, 1, 2
+
+# --------------------------------------------------------------------------------------------
+# state layout
+S_TH = 0        # theta[0:3] (internal parameter vector)
+S_P = 3         # P[3x3] row-major (double stage: stage-1 block + P[2,2] = stage-2 r)
+S_BETA = 12     # forgetting factor to be used by the next update
+S_T = 13        # time since the first update (s)
+S_STARTED = 14  # 1 after the first update
+S_FHAT = 15     # last predicted force (N)
+S_ERR = 16      # last force error f - f_hat (N)
+S_S2 = 17       # running a-priori residual variance (regression units)
+S_NUPD = 18     # number of updates
+S_GAP = 19      # consecutive samples without an update
+S_FY = 20       # observer-matched filter outputs, 4 channels (20..23)
+S_FU = 24       # previous filter inputs, 4 channels (24..27)
+S_FCOLD = 28    # 1 = log-regressor filter must be re-initialised at the next valid sample
+S_FSCALE = 29   # slow force scale of the weighted Gauss-Newton method (N)
+S_NREJ = 30     # number of rejected (non-finite) candidate updates
+S_SWPOS = 31    # sliding window: next write position
+S_SWCNT = 32    # sliding window: rows held
+S_SWSINCE = 33  # sliding window: rows added since the last exact recomputation
+S_SWG = 34      # sliding window: Gram matrix [3x3] (34..42)
+S_SWB = 43      # sliding window: sum of psi*y (43..45)
+STATE_SIZE = 48
+
+# parameter layout
+M_METHOD = 0
+M_MODEL = 1
+M_FF = 2
+M_BETA0 = 3
+M_A1, M_A2, M_A3 = 4, 5, 6
+M_EXPA, M_EXPMU = 7, 8
+M_T = 9
+M_MINPEN, M_MINF = 10, 11
+M_OBS, M_OBSA = 12, 13
+M_AW, M_MAXTR = 14, 15
+M_STAGE1, M_STAGE2 = 16, 17
+M_NMIN, M_NMAX = 18, 19
+M_MU, M_EPS = 20, 21
+M_RNOISE = 22
+M_Q = 23        # 23..25 process noise per parameter
+M_WIN = 26
+M_RESET, M_RESETGAP = 27, 28
+M_WEIGHT = 29
+M_TH0 = 30      # 30..32 initial theta
+M_P0 = 33       # 33..35 initial covariance diagonal
+M_P = 36        # number of parameters
+M_NFIX = 37     # exponent of the fixed-exponent HC regression
+PARAM_SIZE = 40
+
+# trace columns
+T_K, T_LAM, T_N, T_FHAT, T_ERR, T_BETA, T_UPD, T_C428, T_C429, T_C433, T_C434 = range(11)
+TRACE_COLS = 11
+
+_PI = 3.14159265358979323846  # the listing's PI
+_TINY = 1e-300
+_LNK_MIN, _LNK_MAX = -30.0, 60.0
+
+
+@njit(cache=True, fastmath=False)
+def init_state(prm, state, buf):
+    """Reset ``state`` (and ``buf``) to the start described by ``prm``."""
+    state[:] = 0.0
+    buf[:, :] = 0.0
+    for i in range(3):
+        state[S_TH + i] = prm[M_TH0 + i]
+        state[S_P + 4 * i] = prm[M_P0 + i]
+    state[S_BETA] = prm[M_BETA0]
+    state[S_FCOLD] = 1.0
+    state[S_GAP] = 1e300  # "long gap" before the very first contact
+
+
+@njit(cache=True, fastmath=False)
+def reset_covariance(prm, state):
+    """Restore P to its initial diagonal (theta is kept)."""
+    for i in range(9):
+        state[S_P + i] = 0.0
+    for i in range(3):
+        state[S_P + 4 * i] = prm[M_P0 + i]
+
+
+@njit(cache=True, fastmath=False)
+def _lowpass(state, prm, ch, u):
+    """One step of the observer-matched discrete low-pass on channel ``ch``; returns its output.
+
+    euler-delayed: y_k = y_{k-1} + (u_{k-1} - y_{k-1}) G T   (the listing's RFOB)
+    euler:         y_k = y_{k-1} + (u_k     - y_{k-1}) G T
+    exact (ZOH):   y_k = y_{k-1} + (u_{k-1} - y_{k-1}) (1 - exp(-G T))
+    """
+    mode = prm[M_OBS]
+    y = state[S_FY + ch]
+    if mode == OBS_EULER:
+        y = y + (u - y) * prm[M_OBSA]
+    else:
+        y = y + (state[S_FU + ch] - y) * prm[M_OBSA]
+    state[S_FY + ch] = y
+    state[S_FU + ch] = u
+    return y
+
+
+@njit(cache=True, fastmath=False)
+def _forgetting_now(state, prm):
+    """Forgetting factor for the update of this sample (constant, 4.22, or 4.23 from last error)."""
+    law = prm[M_FF]
+    if law == FF_EXPONENTIAL:
+        b = 1.0 - prm[M_EXPA] * math.exp(-prm[M_EXPMU] * state[S_T])
+        state[S_BETA] = b
+        return b
+    if law == FF_ERROR:
+        return state[S_BETA]
+    return prm[M_BETA0]
+
+
+@njit(cache=True, fastmath=False)
+def _forgetting_after(state, prm, ferr):
+    """Error-dependent law (4.23): beta for the *next* sample from this sample's force error."""
+    if prm[M_FF] == FF_ERROR:
+        state[S_BETA] = 1.0 - prm[M_A1] * (0.5 + (math.atan(prm[M_A2] * (abs(ferr) - prm[M_A3]))) / _PI)
+
+
+@njit(cache=True, fastmath=False)
+def _symmetrise_bound(state, prm):
+    P = S_P
+    for i in range(3):
+        for j in range(i + 1, 3):
+            m = 0.5 * (state[P + 3 * i + j] + state[P + 3 * j + i])
+            state[P + 3 * i + j] = m
+            state[P + 3 * j + i] = m
+    if prm[M_AW] == AW_TRACE:
+        tr = state[P] + state[P + 4] + state[P + 8]
+        if tr > prm[M_MAXTR]:
+            sc = prm[M_MAXTR] / tr
+            for i in range(9):
+                state[P + i] *= sc
+
+
+@njit(cache=True, fastmath=False)
+def _rls(state, prm, p0, p1, p2, e, beta):
+    """RLS with forgetting (4.24) in the symmetric form P <- (P - a a^T / den) / beta.
+
+    a = P psi, den = beta + psi^T a, L = a / den, theta += L e.  With anti-windup
+    "directional" only the excited direction is forgotten:
+    P <- P - eps a a^T / (beta + r), eps = 1 - (1 - beta) / r, r = psi^T P psi.
+    """
+    P = S_P
+    a0 = state[P] * p0 + state[P + 1] * p1 + state[P + 2] * p2
+    a1 = state[P + 3] * p0 + state[P + 4] * p1 + state[P + 5] * p2
+    a2 = state[P + 6] * p0 + state[P + 7] * p1 + state[P + 8] * p2
+    r = p0 * a0 + p1 * a1 + p2 * a2
+    den = beta + r
+    g = e / den
+    state[S_TH] += a0 * g
+    state[S_TH + 1] += a1 * g
+    state[S_TH + 2] += a2 * g
+    if prm[M_AW] == AW_DIRECTIONAL:
+        if r > 0.0:
+            c = (1.0 - (1.0 - beta) / r) / den
+            state[P] -= c * a0 * a0
+            state[P + 1] -= c * a0 * a1
+            state[P + 2] -= c * a0 * a2
+            state[P + 4] -= c * a1 * a1
+            state[P + 5] -= c * a1 * a2
+            state[P + 8] -= c * a2 * a2
+            state[P + 3] = state[P + 1]
+            state[P + 6] = state[P + 2]
+            state[P + 7] = state[P + 5]
+    else:
+        ib = 1.0 / beta
+        state[P] = (state[P] - a0 * a0 / den) * ib
+        state[P + 1] = (state[P + 1] - a0 * a1 / den) * ib
+        state[P + 2] = (state[P + 2] - a0 * a2 / den) * ib
+        state[P + 4] = (state[P + 4] - a1 * a1 / den) * ib
+        state[P + 5] = (state[P + 5] - a1 * a2 / den) * ib
+        state[P + 8] = (state[P + 8] - a2 * a2 / den) * ib
+        state[P + 3] = state[P + 1]
+        state[P + 6] = state[P + 2]
+        state[P + 7] = state[P + 5]
+    _symmetrise_bound(state, prm)
+
+
+@njit(cache=True, fastmath=False)
+def _kalman(state, prm, p0, p1, p2, e):
+    """Kalman filter for random-walk parameters: theta_k = theta_{k-1} + w, y = psi^T theta + v."""
+    P = S_P
+    a0 = state[P] * p0 + state[P + 1] * p1 + state[P + 2] * p2
+    a1 = state[P + 3] * p0 + state[P + 4] * p1 + state[P + 5] * p2
+    a2 = state[P + 6] * p0 + state[P + 7] * p1 + state[P + 8] * p2
+    den = prm[M_RNOISE] + p0 * a0 + p1 * a1 + p2 * a2
+    g = e / den
+    state[S_TH] += a0 * g
+    state[S_TH + 1] += a1 * g
+    state[S_TH + 2] += a2 * g
+    state[P] = state[P] - a0 * a0 / den + prm[M_Q]
+    state[P + 1] = state[P + 1] - a0 * a1 / den
+    state[P + 2] = state[P + 2] - a0 * a2 / den
+    state[P + 4] = state[P + 4] - a1 * a1 / den + prm[M_Q + 1]
+    state[P + 5] = state[P + 5] - a1 * a2 / den
+    state[P + 8] = state[P + 8] - a2 * a2 / den + prm[M_Q + 2]
+    state[P + 3] = state[P + 1]
+    state[P + 6] = state[P + 2]
+    state[P + 7] = state[P + 5]
+    _symmetrise_bound(state, prm)
+
+
+@njit(cache=True, fastmath=False)
+def _chol_solve(state, p):
+    """theta = G^-1 b and P = G^-1 for the sliding window (Jacobi-scaled Cholesky, p <= 3).
+
+    Returns False (state untouched) when G is not numerically positive definite.
+    """
+    d = np.empty(3)
+    L = np.zeros((3, 3))
+    for i in range(p):
+        gii = state[S_SWG + 4 * i]
+        if not gii > 0.0:
+            return False
+        d[i] = math.sqrt(gii)
+    for i in range(p):
+        for j in range(i + 1):
+            s = state[S_SWG + 3 * i + j] / (d[i] * d[j])
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                if not s > 1e-13:
+                    return False
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    # inverse of the scaled Gram, column by column
+    inv = np.zeros((3, 3))
+    z = np.empty(3)
+    for c in range(p):
+        for i in range(p):
+            s = 1.0 if i == c else 0.0
+            for k in range(i):
+                s -= L[i, k] * z[k]
+            z[i] = s / L[i, i]
+        for i in range(p - 1, -1, -1):
+            s = z[i]
+            for k in range(i + 1, p):
+                s -= L[k, i] * inv[k, c]
+            inv[i, c] = s / L[i, i]
+    for i in range(p):
+        acc = 0.0
+        for j in range(p):
+            pij = inv[i, j] / (d[i] * d[j])
+            state[S_P + 3 * i + j] = pij
+            acc += pij * state[S_SWB + j]
+        state[S_TH + i] = acc
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _sliding(state, prm, buf, p0, p1, p2, y):
+    """Exact least squares on the last ``window`` updates (rank-1 add + downdate, recomputed
+    from the ring buffer every ``window`` rows to stop round-off drift)."""
+    n = int(prm[M_WIN])
+    p = int(prm[M_P])
+    pos = int(state[S_SWPOS])
+    cnt = int(state[S_SWCNT])
+    G = S_SWG
+    B = S_SWB
+    if cnt == n:  # downdate the oldest row
+        o0, o1, o2, oy = buf[pos, 0], buf[pos, 1], buf[pos, 2], buf[pos, 3]
+        state[G] -= o0 * o0
+        state[G + 1] -= o0 * o1
+        state[G + 2] -= o0 * o2
+        state[G + 4] -= o1 * o1
+        state[G + 5] -= o1 * o2
+        state[G + 8] -= o2 * o2
+        state[B] -= o0 * oy
+        state[B + 1] -= o1 * oy
+        state[B + 2] -= o2 * oy
+    else:
+        cnt += 1
+    buf[pos, 0] = p0
+    buf[pos, 1] = p1
+    buf[pos, 2] = p2
+    buf[pos, 3] = y
+    state[G] += p0 * p0
+    state[G + 1] += p0 * p1
+    state[G + 2] += p0 * p2
+    state[G + 4] += p1 * p1
+    state[G + 5] += p1 * p2
+    state[G + 8] += p2 * p2
+    state[B] += p0 * y
+    state[B + 1] += p1 * y
+    state[B + 2] += p2 * y
+    pos = (pos + 1) % n
+    since = state[S_SWSINCE] + 1.0
+    if since >= n:  # exact recomputation
+        for i in range(12):
+            state[G + i] = 0.0
+        for r in range(cnt):
+            q0, q1, q2, qy = buf[r, 0], buf[r, 1], buf[r, 2], buf[r, 3]
+            state[G] += q0 * q0
+            state[G + 1] += q0 * q1
+            state[G + 2] += q0 * q2
+            state[G + 4] += q1 * q1
+            state[G + 5] += q1 * q2
+            state[G + 8] += q2 * q2
+            state[B] += q0 * qy
+            state[B + 1] += q1 * qy
+            state[B + 2] += q2 * qy
+        since = 0.0
+    state[G + 3] = state[G + 1]
+    state[G + 6] = state[G + 2]
+    state[G + 7] = state[G + 5]
+    state[S_SWPOS] = pos
+    state[S_SWCNT] = cnt
+    state[S_SWSINCE] = since
+    _chol_solve(state, p)
+
+
+@njit(cache=True, fastmath=False)
+def _clamp_theta(state, prm, method, model):
+    """Keep exponent in [n_min, n_max] and ln k finite (log parameterisation)."""
+    if method == GN or model == MODEL_LOG:
+        t = state[S_TH]
+        if t < _LNK_MIN:
+            state[S_TH] = _LNK_MIN
+        elif t > _LNK_MAX:
+            state[S_TH] = _LNK_MAX
+        n = state[S_TH + 2]
+        if n < prm[M_NMIN]:
+            state[S_TH + 2] = prm[M_NMIN]
+        elif n > prm[M_NMAX]:
+            state[S_TH + 2] = prm[M_NMAX]
+
+
+@njit(cache=True, fastmath=False)
+def physical(state, prm):
+    """(stiffness, damping, exponent) from the internal theta."""
+    method = int(prm[M_METHOD])
+    th0, th1, th2 = state[S_TH], state[S_TH + 1], state[S_TH + 2]
+    if method == DS:
+        return th0, th1, th2
+    if method == GN:
+        k = math.exp(th0)
+        return k, k * th1, th2
+    model = int(prm[M_MODEL])
+    if model == MODEL_LOG:
+        k = math.exp(th0)
+        return k, k * th1, th2
+    if model == MODEL_HCN:
+        return th0, th1, prm[M_NFIX]
+    return th0, th1, 1.0
+
+
+@njit(cache=True, fastmath=False)
+def _residual_var(state, e):
+    n = state[S_NUPD] + 1.0
+    state[S_NUPD] = n
+    w = 1.0 / n if n < 1e4 else 1e-4
+    state[S_S2] += (e * e - state[S_S2]) * w
+
+
+@njit(cache=True, fastmath=False)
+def _step_ds(state, prm, x, v, f, gate, row):
+    """Double-stage HC estimator (4.27), operation for operation as Appendix A (KL_EST/N_EST)."""
+    P = S_P
+    obs = prm[M_OBS] != OBS_OFF
+    ek = state[S_TH]
+    elambda = state[S_TH + 1]
+    en = state[S_TH + 2]
+    F1 = 0.0
+    F2 = 0.0
+    F3 = 0.0
+    if obs:  # regressor filters run on every sample
+        u1 = x ** en if x > 0.0 else 0.0
+        u3 = (ek + elambda * v) * u1 * math.log(x) if x > 0.0 else 0.0
+        F1 = _lowpass(state, prm, 0, u1)
+        F2 = _lowpass(state, prm, 1, u1 * v)
+        F3 = _lowpass(state, prm, 2, u3)
+    if not gate:
+        return False
+    beta = _forgetting_now(state, prm)
+    if obs:
+        mu1 = F1
+        mu2 = F2
+    else:
+        mu1 = x ** en
+        mu2 = mu1 * v
+    eF = mu1 * ek + mu2 * elambda
+    eF_err = f - eF
+    r11 = state[P]
+    r12 = state[P + 1]
+    r22 = state[P + 4]
+    st1 = prm[M_STAGE1]
+    if st1 == STAGE_BASIC:
+        beta_sum = beta + mu1 * (r11 * mu1 + r12 * mu2) + mu2 * (r12 * mu1 + r22 * mu2)
+        r11 = r11 / beta_sum
+        r12 = r12 / beta_sum
+        r22 = r22 / beta_sum
+        q1 = r11 * mu1 + r12 * mu2
+        q2 = r12 * mu1 + r22 * mu2
+        theta1 = ek + q1 * eF_err
+        theta2 = elambda + q2 * eF_err
+        ek = theta1
+        elambda = theta2
+    elif st1 == STAGE_STANDARD:
+        q1t = r11 * mu1 + r12 * mu2
+        q2t = r12 * mu1 + r22 * mu2
+        beta_sum = beta + mu1 * q1t + mu2 * q2t
+        q1 = q1t / beta_sum
+        q2 = q2t / beta_sum
+        theta1 = ek + q1 * eF_err
+        theta2 = elambda + q2 * eF_err
+        r11t = r11 - r11 * q1 * mu1 - r12 * q1 * mu2
+        r12t = r12 - r12 * q1 * mu1 - r22 * q1 * mu2
+        r22t = r22 - r12 * q2 * mu1 - r22 * q2 * mu2
+        r11 = r11t / beta
+        r12 = r12t / beta
+        r22 = r22t / beta
+        ek = theta1
+        elambda = theta2
+    st2 = prm[M_STAGE2]
+    r = state[P + 8]
+    err2 = 0.0
+    if st2 != STAGE_FIXED:
+        if obs:
+            fo = ek * F1 + elambda * F2
+            ok = fo > 0.0 and F3 != 0.0
+            if ok:
+                err2 = math.log(f / fo)
+                mu = F3 / fo
+        else:
+            den = ek + elambda * v
+            ok = den > 0.0
+            if ok:
+                phi = math.log(f / den)
+                mu = math.log(x)
+                err2 = phi - mu * en
+        if ok:
+            if st2 == STAGE_BASIC:
+                r = r / (beta + mu * r * mu)
+                q = r * mu
+                if obs:
+                    theta = en + q * err2
+                else:
+                    theta = en + q * (phi - mu * en)
+            else:
+                q = r * mu / (beta + mu * r * mu)
+                theta = en + q * err2
+                r = (r - r * q * mu) / beta
+            if theta < prm[M_NMIN]:
+                theta = prm[M_NMIN]
+            if theta > prm[M_NMAX]:
+                theta = prm[M_NMAX]
+            en = theta
+    # commit (the NaN guard in _step restores the previous state if anything is non-finite)
+    dk = ek - state[S_TH]
+    dl = elambda - state[S_TH + 1]
+    state[S_TH] = ek
+    state[S_TH + 1] = elambda
+    state[S_TH + 2] = en
+    state[P] = r11
+    state[P + 1] = r12
+    state[P + 3] = r12
+    state[P + 4] = r22
+    state[P + 8] = r
+    if prm[M_AW] != AW_NONE:
+        _symmetrise_bound(state, prm)
+    _forgetting_after(state, prm, eF_err)
+    state[S_FHAT] = eF
+    state[S_ERR] = eF_err
+    _residual_var(state, eF_err)
+    # monitors: 4.28 proxy (stage-1 correction vs eps1/x^n), 4.29 via stage-2 error ~ dn*ln(x)
+    xn = x ** en
+    s1 = abs(eF_err / mu1) if mu1 != 0.0 else 0.0
+    row[T_C428] = abs(dk + dl * v) / s1 if s1 > 0.0 else 0.0
+    row[T_C429] = abs(err2)
+    row[T_C433] = abs(elambda * v / ek) if ek != 0.0 else 0.0
+    row[T_C434] = abs(eF_err) / abs(ek * xn) if ek * xn != 0.0 else 0.0
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _step_gn(state, prm, x, v, f, gate, row):
+    """Recursive Gauss-Newton (prediction-error) HC estimator on F = (k + lambda v) x^n.
+
+    theta = [ln k, c = lambda/k, n];  F_hat = k (F1 + c F2) with F1 = LP(x^n), F2 = LP(x^n v)
+    (LP = observer-matched low-pass, identity when off).  Residual e = ln f - ln F_hat of the
+    exact model, Jacobian psi = [1, k F2 / F_hat, k F3 / F_hat], F3 = LP((1 + c v) x^n ln x),
+    optionally weighted by w = F_hat / F_scale so that near convergence the cost is the force
+    squared error (maximum likelihood for additive force noise).
+    """
+    obs = prm[M_OBS] != OBS_OFF
+    lnk = state[S_TH]
+    c = state[S_TH + 1]
+    n = state[S_TH + 2]
+    k = math.exp(lnk)
+    if x > 0.0:
+        u1 = x ** n
+        u3 = (1.0 + c * v) * u1 * math.log(x)
+    else:
+        u1 = 0.0
+        u3 = 0.0
+    if obs:
+        F1 = _lowpass(state, prm, 0, u1)
+        F2 = _lowpass(state, prm, 1, u1 * v)
+        F3 = _lowpass(state, prm, 2, u3)
+    else:
+        F1 = u1
+        F2 = u1 * v
+        F3 = u3
+    fh = k * (F1 + c * F2)
+    if not (gate and fh > 1e-12):
+        return False
+    beta = _forgetting_now(state, prm)
+    e = math.log(f) - math.log(fh)
+    p0 = 1.0
+    p1 = k * F2 / fh
+    p2 = k * F3 / fh
+    if prm[M_WEIGHT] == 1.0:
+        sc = state[S_FSCALE]
+        sc = f if sc <= 0.0 else sc + (f - sc) * 1e-3
+        state[S_FSCALE] = sc
+        w = fh / sc
+        w = 0.1 if w < 0.1 else (10.0 if w > 10.0 else w)
+        p0 *= w
+        p1 *= w
+        p2 *= w
+        ew = e * w
+    else:
+        ew = e
+    _rls(state, prm, p0, p1, p2, ew, beta)
+    _clamp_theta(state, prm, GN, 0)
+    ferr = f - fh
+    _forgetting_after(state, prm, ferr)
+    state[S_FHAT] = fh
+    state[S_ERR] = ferr
+    _residual_var(state, ew)
+    kn = math.exp(state[S_TH])
+    row[T_C433] = abs(state[S_TH + 1] * v)
+    xn = kn * x ** state[S_TH + 2]
+    row[T_C434] = abs(ferr) / xn if xn > 0.0 else 0.0
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _step_linear(state, prm, buf, x, v, f, gate, row, method):
+    """KV (4.26), logarithmic HC (4.30-4.32), Kalman, NLMS and sliding window regressions."""
+    model = int(prm[M_MODEL])
+    obs = prm[M_OBS] != OBS_OFF
+    if model == MODEL_LOG:
+        valid = x > 0.0 and f > 0.0
+        gate = gate and valid
+        p0 = 1.0
+        if valid:
+            p1 = v
+            p2 = math.log(x)
+            if obs:
+                if state[S_FCOLD] != 0.0:  # (re)start the log-regressor filters in steady state
+                    state[S_FY + 1] = p1
+                    state[S_FU + 1] = p1
+                    state[S_FY + 2] = p2
+                    state[S_FU + 2] = p2
+                    state[S_FCOLD] = 0.0
+                else:
+                    p1 = _lowpass(state, prm, 1, p1)
+                    p2 = _lowpass(state, prm, 2, p2)
+            y = math.log(f)
+        else:
+            state[S_FCOLD] = 1.0
+            p1 = 0.0
+            p2 = 0.0
+            y = 0.0
+    else:
+        if x > 0.0:
+            if model == MODEL_KV:
+                p0 = x
+            else:
+                p0 = x ** prm[M_NFIX]
+            p1 = p0 * v if model == MODEL_HCN else v
+        else:
+            p0 = 0.0
+            p1 = 0.0
+        p2 = 0.0
+        if obs:
+            p0 = _lowpass(state, prm, 0, p0)
+            p1 = _lowpass(state, prm, 1, p1)
+        y = f
+    if not gate:
+        return False
+    th0 = state[S_TH]
+    th1 = state[S_TH + 1]
+    th2 = state[S_TH + 2]
+    yh = th0 * p0 + th1 * p1 + th2 * p2
+    e = y - yh
+    if model == MODEL_LOG:
+        fh = math.exp(yh) if yh < 700.0 else math.exp(700.0)
+    else:
+        fh = yh
+    if method == SW:
+        beta = 1.0
+        _sliding(state, prm, buf, p0, p1, p2, y)
+    elif method == KALMAN:
+        beta = 1.0
+        _kalman(state, prm, p0, p1, p2, e)
+    elif method == NLMS:
+        beta = 1.0
+        g = prm[M_MU] * e / (prm[M_EPS] + p0 * p0 + p1 * p1 + p2 * p2)
+        state[S_TH] += g * p0
+        state[S_TH + 1] += g * p1
+        state[S_TH + 2] += g * p2
+    else:
+        beta = _forgetting_now(state, prm)
+        _rls(state, prm, p0, p1, p2, e, beta)
+    _clamp_theta(state, prm, method, model)
+    ferr = f - fh
+    if method != SW and method != KALMAN and method != NLMS:
+        _forgetting_after(state, prm, ferr)
+    state[S_FHAT] = fh
+    state[S_ERR] = ferr
+    _residual_var(state, e)
+    if model != MODEL_KV:
+        k, lam, n = physical(state, prm)
+        row[T_C433] = abs(lam * v / k) if k != 0.0 else 0.0
+        kx = k * x ** n
+        row[T_C434] = abs(ferr) / abs(kx) if kx != 0.0 else 0.0
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def _step(state, prm, buf, x, v, f, row):
+    """Process one sample (filters always run; parameters updated only where the gate passes)."""
+    method = int(prm[M_METHOD])
+    gate = x > prm[M_MINPEN] and f > prm[M_MINF]
+    if gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0 and state[S_GAP] >= prm[M_RESETGAP]:
+        reset_covariance(prm, state)  # covariance reset at contact onset
+    back = state[:S_BETA + 1].copy() if False else state[S_TH:S_BETA + 1].copy()
+    row[T_C428] = 0.0
+    row[T_C429] = 0.0
+    row[T_C433] = 0.0
+    row[T_C434] = 0.0
+    if method == DS:
+        upd = _step_ds(state, prm, x, v, f, gate, row)
+    elif method == GN:
+        upd = _step_gn(state, prm, x, v, f, gate, row)
+    else:
+        upd = _step_linear(state, prm, buf, x, v, f, gate, row, method)
+    if upd:
+        finite = True
+        for i in range(S_BETA + 1):
+            if not math.isfinite(state[i]):
+                finite = False
+        if not (math.isfinite(state[S_FHAT]) and math.isfinite(state[S_ERR])):
+            finite = False
+        if not finite:  # reject the candidate update
+            state[S_TH:S_BETA + 1] = back
+            state[S_FHAT] = 0.0
+            state[S_ERR] = 0.0
+            state[S_NREJ] += 1.0
+            upd = False
+    if upd:
+        state[S_GAP] = 0.0
+        state[S_STARTED] = 1.0
+    else:
+        state[S_GAP] += 1.0
+    if state[S_STARTED] != 0.0:
+        state[S_T] += prm[M_T]
+    k, lam, n = physical(state, prm)
+    row[T_K] = k
+    row[T_LAM] = lam
+    row[T_N] = n
+    row[T_FHAT] = state[S_FHAT]
+    row[T_ERR] = state[S_ERR]
+    row[T_BETA] = state[S_BETA]
+    row[T_UPD] = 1.0 if upd else 0.0
+    return upd
+
+
+@njit(cache=True, fastmath=False)
+def update_one(state, prm, buf, x, v, f, row):
+    """One sample; returns True when the parameters were updated."""
+    return _step(state, prm, buf, x, v, f, row)
+
+
+@njit(cache=True, fastmath=False)
+def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace):
+    """A block of samples: theta after each sample into ``theta_out`` (N, p) and, when
+    ``want_trace``, the per-sample trace row (columns ``T_*``) into ``trace_out`` (N, 11)."""
+    p = theta_out.shape[1]
+    row = np.zeros(TRACE_COLS)
+    for i in range(x.shape[0]):
+        _step(state, prm, buf, x[i], v[i], f[i], row)
+        for j in range(p):
+            theta_out[i, j] = state[S_TH + j]
+        if want_trace:
+            for j in range(TRACE_COLS):
+                trace_out[i, j] = row[j]
