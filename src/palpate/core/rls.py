@@ -55,7 +55,9 @@ S_SWCNT = 32    # sliding window: rows held
 S_SWSINCE = 33  # sliding window: rows added since the last exact recomputation
 S_SWG = 34      # sliding window: Gram matrix [3x3] (34..42)
 S_SWB = 43      # sliding window: sum of psi*y (43..45)
-STATE_SIZE = 48
+S_S2N = 46      # double stage: running stage-2 residual variance (log units)
+S_BACK = 48     # scratch: backup of state[:S_S2 + 1] for the non-finite guard (48..65)
+STATE_SIZE = 66
 
 # parameter layout
 M_METHOD = 0
@@ -113,7 +115,7 @@ def reset_covariance(prm, state):
         state[S_P + 4 * i] = prm[M_P0 + i]
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _lowpass(state, prm, ch, u):
     """One step of the observer-matched discrete low-pass on channel ``ch``; returns its output.
 
@@ -132,7 +134,7 @@ def _lowpass(state, prm, ch, u):
     return y
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _forgetting_now(state, prm):
     """Forgetting factor for the update of this sample (constant, 4.22, or 4.23 from last error)."""
     law = prm[M_FF]
@@ -145,14 +147,14 @@ def _forgetting_now(state, prm):
     return prm[M_BETA0]
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _forgetting_after(state, prm, ferr):
     """Error-dependent law (4.23): beta for the *next* sample from this sample's force error."""
     if prm[M_FF] == FF_ERROR:
         state[S_BETA] = 1.0 - prm[M_A1] * (0.5 + (math.atan(prm[M_A2] * (abs(ferr) - prm[M_A3]))) / _PI)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _symmetrise_bound(state, prm):
     P = S_P
     for i in range(3):
@@ -168,7 +170,7 @@ def _symmetrise_bound(state, prm):
                 state[P + i] *= sc
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _rls(state, prm, p0, p1, p2, e, beta):
     """RLS with forgetting (4.24) in the symmetric form P <- (P - a a^T / den) / beta.
 
@@ -212,7 +214,7 @@ def _rls(state, prm, p0, p1, p2, e, beta):
     _symmetrise_bound(state, prm)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _kalman(state, prm, p0, p1, p2, e):
     """Kalman filter for random-walk parameters: theta_k = theta_{k-1} + w, y = psi^T theta + v."""
     P = S_P
@@ -236,7 +238,7 @@ def _kalman(state, prm, p0, p1, p2, e):
     _symmetrise_bound(state, prm)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _chol_solve(state, p):
     """theta = G^-1 b and P = G^-1 for the sliding window (Jacobi-scaled Cholesky, p <= 3).
 
@@ -284,7 +286,7 @@ def _chol_solve(state, p):
     return True
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _sliding(state, prm, buf, p0, p1, p2, y):
     """Exact least squares on the last ``window`` updates (rank-1 add + downdate, recomputed
     from the ring buffer every ``window`` rows to stop round-off drift)."""
@@ -346,7 +348,7 @@ def _sliding(state, prm, buf, p0, p1, p2, y):
     _chol_solve(state, p)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _clamp_theta(state, prm, method, model):
     """Keep exponent in [n_min, n_max] and ln k finite (log parameterisation)."""
     if method == GN or model == MODEL_LOG:
@@ -381,7 +383,7 @@ def physical(state, prm):
     return th0, th1, 1.0
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _residual_var(state, e):
     n = state[S_NUPD] + 1.0
     state[S_NUPD] = n
@@ -389,7 +391,7 @@ def _residual_var(state, e):
     state[S_S2] += (e * e - state[S_S2]) * w
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _step_ds(state, prm, x, v, f, gate, row):
     """Double-stage HC estimator (4.27), operation for operation as Appendix A (KL_EST/N_EST)."""
     P = S_P
@@ -451,6 +453,9 @@ def _step_ds(state, prm, x, v, f, gate, row):
     st2 = prm[M_STAGE2]
     r = state[P + 8]
     err2 = 0.0
+    phi = 0.0
+    mu = 0.0
+    ok = False
     if st2 != STAGE_FIXED:
         if obs:
             fo = ek * F1 + elambda * F2
@@ -499,6 +504,9 @@ def _step_ds(state, prm, x, v, f, gate, row):
     state[S_FHAT] = eF
     state[S_ERR] = eF_err
     _residual_var(state, eF_err)
+    if ok:
+        nn = state[S_NUPD]
+        state[S_S2N] += (err2 * err2 - state[S_S2N]) * (1.0 / nn if nn < 1e4 else 1e-4)
     # monitors: 4.28 proxy (stage-1 correction vs eps1/x^n), 4.29 via stage-2 error ~ dn*ln(x)
     xn = x ** en
     s1 = abs(eF_err / mu1) if mu1 != 0.0 else 0.0
@@ -509,7 +517,7 @@ def _step_ds(state, prm, x, v, f, gate, row):
     return True
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _step_gn(state, prm, x, v, f, gate, row):
     """Recursive Gauss-Newton (prediction-error) HC estimator on F = (k + lambda v) x^n.
 
@@ -572,7 +580,7 @@ def _step_gn(state, prm, x, v, f, gate, row):
     return True
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _step_linear(state, prm, buf, x, v, f, gate, row, method):
     """KV (4.26), logarithmic HC (4.30-4.32), Kalman, NLMS and sliding window regressions."""
     model = int(prm[M_MODEL])
@@ -656,14 +664,15 @@ def _step_linear(state, prm, buf, x, v, f, gate, row, method):
     return True
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _step(state, prm, buf, x, v, f, row):
     """Process one sample (filters always run; parameters updated only where the gate passes)."""
     method = int(prm[M_METHOD])
     gate = x > prm[M_MINPEN] and f > prm[M_MINF]
     if gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0 and state[S_GAP] >= prm[M_RESETGAP]:
         reset_covariance(prm, state)  # covariance reset at contact onset
-    back = state[:S_BETA + 1].copy() if False else state[S_TH:S_BETA + 1].copy()
+    for i in range(S_S2 + 1):
+        state[S_BACK + i] = state[i]
     row[T_C428] = 0.0
     row[T_C429] = 0.0
     row[T_C433] = 0.0
@@ -676,15 +685,12 @@ def _step(state, prm, buf, x, v, f, row):
         upd = _step_linear(state, prm, buf, x, v, f, gate, row, method)
     if upd:
         finite = True
-        for i in range(S_BETA + 1):
+        for i in range(S_S2 + 1):
             if not math.isfinite(state[i]):
                 finite = False
-        if not (math.isfinite(state[S_FHAT]) and math.isfinite(state[S_ERR])):
-            finite = False
         if not finite:  # reject the candidate update
-            state[S_TH:S_BETA + 1] = back
-            state[S_FHAT] = 0.0
-            state[S_ERR] = 0.0
+            for i in range(S_S2 + 1):
+                state[i] = state[S_BACK + i]
             state[S_NREJ] += 1.0
             upd = False
     if upd:

@@ -308,16 +308,18 @@ def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contac
         eFs_dob = Fs_int - Ddxs_temp * Mn * Gobs
         Fs_int += ((Fs_ref + Ddxs_temp * Mn * Gobs) - Fs_int) * Gobs * T
         if time < t_id:
-            if id_average:
-                if time >= t_id_from:
-                    dis_sum_m += eFm_dob
-                    dis_sum_s += eFs_dob
-                    dis_count += 1.0
-                    eFm_dis = dis_sum_m / dis_count
-                    eFs_dis = dis_sum_s / dis_count
-            else:
-                eFm_dis = eFm_dob
-                eFs_dis = eFs_dob
+            # the RFOB follows the DOB during the standstill, which keeps the motors still
+            eFm_dis = eFm_dob
+            eFs_dis = eFs_dob
+            if id_average and time >= t_id_from:
+                dis_sum_m += eFm_dob
+                dis_sum_s += eFs_dob
+                dis_count += 1.0
+        elif id_average and dis_count > 0.0:
+            # section 7.2: the mean over the window rejects the 50 Hz ripple; hold it
+            eFm_dis = dis_sum_m / dis_count
+            eFs_dis = dis_sum_s / dis_count
+            dis_count = -dis_count  # held from now on
         eFm_ext = -(Fm_intr - Ddxm_temp * Mn * Gobs)
         Fm_intr += ((Fm_ref + Ddxm_temp * Mn * Gobs) - Fm_intr - eFm_dis) * Gobs * T
         eFs_ext = Fs_intr - Ddxs_temp * Mn * Gobs
