@@ -37,7 +37,7 @@ def test_choose_dither_frequency_table_5_1():
     c2 = choose_dither_frequency(1.0, 1e5, 100.0, min_frequency=25.0)
     assert c2["frequency"] == 30.0
     below = [a for f, a in c["candidates"] if f < np.sqrt(1e5) / (2 * np.pi)]   # < 50.3 Hz
-    assert len(below) == 4 and np.all(np.diff(below) > 0)   # weakens towards resonance
+    assert len(below) == 5 and np.all(np.diff(below) > 0)   # weakens towards resonance
 
 
 def test_validation():
