@@ -127,8 +127,7 @@ def _contact_events(out, kind_contact="contact"):
         code = int(out[i, K.C_EVENT])
         ev.append({"type": kind_contact if code == K.EVENT_CONTACT else "release",
                    "time": float(out[i, K.C_EVENT_TIME]),
-                   "position": float(out[i, K.C_EVENT_POSITION]),
-                   "sample": int(i)})
+                   "position": float(out[i, K.C_EVENT_POSITION])})
     return ev
 
 
@@ -401,7 +400,8 @@ class DeformationDetector:
     """Plastic-deformation and rupture detection on the online stiffness estimate (ch. 6).
 
     The converged elastic stiffness ``k_ref`` is learned once the estimate is stable within
-    ``tolerance`` (``max - min <= tolerance |mean|``) over ``settle_time``; a drop below
+    ``tolerance`` over ``settle_time`` (standard deviation and drift between the two halves of
+    the window both ``<= tolerance |mean|``); a drop below
     ``(1 - drop_fraction) k_ref`` held for ``hold_time`` confirms plastic flow (``trigger``: the
     moment to start a countermeasure); after ``after_time`` more the event
     ``{"type": "plastic-deformation", "time", "position", "stiffness_before", "stiffness_after",

@@ -48,15 +48,17 @@ Output layout shared by the contact detectors: ``out`` is float64[n, C_NCOLS]
    valid fit it falls back to the window back-dating.
 
 3. Deformation + rupture detector (ch. 6) on the stiffness estimate stream k_hat.
-   params[DF_NPARAMS]: DF_SETTLE (samples of the settle window), DF_TOLERANCE (stable when
-     (max - min) <= tol |mean| over the settle window), DF_CHECK (evaluate stability every
+   params[DF_NPARAMS]: DF_SETTLE (samples of the settle window), DF_TOLERANCE (stable when the
+     standard deviation and the difference of the two half-window means are both
+     <= tol |mean| over the settle window), DF_CHECK (evaluate stability every
      that many samples), DF_DROP_FRACTION (drop when k_hat < (1 - fraction) k_ref),
      DF_HOLD (samples the drop must persist), DF_AFTER (samples after the hold before the
      event is reported), DF_AVERAGE (stiffness_after = mean k_hat over the last DF_AVERAGE
      samples of the after window), DF_RELEARN (1: forget k_ref when ``valid`` drops to 0),
      DF_MIN_STIFFNESS (reference must exceed it), DF_RUPTURE_FRACTION (force below
      (1 - fraction) x its peak), DF_RUPTURE_MIN_FORCE (peak needed, N), DF_RUPTURE_DEPTH
-     (position must exceed the position at the peak by this, m), DF_RUPTURE_HOLD (samples)
+     (position must exceed the position at the peak by this, m), DF_RUPTURE_HOLD (samples the
+     force must stay collapsed; the event time/position are those of the collapse onset)
    state[DF_NSTATE]: DFS_* constants; ring float64[DF_SETTLE] of recent k_hat.
    out float64[n, DO_NCOLS]: DO_REFERENCE (k_ref, NaN until learned), DO_FLAG (1 after a drop
      was confirmed, latched until reset), DO_EVENT (0 none, 3 drop confirmed = countermeasure
@@ -628,18 +630,23 @@ def deformation_detector_process(params, state, ring, t, x, f, k, valid, out):
             if state[DFS_RCOUNT] >= S and state[DFS_SINCE_CHECK] >= check and state[DFS_RUN] == 0.0 \
                     and state[DFS_PENDING] == 0.0:
                 state[DFS_SINCE_CHECK] = 0.0
-                lo = np.inf
-                hi = -np.inf
                 sm = 0.0
+                sq = 0.0
+                h1 = 0.0
+                half = S // 2
                 for q in range(S):
-                    v = ring[q]
+                    v = ring[(pos + q) % S]          # chronological order
                     sm += v
-                    if v < lo:
-                        lo = v
-                    if v > hi:
-                        hi = v
+                    sq += v * v
+                    if q < half:
+                        h1 += v
                 mean = sm / S
-                if hi - lo <= tol * abs(mean) and mean > params[DF_MIN_STIFFNESS]:
+                var = sq / S - mean * mean
+                sd = np.sqrt(var) if var > 0.0 else 0.0
+                m1 = h1 / half if half > 0 else mean
+                m2 = (sm - h1) / (S - half)
+                lim = tol * abs(mean)
+                if sd <= lim and abs(m2 - m1) <= lim and mean > params[DF_MIN_STIFFNESS]:
                     if state[DFS_LEARNED] == 0.0:
                         state[DFS_REF] = mean
                         state[DFS_LEARNED] = 1.0
@@ -699,23 +706,21 @@ def deformation_detector_process(params, state, ring, t, x, f, k, valid, out):
                     state[DFS_PEAK_X] = x[i]
                     state[DFS_RUP_RUN] = 0.0
                 elif state[DFS_PEAK_F] >= params[DF_RUPTURE_MIN_FORCE] and \
-                        fi < (1.0 - params[DF_RUPTURE_FRACTION]) * state[DFS_PEAK_F] and \
-                        x[i] > state[DFS_PEAK_X] + params[DF_RUPTURE_DEPTH]:
+                        fi < (1.0 - params[DF_RUPTURE_FRACTION]) * state[DFS_PEAK_F]:
+                    # collapse onset: first sample below the fraction of the peak
                     if state[DFS_RUP_RUN] == 0.0:
                         state[DFS_RUP_TIME] = t[i]
                         state[DFS_RUP_POS] = x[i]
                     state[DFS_RUP_RUN] += 1.0
-                    if state[DFS_RUP_RUN] >= params[DF_RUPTURE_HOLD]:
-                        state[DFS_RUPTURED] = 1.0
+                    if state[DFS_RUP_RUN] >= params[DF_RUPTURE_HOLD] and \
+                            x[i] > state[DFS_PEAK_X] + params[DF_RUPTURE_DEPTH]:
                         if out[i, DO_EVENT] == 0.0:
+                            state[DFS_RUPTURED] = 1.0
                             out[i, DO_EVENT] = EVENT_RUPTURE
                             out[i, DO_EV_TIME] = state[DFS_RUP_TIME]
                             out[i, DO_EV_POSITION] = state[DFS_RUP_POS]
                             out[i, DO_EV_FORCE] = state[DFS_PEAK_F]
                             nev += 1
-                        else:
-                            state[DFS_RUPTURED] = 0.0   # report on the next sample
-                            state[DFS_RUP_RUN] -= 1.0
                 else:
                     state[DFS_RUP_RUN] = 0.0
         out[i, DO_REFERENCE] = state[DFS_REF] if state[DFS_LEARNED] != 0.0 else NAN
