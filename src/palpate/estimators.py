@@ -253,7 +253,7 @@ class Estimator:
         n = x.size
         th = np.empty((n, self._p))
         tr = np.empty((n if want_trace else 1, _k.TRACE_COLS))
-        _k.update_block(self._state, self._prm, self._buf, x, v, f, th, tr, want_trace)
+        _k.update_block(self._state, self._prm, self._buf, x, v, f, th, tr, want_trace, self._row)
         return th, tr
 
     def update_many(self, x, v, f):
@@ -642,5 +642,6 @@ def run(method: str, x, v, f, **options) -> np.ndarray:
     s = initial_state(method, **options)
     x, v, f = _as_block(x, v, f)
     th = np.empty((x.size, s.p))
-    _k.update_block(s.state, s.prm, s.buf, x, v, f, th, np.empty((1, _k.TRACE_COLS)), False)
+    _k.update_block(s.state, s.prm, s.buf, x, v, f, th, np.empty((1, _k.TRACE_COLS)), False,
+                    np.zeros(_k.TRACE_COLS))
     return th

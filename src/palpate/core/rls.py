@@ -56,8 +56,10 @@ S_SWSINCE = 33  # sliding window: rows added since the last exact recomputation
 S_SWG = 34      # sliding window: Gram matrix [3x3] (34..42)
 S_SWB = 43      # sliding window: sum of psi*y (43..45)
 S_S2N = 46      # double stage: running stage-2 residual variance (log units)
+S_MON = 47      # 1 while a trace is recorded (monitors and trace row are only computed then)
 S_BACK = 48     # scratch: backup of state[:S_S2 + 1] for the non-finite guard (48..65)
-STATE_SIZE = 66
+S_SCR = 66      # scratch of the sliding-window solve (66..89)
+STATE_SIZE = 90
 
 # parameter layout
 M_METHOD = 0
@@ -88,12 +90,16 @@ PARAM_SIZE = 40
 T_K, T_LAM, T_N, T_FHAT, T_ERR, T_BETA, T_UPD, T_C428, T_C429, T_C433, T_C434 = range(11)
 TRACE_COLS = 11
 
+# _nrt=False: the kernels never allocate, and without the reference-counting runtime the calls
+# between these small functions cost nothing (with it, ~100 ns/sample of atomic increfs).
+_JIT = dict(cache=True, fastmath=False, _nrt=False)
+
 _PI = 3.14159265358979323846  # the listing's PI
 _TINY = 1e-300
 _LNK_MIN, _LNK_MAX = -30.0, 60.0
 
 
-@njit(cache=True, fastmath=False)
+@njit(**_JIT)
 def init_state(prm, state, buf):
     """Reset ``state`` (and ``buf``) to the start described by ``prm``."""
     state[:] = 0.0
@@ -106,7 +112,7 @@ def init_state(prm, state, buf):
     state[S_GAP] = 1e300  # "long gap" before the very first contact
 
 
-@njit(cache=True, fastmath=False)
+@njit(**_JIT)
 def reset_covariance(prm, state):
     """Restore P to its initial diagonal (theta is kept)."""
     for i in range(9):
@@ -115,7 +121,7 @@ def reset_covariance(prm, state):
         state[S_P + 4 * i] = prm[M_P0 + i]
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _lowpass(state, prm, ch, u):
     """One step of the observer-matched discrete low-pass on channel ``ch``; returns its output.
 
@@ -134,7 +140,7 @@ def _lowpass(state, prm, ch, u):
     return y
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _forgetting_now(state, prm):
     """Forgetting factor for the update of this sample (constant, 4.22, or 4.23 from last error)."""
     law = prm[M_FF]
@@ -147,14 +153,14 @@ def _forgetting_now(state, prm):
     return prm[M_BETA0]
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _forgetting_after(state, prm, ferr):
     """Error-dependent law (4.23): beta for the *next* sample from this sample's force error."""
     if prm[M_FF] == FF_ERROR:
         state[S_BETA] = 1.0 - prm[M_A1] * (0.5 + (math.atan(prm[M_A2] * (abs(ferr) - prm[M_A3]))) / _PI)
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _symmetrise_bound(state, prm):
     P = S_P
     for i in range(3):
@@ -170,7 +176,7 @@ def _symmetrise_bound(state, prm):
                 state[P + i] *= sc
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _rls(state, prm, p0, p1, p2, e, beta):
     """RLS with forgetting (4.24) in the symmetric form P <- (P - a a^T / den) / beta.
 
@@ -214,7 +220,7 @@ def _rls(state, prm, p0, p1, p2, e, beta):
     _symmetrise_bound(state, prm)
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _kalman(state, prm, p0, p1, p2, e):
     """Kalman filter for random-walk parameters: theta_k = theta_{k-1} + w, y = psi^T theta + v."""
     P = S_P
@@ -238,55 +244,57 @@ def _kalman(state, prm, p0, p1, p2, e):
     _symmetrise_bound(state, prm)
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _chol_solve(state, p):
     """theta = G^-1 b and P = G^-1 for the sliding window (Jacobi-scaled Cholesky, p <= 3).
 
     Returns False (state untouched) when G is not numerically positive definite.
     """
-    d = np.empty(3)
-    L = np.zeros((3, 3))
+    d = S_SCR          # scale factors (3)
+    L = S_SCR + 3      # Cholesky factor, row-major 3x3
+    inv = S_SCR + 12   # inverse of the scaled Gram, row-major 3x3
+    z = S_SCR + 21     # work vector (3)
+    for i in range(21):
+        state[S_SCR + 3 + i] = 0.0
     for i in range(p):
         gii = state[S_SWG + 4 * i]
         if not gii > 0.0:
             return False
-        d[i] = math.sqrt(gii)
+        state[d + i] = math.sqrt(gii)
     for i in range(p):
         for j in range(i + 1):
-            s = state[S_SWG + 3 * i + j] / (d[i] * d[j])
+            s = state[S_SWG + 3 * i + j] / (state[d + i] * state[d + j])
             for k in range(j):
-                s -= L[i, k] * L[j, k]
+                s -= state[L + 3 * i + k] * state[L + 3 * j + k]
             if i == j:
                 if not s > 1e-13:
                     return False
-                L[i, i] = math.sqrt(s)
+                state[L + 4 * i] = math.sqrt(s)
             else:
-                L[i, j] = s / L[j, j]
-    # inverse of the scaled Gram, column by column
-    inv = np.zeros((3, 3))
-    z = np.empty(3)
+                state[L + 3 * i + j] = s / state[L + 4 * j]
+    # inverse of the scaled Gram, column by column (forward then back substitution)
     for c in range(p):
         for i in range(p):
             s = 1.0 if i == c else 0.0
             for k in range(i):
-                s -= L[i, k] * z[k]
-            z[i] = s / L[i, i]
+                s -= state[L + 3 * i + k] * state[z + k]
+            state[z + i] = s / state[L + 4 * i]
         for i in range(p - 1, -1, -1):
-            s = z[i]
+            s = state[z + i]
             for k in range(i + 1, p):
-                s -= L[k, i] * inv[k, c]
-            inv[i, c] = s / L[i, i]
+                s -= state[L + 3 * k + i] * state[inv + 3 * k + c]
+            state[inv + 3 * i + c] = s / state[L + 4 * i]
     for i in range(p):
         acc = 0.0
         for j in range(p):
-            pij = inv[i, j] / (d[i] * d[j])
+            pij = state[inv + 3 * i + j] / (state[d + i] * state[d + j])
             state[S_P + 3 * i + j] = pij
             acc += pij * state[S_SWB + j]
         state[S_TH + i] = acc
     return True
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _sliding(state, prm, buf, p0, p1, p2, y):
     """Exact least squares on the last ``window`` updates (rank-1 add + downdate, recomputed
     from the ring buffer every ``window`` rows to stop round-off drift)."""
@@ -348,7 +356,7 @@ def _sliding(state, prm, buf, p0, p1, p2, y):
     _chol_solve(state, p)
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _clamp_theta(state, prm, method, model):
     """Keep exponent in [n_min, n_max] and ln k finite (log parameterisation)."""
     if method == GN or model == MODEL_LOG:
@@ -364,7 +372,7 @@ def _clamp_theta(state, prm, method, model):
             state[S_TH + 2] = prm[M_NMAX]
 
 
-@njit(cache=True, fastmath=False)
+@njit(**_JIT)
 def physical(state, prm):
     """(stiffness, damping, exponent) from the internal theta."""
     method = int(prm[M_METHOD])
@@ -383,7 +391,7 @@ def physical(state, prm):
     return th0, th1, 1.0
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _residual_var(state, e):
     n = state[S_NUPD] + 1.0
     state[S_NUPD] = n
@@ -391,7 +399,7 @@ def _residual_var(state, e):
     state[S_S2] += (e * e - state[S_S2]) * w
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _step_ds(state, prm, x, v, f, gate, row):
     """Double-stage HC estimator (4.27), operation for operation as Appendix A (KL_EST/N_EST)."""
     P = S_P
@@ -507,6 +515,8 @@ def _step_ds(state, prm, x, v, f, gate, row):
     if ok:
         nn = state[S_NUPD]
         state[S_S2N] += (err2 * err2 - state[S_S2N]) * (1.0 / nn if nn < 1e4 else 1e-4)
+    if state[S_MON] == 0.0:
+        return True
     # monitors: 4.28 proxy (stage-1 correction vs eps1/x^n), 4.29 via stage-2 error ~ dn*ln(x)
     xn = x ** en
     s1 = abs(eF_err / mu1) if mu1 != 0.0 else 0.0
@@ -517,7 +527,7 @@ def _step_ds(state, prm, x, v, f, gate, row):
     return True
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _step_gn(state, prm, x, v, f, gate, row):
     """Recursive Gauss-Newton (prediction-error) HC estimator on F = (k + lambda v) x^n.
 
@@ -573,6 +583,8 @@ def _step_gn(state, prm, x, v, f, gate, row):
     state[S_FHAT] = fh
     state[S_ERR] = ferr
     _residual_var(state, ew)
+    if state[S_MON] == 0.0:
+        return True
     kn = math.exp(state[S_TH])
     row[T_C433] = abs(state[S_TH + 1] * v)
     xn = kn * x ** state[S_TH + 2]
@@ -580,7 +592,7 @@ def _step_gn(state, prm, x, v, f, gate, row):
     return True
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _step_linear(state, prm, buf, x, v, f, gate, row, method):
     """KV (4.26), logarithmic HC (4.30-4.32), Kalman, NLMS and sliding window regressions."""
     model = int(prm[M_MODEL])
@@ -656,7 +668,7 @@ def _step_linear(state, prm, buf, x, v, f, gate, row, method):
     state[S_FHAT] = fh
     state[S_ERR] = ferr
     _residual_var(state, e)
-    if model != MODEL_KV:
+    if model != MODEL_KV and state[S_MON] != 0.0:
         k, lam, n = physical(state, prm)
         row[T_C433] = abs(lam * v / k) if k != 0.0 else 0.0
         kx = k * x ** n
@@ -664,7 +676,7 @@ def _step_linear(state, prm, buf, x, v, f, gate, row, method):
     return True
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**_JIT)
 def _step(state, prm, buf, x, v, f, row):
     """Process one sample (filters always run; parameters updated only where the gate passes)."""
     method = int(prm[M_METHOD])
@@ -673,10 +685,12 @@ def _step(state, prm, buf, x, v, f, row):
         reset_covariance(prm, state)  # covariance reset at contact onset
     for i in range(S_S2 + 1):
         state[S_BACK + i] = state[i]
-    row[T_C428] = 0.0
-    row[T_C429] = 0.0
-    row[T_C433] = 0.0
-    row[T_C434] = 0.0
+    mon = state[S_MON] != 0.0
+    if mon:
+        row[T_C428] = 0.0
+        row[T_C429] = 0.0
+        row[T_C433] = 0.0
+        row[T_C434] = 0.0
     if method == DS:
         upd = _step_ds(state, prm, x, v, f, gate, row)
     elif method == GN:
@@ -693,6 +707,11 @@ def _step(state, prm, buf, x, v, f, row):
                 state[i] = state[S_BACK + i]
             state[S_NREJ] += 1.0
             upd = False
+            if mon:
+                row[T_C428] = 0.0
+                row[T_C429] = 0.0
+                row[T_C433] = 0.0
+                row[T_C434] = 0.0
     if upd:
         state[S_GAP] = 0.0
         state[S_STARTED] = 1.0
@@ -700,29 +719,32 @@ def _step(state, prm, buf, x, v, f, row):
         state[S_GAP] += 1.0
     if state[S_STARTED] != 0.0:
         state[S_T] += prm[M_T]
-    k, lam, n = physical(state, prm)
-    row[T_K] = k
-    row[T_LAM] = lam
-    row[T_N] = n
-    row[T_FHAT] = state[S_FHAT]
-    row[T_ERR] = state[S_ERR]
-    row[T_BETA] = state[S_BETA]
-    row[T_UPD] = 1.0 if upd else 0.0
+    if mon:
+        k, lam, n = physical(state, prm)
+        row[T_K] = k
+        row[T_LAM] = lam
+        row[T_N] = n
+        row[T_FHAT] = state[S_FHAT]
+        row[T_ERR] = state[S_ERR]
+        row[T_BETA] = state[S_BETA]
+        row[T_UPD] = 1.0 if upd else 0.0
     return upd
 
 
-@njit(cache=True, fastmath=False)
+@njit(**_JIT)
 def update_one(state, prm, buf, x, v, f, row):
     """One sample; returns True when the parameters were updated."""
+    state[S_MON] = 0.0
     return _step(state, prm, buf, x, v, f, row)
 
 
-@njit(cache=True, fastmath=False)
-def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace):
+@njit(**_JIT)
+def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row):
     """A block of samples: theta after each sample into ``theta_out`` (N, p) and, when
-    ``want_trace``, the per-sample trace row (columns ``T_*``) into ``trace_out`` (N, 11)."""
+    ``want_trace``, the per-sample trace row (columns ``T_*``) into ``trace_out`` (N, 11);
+    ``row`` is a scratch vector of length 11."""
     p = theta_out.shape[1]
-    row = np.zeros(TRACE_COLS)
+    state[S_MON] = 1.0 if want_trace else 0.0
     for i in range(x.shape[0]):
         _step(state, prm, buf, x[i], v[i], f[i], row)
         for j in range(p):
@@ -730,3 +752,4 @@ def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace):
         if want_trace:
             for j in range(TRACE_COLS):
                 trace_out[i, j] = row[j]
+    state[S_MON] = 0.0

@@ -13,6 +13,7 @@ alternative operator profiles) are only evaluated when switched on, so they cann
 listing's arithmetic.
 """
 import math
+import types
 
 from numba import njit
 
@@ -65,8 +66,7 @@ def _quantize(x, q):
     return math.floor(x / q + 0.5) * q
 
 
-@njit(cache=True, fastmath=False)
-def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contact):
+def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contact):
     """Advance the closed loop by ``n`` steps starting at global step ``i0``.
 
     Parameters
@@ -109,7 +109,7 @@ def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contac
     Ka = p[L.P_ACCELERATION_GAIN]
     Gobs = p[L.P_DOB_CUTOFF]
     Greac = p[L.P_RFOB_CUTOFF]
-    PD = p[L.P_PSEUDO_DERIVATIVE] != 0.0
+    PD = SW_PD
     Gpd = p[L.P_DERIVATIVE_CUTOFF]
     t_id = p[L.P_IDENTIFICATION_TIME]
     id_average = p[L.P_IDENTIFICATION_MODE] != 0.0
@@ -122,17 +122,17 @@ def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contac
     approach = p[L.P_APPROACH_FORCE_RATIO]
     dither_amp = p[L.P_DITHER_AMPLITUDE]
     fd = p[L.P_DITHER_FREQUENCY]
-    env_model = int(p[L.P_ENVIRONMENT_MODEL])
+    env_model = SW_ENVIRONMENT
     X_ENV = p[L.P_ENVIRONMENT_POSITION]
     Ke = p[L.P_STIFFNESS]
     De = p[L.P_DAMPING]
     NEXP = p[L.P_EXPONENT]
-    update = p[L.P_FORGETTING_UPDATE] != 0.0
+    update = SW_UPDATE
     alpha1 = p[L.P_ALPHA1]
     alpha2 = p[L.P_ALPHA2]
     alpha3 = p[L.P_ALPHA3]
-    kl_est = int(p[L.P_STAGE1])
-    n_est = int(p[L.P_STAGE2])
+    kl_est = SW_STAGE1
+    n_est = SW_STAGE2
     detected_ref = p[L.P_PENETRATION_REFERENCE] != 0.0
     f_th = p[L.P_FORCE_THRESHOLD]
     t_arm = p[L.P_ARM_TIME]
@@ -154,6 +154,9 @@ def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contac
     cm_active = p[L.P_COUNTERMEASURE_ACTIVE] != 0.0
     COUNT = int(p[L.P_LOG_EVERY])
     do_trace = trace.shape[0] > 0
+    if not SW_EXTRAS:  # compile-time: the listing's configuration, no option can be on
+        quantized = noisy = nonideal = slave_dither = external = detected_ref = False
+        cm_active = do_trace = False
 
     # --- state ---------------------------------------------------------------------------
     ddx_com_res = s[L.S_DDX_COM_RES]
@@ -527,3 +530,53 @@ def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contac
     s[L.S_COUNTER] = counter
     s[L.S_FM_HELD] = Fm_held
     return row
+
+
+# --- compile-time specialisation ------------------------------------------------------------
+#: Switches frozen into each compiled kernel, as (global name, parameter slot).
+SWITCHES = (("SW_ENVIRONMENT", L.P_ENVIRONMENT_MODEL), ("SW_STAGE1", L.P_STAGE1),
+            ("SW_STAGE2", L.P_STAGE2), ("SW_UPDATE", L.P_FORGETTING_UPDATE),
+            ("SW_PD", L.P_PSEUDO_DERIVATIVE))
+_KERNELS = {}
+
+
+#: Parameter slots of the options beyond the listing; all zero means SW_EXTRAS can be off.
+EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
+               L.P_SLAVE_DITHER_AMPLITUDE, L.P_EXTERNAL_CONTACT, L.P_PENETRATION_REFERENCE,
+               L.P_COUNTERMEASURE)
+
+
+def switches_of(p, tracing=False):
+    """Compile-time switches of a parameter array: (model, stage1, stage2, update, PD, extras)."""
+    extras = tracing or any(p[slot] != 0.0 for slot in EXTRA_SLOTS)
+    return tuple(int(p[slot]) for _, slot in SWITCHES) + (int(extras),)
+
+
+def kernel_for(switches):
+    """The closed-loop kernel compiled for one combination of the listing's switches.
+
+    Like the listing's ``#if`` blocks, the environment model, the estimator stages, the
+    forgetting update, the pseudo-derivative and the "options beyond the listing" flag are
+    compile-time constants: each combination is its own numba function (own cache file), so
+    the loop carries no dead branches.  Returns a dispatcher with the signature of
+    :func:`_run_block_template`.
+    """
+    kern = _KERNELS.get(switches)
+    if kern is None:
+        env, st1, st2, upd, pd, extras = switches
+        g = dict(_run_block_template.__globals__)
+        g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_UPDATE=bool(upd),
+                 SW_PD=bool(pd), SW_EXTRAS=bool(extras))
+        fn = types.FunctionType(_run_block_template.__code__, g, "run_block")
+        name = f"run_block_e{env}_k{st1}_n{st2}_u{upd}_p{pd}_x{extras}"
+        fn.__qualname__ = fn.__name__ = name
+        fn.__doc__ = _run_block_template.__doc__
+        fn.__module__ = __name__
+        kern = _KERNELS[switches] = njit(cache=True, fastmath=False)(fn)
+    return kern
+
+
+def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contact):
+    """Dispatch to the specialised kernel for ``p`` (see :func:`_run_block_template`)."""
+    return kernel_for(switches_of(p, trace.shape[0] > 0))(p, s, i0, n, log, row0, noise, table_t, table_f,
+                                               trace, ext_contact)
