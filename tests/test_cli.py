@@ -77,3 +77,12 @@ def test_module_entry_point_and_scenarios():
     lines = res.stdout.strip().splitlines()
     assert any(line.startswith("appendix-a") for line in lines)
     assert all(len(line.split(None, 1)) == 2 for line in lines)
+
+
+def test_figures_are_written(tmp_path):
+    figs = tmp_path / "figs"
+    assert main(["simulate", "kv-7.4.1", "--set", "simulation.steps=20000", "--figures",
+                 str(figs)]) == 0
+    written = sorted(p.name for p in figs.iterdir())
+    assert written == ["estimates.png", "forces.png", "positions.png"]
+    assert all((figs / n).stat().st_size > 10_000 for n in written)

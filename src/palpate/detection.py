@@ -413,7 +413,9 @@ class DeformationDetector:
     Rupture: ``{"type": "rupture", "time", "position", "force"}`` when, while in contact, the
     force falls below ``(1 - rupture_fraction)`` x its peak (peak >= ``rupture_min_force``)
     while the slave is more than ``rupture_depth`` beyond the position of the peak, for
-    ``rupture_hold_time``; ``force`` is the peak force before the collapse.
+    ``rupture_hold_time``; ``force`` is the peak force before the collapse.  Rupture detection
+    is armed once the elastic reference has been learned in the current contact, so the
+    decaying impact shock of a damped contact is not mistaken for a collapse.
 
     Parameters
     ----------

@@ -66,7 +66,10 @@ Output layout shared by the contact detectors: ``out`` is float64[n, C_NCOLS]
      of the collapse, s), DO_EV_POSITION (m), DO_EV_BEFORE, DO_EV_AFTER (N/m), DO_EV_REDUCTION
      (1 - after/before), DO_EV_FORCE (rupture: peak force before collapse, N); NaN elsewhere.
    deformation_detector_process(params, state, ring, t, x, f, k, valid, out) -> int events
-   After a reported plastic-deformation event the reference is re-learned.
+   After a reported plastic-deformation event the reference is re-learned.  Rupture detection
+   is armed once a reference has been learned in the current contact (so the impact shock
+   force of a KV contact, which decays while the penetration grows, is not a rupture); the
+   force peak is tracked from then on.
 """
 from __future__ import annotations
 
@@ -197,7 +200,8 @@ DFS_PREV_VALID = 20
 DFS_EV_TIME = 21
 DFS_EV_POS = 22
 DFS_EV_BEFORE = 23
-DF_NSTATE = 24
+DFS_ARMED = 24          # rupture detection armed (reference learned in this contact)
+DF_NSTATE = 25
 
 DO_REFERENCE = 0
 DO_FLAG = 1
@@ -611,6 +615,7 @@ def deformation_detector_process(params, state, ring, t, x, f, k, valid, out):
                 state[DFS_RUP_RUN] = 0.0
                 state[DFS_PEAK_F] = 0.0
                 state[DFS_RUPTURED] = 0.0
+                state[DFS_ARMED] = 0.0
                 if params[DF_RELEARN] != 0.0 and state[DFS_PENDING] == 0.0:
                     state[DFS_LEARNED] = 0.0
                     state[DFS_REF] = NAN
@@ -650,6 +655,7 @@ def deformation_detector_process(params, state, ring, t, x, f, k, valid, out):
                     if state[DFS_LEARNED] == 0.0:
                         state[DFS_REF] = mean
                         state[DFS_LEARNED] = 1.0
+                        state[DFS_ARMED] = 1.0
                     elif abs(mean - state[DFS_REF]) <= tol * state[DFS_REF]:
                         state[DFS_REF] = 0.5 * (state[DFS_REF] + mean)
             # ---- drop detection
@@ -700,7 +706,7 @@ def deformation_detector_process(params, state, ring, t, x, f, k, valid, out):
                     state[DFS_RUN] = 0.0
             # ---- rupture: force collapses while the position keeps growing
             fi = f[i]
-            if state[DFS_RUPTURED] == 0.0:
+            if state[DFS_RUPTURED] == 0.0 and state[DFS_ARMED] != 0.0:
                 if fi > state[DFS_PEAK_F]:
                     state[DFS_PEAK_F] = fi
                     state[DFS_PEAK_X] = x[i]

@@ -94,6 +94,8 @@ TRACE_COLS = 11
 # between these small functions cost nothing (with it, ~100 ns/sample of atomic increfs).
 _JIT = dict(cache=True, fastmath=False, _nrt=False)
 
+_JITI = dict(_JIT, inline="always")  # small per-sample helpers: inlined at the numba-IR level
+
 _PI = 3.14159265358979323846  # the listing's PI
 _TINY = 1e-300
 _LNK_MIN, _LNK_MAX = -30.0, 60.0
@@ -121,7 +123,7 @@ def reset_covariance(prm, state):
         state[S_P + 4 * i] = prm[M_P0 + i]
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _lowpass(state, prm, ch, u):
     """One step of the observer-matched discrete low-pass on channel ``ch``; returns its output.
 
@@ -140,7 +142,7 @@ def _lowpass(state, prm, ch, u):
     return y
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _forgetting_now(state, prm):
     """Forgetting factor for the update of this sample (constant, 4.22, or 4.23 from last error)."""
     law = prm[M_FF]
@@ -153,14 +155,14 @@ def _forgetting_now(state, prm):
     return prm[M_BETA0]
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _forgetting_after(state, prm, ferr):
     """Error-dependent law (4.23): beta for the *next* sample from this sample's force error."""
     if prm[M_FF] == FF_ERROR:
         state[S_BETA] = 1.0 - prm[M_A1] * (0.5 + (math.atan(prm[M_A2] * (abs(ferr) - prm[M_A3]))) / _PI)
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _symmetrise_bound(state, prm):
     P = S_P
     for i in range(3):
@@ -176,7 +178,7 @@ def _symmetrise_bound(state, prm):
                 state[P + i] *= sc
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _rls(state, prm, p0, p1, p2, e, beta):
     """RLS with forgetting (4.24) in the symmetric form P <- (P - a a^T / den) / beta.
 
@@ -220,7 +222,7 @@ def _rls(state, prm, p0, p1, p2, e, beta):
     _symmetrise_bound(state, prm)
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _kalman(state, prm, p0, p1, p2, e):
     """Kalman filter for random-walk parameters: theta_k = theta_{k-1} + w, y = psi^T theta + v."""
     P = S_P
@@ -356,7 +358,7 @@ def _sliding(state, prm, buf, p0, p1, p2, y):
     _chol_solve(state, p)
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _clamp_theta(state, prm, method, model):
     """Keep exponent in [n_min, n_max] and ln k finite (log parameterisation)."""
     if method == GN or model == MODEL_LOG:
@@ -391,7 +393,7 @@ def physical(state, prm):
     return th0, th1, 1.0
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _residual_var(state, e):
     n = state[S_NUPD] + 1.0
     state[S_NUPD] = n
@@ -643,7 +645,11 @@ def _step_linear(state, prm, buf, x, v, f, gate, row, method):
     yh = th0 * p0 + th1 * p1 + th2 * p2
     e = y - yh
     if model == MODEL_LOG:
-        fh = math.exp(yh) if yh < 700.0 else math.exp(700.0)
+        # the force prediction is only needed by the error law (4.23) and by the trace
+        if prm[M_FF] == FF_ERROR or state[S_MON] != 0.0:
+            fh = math.exp(yh) if yh < 700.0 else math.exp(700.0)
+        else:
+            fh = f
     else:
         fh = yh
     if method == SW:
