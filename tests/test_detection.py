@@ -219,3 +219,43 @@ def test_rupture_event():
     xu = X_ENV + 0.005 * np.sin(np.pi * t)
     det2.process(t, xu, 1000 * (xu - X_ENV), np.full(t.size, 1000.0), np.ones(t.size))
     assert det2.events == []
+
+
+def _kv_rls(d, dd, f, beta=0.98):
+    """Minimal 2-parameter KV RLS with constant forgetting (test helper, scalar maths)."""
+    k, D = 1000.0, 10.0
+    p11, p12, p22 = 1e3, 0.0, 1e3
+    out = np.full(d.size, np.nan)
+    for i in range(d.size):
+        if d[i] <= 0:
+            continue
+        a, b = d[i], dd[i]
+        pa, pb = p11 * a + p12 * b, p12 * a + p22 * b
+        den = beta + a * pa + b * pb
+        g1, g2 = pa / den, pb / den
+        e = f[i] - (k * a + D * b)
+        k += g1 * e
+        D += g2 * e
+        p11, p12, p22 = (p11 - g1 * pa) / beta, (p12 - g1 * pb) / beta, (p22 - g2 * pb) / beta
+        out[i] = k
+    return out
+
+
+def test_clay_like_press_end_to_end():
+    """Monotonic press through the yield point of an elasto-plastic environment (ch. 6)."""
+    from palpate.models import ElastoPlastic
+    t = np.arange(0, 2.2, DT)
+    ep = ElastoPlastic(stiffness=11200.0, damping=20.0, yield_depth=2e-3, hardening=380.0)
+    v = 2e-3
+    d = np.where(t > 0.5, (t - 0.5) * v, -1e-3)
+    dd = np.where(t > 0.5, v, 0.0)
+    f = ep.force(d, dd) + 0.02 * np.random.default_rng(0).standard_normal(t.size)
+    k = _kv_rls(d, dd, f)
+    det = DeformationDetector()
+    det.process(t, X_ENV + d, f, k, (d > 0).astype(float))
+    t_yield = 0.5 + 2e-3 / v
+    assert [e["type"] for e in det.events] == ["plastic-deformation"]
+    e = det.events[0]
+    assert e["stiffness_before"] == pytest.approx(11200.0, rel=0.02)
+    assert e["reduction"] >= 0.90                         # Table 6.1: 96.6%
+    assert 0 <= e["time"] - t_yield <= 0.1 and e["reported_time"] - t_yield <= 0.1
