@@ -682,7 +682,7 @@ def _step_linear(state, prm, buf, x, v, f, gate, row, method):
     return True
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _step(state, prm, buf, x, v, f, row):
     """Process one sample (filters always run; parameters updated only where the gate passes)."""
     method = int(prm[M_METHOD])
@@ -704,11 +704,10 @@ def _step(state, prm, buf, x, v, f, row):
     else:
         upd = _step_linear(state, prm, buf, x, v, f, gate, row, method)
     if upd:
-        finite = True
+        acc = 0.0
         for i in range(S_S2 + 1):
-            if not math.isfinite(state[i]):
-                finite = False
-        if not finite:  # reject the candidate update
+            acc += state[i] * 0.0  # NaN if any entry is NaN or infinite
+        if acc != 0.0 or acc != acc:  # reject the candidate update
             for i in range(S_S2 + 1):
                 state[i] = state[S_BACK + i]
             state[S_NREJ] += 1.0
