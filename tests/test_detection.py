@@ -73,11 +73,20 @@ def dither_run(seed, contact_time=None, T=2.0, K=1000.0, v=0.01, attenuated=0.03
     return t, x, a, f
 
 
+FORCE_LAWS = {
+    "kv-spring": lambda d: 1000.0 * d,                              # weak: 0.1 N after 10 ms
+    "kv-damped": lambda d: 1000.0 * d + 100.0 * 0.01 * (d > 0),     # step D v at contact
+    "hc": lambda d: 1e5 * d ** 1.2,                                 # Appendix A defaults
+}
+
+
+@pytest.mark.parametrize("law", sorted(FORCE_LAWS))
 @pytest.mark.parametrize("seed,tc", [(1, 1.2345), (2, 1.3012), (3, 1.1777)])
-def test_dither_detects_onset_and_position(seed, tc):
+def test_dither_detects_onset_and_position(seed, tc, law):
     # acceleration noise 0.02 m/s^2 (10 kHz): its Goertzel floor (~0.01 raw) leaves the 97%
     # attenuation measurable as >= 95%; the false-contact test below uses 0.05
-    t, x, a, f = dither_run(seed, tc, noise=0.02)
+    t, x, a, f = dither_run(seed, tc, noise=0.02, K=0.0)
+    f = f + FORCE_LAWS[law](np.maximum(x - X_ENV, 0.0))
     det = DitherContactDetector()                                 # dither-5.2.2 defaults
     rng = np.random.default_rng(seed)
     flags = []

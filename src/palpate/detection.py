@@ -233,7 +233,7 @@ class DitherContactDetector(_ContactBase):
     ``contact_fraction`` x free level; release: ``release_windows`` consecutive windows above
     ``release_fraction`` x free level (hysteresis).  The onset is back-dated to the first
     attenuated window and, with ``refine=True``, refined by a least-squares hinge change point
-    ``f = c + b ((t - tau)+)^refine_exponent`` on the force over that window and
+    ``f = c [+ s H(t - tau)] + b ((t - tau)+)^n`` on the force over that window and
     ``search_back`` windows before it; the event position is the slave position at the onset.
 
     Magnitudes: ``magnitude`` is the raw ``|X|`` (the thesis' Table 5.2 convention: a
@@ -260,7 +260,12 @@ class DitherContactDetector(_ContactBase):
     phase_threshold : float, default 0      rad (0: phase cue off)
     refine : bool, default True
     search_back : int, default 1
-    refine_exponent : float, default 1.0
+    refine_exponent : float, default 0.0  exponent n of the post-contact force ramp; 0 searches
+                                          n in {1, 1.1, ..., 2} (use 1 for KV, the HC
+                                          exponent if known)
+    refine_step : bool, default True      also consider a force step at the onset (KV damping
+                                          force D v), accepted only when it beats the pure
+                                          ramp fit clearly (5-sigma residual test)
     """
 
     method = "dither"
@@ -269,7 +274,7 @@ class DitherContactDetector(_ContactBase):
                  dither_amplitude=0.1, window=20, start_time=0.5, skip_windows=1,
                  learn_windows=3, contact_fraction=0.3, contact_windows=2,
                  release_fraction=0.6, release_windows=2, phase_threshold=0.0, refine=True,
-                 search_back=1, refine_exponent=1.0):
+                 search_back=1, refine_exponent=0.0, refine_step=True):
         from .core import detection as K
         self.loop_rate = _num("loop_rate", loop_rate, lo=0, lo_open=True)
         self.analysis_rate = _num("analysis_rate", analysis_rate, lo=0, lo_open=True,
@@ -295,13 +300,15 @@ class DitherContactDetector(_ContactBase):
         self.phase_threshold = _num("phase_threshold", phase_threshold, lo=0, hi=np.pi)
         self.refine = bool(refine)
         self.search_back = _num("search_back", search_back, lo=0, integer=True)
-        self.refine_exponent = _num("refine_exponent", refine_exponent, lo=0, lo_open=True)
+        self.refine_exponent = _num("refine_exponent", refine_exponent, lo=0)
+        self.refine_step = bool(refine_step)
         self.params = K.dither_params(self.loop_rate, self.analysis_rate, self.dither_frequency,
                                       self.window, self.start_time, self.skip_windows,
                                       self.learn_windows, self.contact_fraction,
                                       self.contact_windows, self.release_fraction,
                                       self.release_windows, self.phase_threshold, self.refine,
-                                      self.search_back, self.refine_exponent)
+                                      self.search_back, self.refine_exponent,
+                                      self.refine_step)
         super().__init__()
 
     def reset(self):

@@ -34,18 +34,20 @@ Output layout shared by the contact detectors: ``out`` is float64[n, C_NCOLS]
      threshold and |X| < release_fraction |X|_free also counts as attenuated; 0 off),
      DP_REFINE (0: onset = start of the first attenuated window; 1: change point on the force
      ring), DP_SEARCH_BACK (windows before the first attenuated one searched for the change
-     point), DP_REFINE_EXPONENT (n of the post-contact force model, below)
+     point), DP_REFINE_EXPONENT (n of the post-contact force model, below; <= 0: searched),
+     DP_REFINE_STEP (1: allow a step at the onset in that model)
    state[DP_NSTATE]: see DS_* constants (free level DS_MAG_FREE, DS_PHASE_FREE, DS_LEARNED,
      contact DS_CONTACT, last contact DS_EVENT_TIME / DS_EVENT_POSITION / DS_EVENT_COARSE_TIME,
      mean in-contact magnitude DS_CMAG_SUM / DS_CMAG_N, DS_N_CONTACTS)
    ring[L, RING_NCOLS] (RING_TIME, RING_POSITION, RING_FORCE): last L loop samples,
      L = (DP_CONTACT_WINDOWS + DP_SEARCH_BACK + 2) * N * D (see dither_ring_length)
    dither_detector_process(params, state, ring, t, x, a, f, out) -> int events
-   Change point: over the ring from the search start to now, for each candidate onset tau in
-   [start of window (first - SEARCH_BACK), end of the first attenuated window] the kernel fits
-   f = c + b ((t - tau)+)^n by least squares and keeps the tau of least residual with b > 0
-   (a two-segment "hinge" model; n = 1 for KV-like ramps, the HC exponent for HC); without a
-   valid fit it falls back to the window back-dating.
+   Change point (:func:`hinge_change_point`): over the ring from the search start to now, for
+   each candidate onset tau in [start of window (first - SEARCH_BACK), end of the first
+   attenuated window] the kernel fits f = c [+ s H(t - tau)] + b ((t - tau)+)^n by least
+   squares and keeps the tau of least residual with b > 0 (s >= 0) (two-segment "hinge" model;
+   DP_REFINE_EXPONENT > 0 fixes n, <= 0 searches n in {1, 1.1, ..., 2}); without a valid fit it
+   falls back to the window back-dating.
 
 3. Deformation + rupture detector (ch. 6) on the stiffness estimate stream k_hat.
    params[DF_NPARAMS]: DF_SETTLE (samples of the settle window), DF_TOLERANCE (stable when the
@@ -122,7 +124,8 @@ DP_PHASE_THRESHOLD = 10
 DP_REFINE = 11
 DP_SEARCH_BACK = 12
 DP_REFINE_EXPONENT = 13
-DP_NPARAMS = 14
+DP_REFINE_STEP = 14
+DP_NPARAMS = 15
 
 DS_STARTED = 0
 DS_SAMPLE = 1          # loop samples processed since the analysis start
@@ -238,7 +241,7 @@ def threshold_init():
 def dither_params(loop_rate=1e4, analysis_rate=200.0, dither_frequency=10.0, window=20,
                   start_time=0.5, skip_windows=1, learn_windows=3, contact_fraction=0.3,
                   contact_windows=2, release_fraction=0.6, release_windows=2,
-                  phase_threshold=0.0, refine=True, search_back=1, refine_exponent=1.0):
+                  phase_threshold=0.0, refine=True, search_back=1, refine_exponent=0.0, refine_step=True):
     p = np.zeros(DP_NPARAMS)
     D = int(round(loop_rate / analysis_rate))
     p[DP_DECIMATION] = D
@@ -255,6 +258,7 @@ def dither_params(loop_rate=1e4, analysis_rate=200.0, dither_frequency=10.0, win
     p[DP_REFINE] = 1.0 if refine else 0.0
     p[DP_SEARCH_BACK] = search_back
     p[DP_REFINE_EXPONENT] = refine_exponent
+    p[DP_REFINE_STEP] = 1.0 if refine_step else 0.0
     return p
 
 
@@ -361,46 +365,127 @@ def _ring_index(s, L):
 
 
 @nb.njit(cache=True, fastmath=False)
-def hinge_change_point(f, lo, hi, n):
-    """Least-squares onset of ``f[j] = c + b ((j - tau)+)^n`` with tau in [lo, hi], b > 0.
-
-    ``f`` is the force series (float64[:]); returns the best tau index, or -1 when no candidate
-    gives a rising post-onset segment.
-    """
+def _hinge_sse(f, j, table, cumt, cumt2, suff, sf, sff, step):
+    """Least-squares residual at onset ``j`` of ``c + b g(i - j)`` (``step`` False) or
+    ``c + s H(i >= j) + b g(i - j)`` (``step`` True); inf unless ``b > 0`` (and ``s >= 0``)."""
     L = f.shape[0]
-    if L < 3 or hi < lo:
-        return -1
+    cnt = L - j
+    sg = cumt[cnt]
+    sgg = cumt2[cnt]
+    sh = float(cnt)
+    sfh = suff[j]
+    sfg = 0.0
+    for i in range(j, L):
+        sfg += f[i] * table[i - j]
+    # 3-parameter normal equations [[L, sh, sg], [sh, sh, sg], [sg, sg, sgg]]
+    a11 = float(L)
+    a12 = sh
+    a13 = sg
+    a22 = sh
+    a23 = sg
+    a33 = sgg
+    det = (a11 * (a22 * a33 - a23 * a23) - a12 * (a12 * a33 - a23 * a13)
+           + a13 * (a12 * a23 - a22 * a13))
+    if not step:
+        det2 = a11 * a33 - a13 * a13
+        if det2 > 0.0:
+            c = (a33 * sf - a13 * sfg) / det2
+            b = (a11 * sfg - a13 * sf) / det2
+            if b > 0.0:
+                return sff - c * sf - b * sfg
+        return np.inf
+    if det > 1e-12 * a11 * a22 * a33:
+        c = (sf * (a22 * a33 - a23 * a23) - a12 * (sfh * a33 - a23 * sfg)
+             + a13 * (sfh * a23 - a22 * sfg)) / det
+        st = (a11 * (sfh * a33 - a23 * sfg) - sf * (a12 * a33 - a23 * a13)
+              + a13 * (a12 * sfg - sfh * a13)) / det
+        b = (a11 * (a22 * sfg - sfh * a23) - a12 * (a12 * sfg - sfh * a13)
+             + sf * (a12 * a23 - a22 * a13)) / det
+        if b > 0.0 and st >= 0.0:
+            return sff - c * sf - st * sfh - b * sfg
+    return np.inf
+
+
+@nb.njit(cache=True, fastmath=False)
+def _hinge_search(f, lo, hi, n, step, out2):
+    L = f.shape[0]
     table = np.empty(L)
+    cumt = np.zeros(L + 1)
+    cumt2 = np.zeros(L + 1)
     for m in range(L):
-        table[m] = (m / L) ** n if n != 1.0 else m / L
-    sf = 0.0
+        g = m / L
+        if n != 1.0:
+            g = g ** n
+        table[m] = g
+        cumt[m + 1] = cumt[m] + g
+        cumt2[m + 1] = cumt2[m] + g * g
+    suff = np.zeros(L + 1)
+    for i in range(L - 1, -1, -1):
+        suff[i] = suff[i + 1] + f[i]
+    sf = suff[0]
     sff = 0.0
     for i in range(L):
-        sf += f[i]
         sff += f[i] * f[i]
+    stride = max(1, (hi - lo) // 200)
     best = np.inf
-    best_j = -1
-    for j in range(lo, hi + 1):
-        sg = 0.0
-        sgg = 0.0
-        sfg = 0.0
-        for i in range(j, L):
-            g = table[i - j]
-            sg += g
-            sgg += g * g
-            sfg += f[i] * g
-        det = L * sgg - sg * sg
-        if det <= 0.0:
-            continue
-        c = (sgg * sf - sg * sfg) / det
-        b = (L * sfg - sg * sf) / det
-        if b <= 0.0:
-            continue
-        sse = sff - c * sf - b * sfg
-        if sse < best:
-            best = sse
-            best_j = j
-    return best_j
+    bj = -1
+    for j in range(lo, hi + 1, stride):
+        e = _hinge_sse(f, j, table, cumt, cumt2, suff, sf, sff, step)
+        if e < best:
+            best = e
+            bj = j
+    if bj >= 0 and stride > 1:
+        a = max(lo, bj - stride)
+        b = min(hi, bj + stride)
+        for j in range(a, b + 1):
+            e = _hinge_sse(f, j, table, cumt, cumt2, suff, sf, sff, step)
+            if e < best:
+                best = e
+                bj = j
+    out2[0] = best
+    out2[1] = bj
+
+
+@nb.njit(cache=True, fastmath=False)
+def hinge_change_point(f, lo, hi, n, step=False):
+    """Least-squares contact onset in a force series (two-segment "hinge" change point).
+
+    Fits ``f[i] = c + s H(i - tau) + b ((i - tau)+ / L)^n`` (constant before the onset tau;
+    with ``step``, a step ``s >= 0`` for the KV damping force ``D v`` at impact; rising
+    power-law ramp ``b > 0`` after it).  With ``step`` the best step model replaces the best
+    ramp-only model only when it lowers the residual by more than 25 residual variances. for every candidate ``tau`` in ``[lo, hi]`` (coarse grid of about
+    200 candidates, then full resolution around the best) and returns the tau of least
+    residual, or -1 if no candidate gives a rising force.  ``n > 0`` fixes the exponent; ``n <= 0``
+    also searches n in {1, 1.1, ..., 2} (KV ramp ... HC-like curvature).
+    """
+    L = f.shape[0]
+    if L < 4 or hi < lo or lo < 0:
+        return -1
+    if hi > L - 2:
+        hi = L - 2
+    res = np.empty(2)
+    best = np.inf
+    bj = -1
+    nq = 1 if n > 0.0 else 11
+    for q in range(nq):
+        nn = n if n > 0.0 else 1.0 + 0.1 * q
+        _hinge_search(f, lo, hi, nn, False, res)
+        if res[0] < best:
+            best = res[0]
+            bj = int(res[1])
+    if step and best < np.inf:
+        best3 = np.inf
+        bj3 = -1
+        for q in range(nq):
+            nn = n if n > 0.0 else 1.0 + 0.1 * q
+            _hinge_search(f, lo, hi, nn, True, res)
+            if res[0] < best3:
+                best3 = res[0]
+                bj3 = int(res[1])
+        # the step model wins only by a clear margin: 25 residual variances (a 5-sigma test)
+        if bj3 >= 0 and best - best3 > 25.0 * best / L:
+            bj = bj3
+    return bj
 
 
 @nb.njit(cache=True, fastmath=False)
@@ -472,7 +557,8 @@ def _dither_window(params, state, ring, t_now, x_now):
                     seg = np.empty(m)
                     for q in range(m):
                         seg[q] = ring[_ring_index(lo + q, L), RING_FORCE]
-                    j = hinge_change_point(seg, 0, int(hi - lo), params[DP_REFINE_EXPONENT])
+                    j = hinge_change_point(seg, 0, int(hi - lo), params[DP_REFINE_EXPONENT],
+                                           params[DP_REFINE_STEP] != 0.0)
                     if j >= 0:
                         onset = lo + j
                 rc = _ring_index(coarse, L)
