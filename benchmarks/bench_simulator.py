@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from palpate.core import layout as L
+from palpate.core.elastoplastic import EP_NPARAMS, EP_NSTATE
 from palpate.core.simulator import run_block
 from palpate.reference import compile_reference, find_reference_source
 from palpate.scenario import load_scenario
@@ -36,7 +37,7 @@ def time_palpate(steps: int, count: int) -> float:
     p, s = kernel_parameters(sc), initial_state(sc)
     log = np.empty(((steps - 1) // count + 1, L.N_LOG))
     args = (np.empty((0, 3)), np.zeros(1), np.zeros(1), np.empty((0, L.N_TRACE)),
-            np.empty((0, 2)))
+            np.zeros(EP_NPARAMS), np.zeros(EP_NSTATE))
     t0 = time.perf_counter()
     run_block(p, s, 0, steps, log, 0, *args)
     return time.perf_counter() - t0

@@ -4,6 +4,7 @@ import pytest
 
 from palpate import load_scenario, simulate
 from palpate.core import layout as L
+from palpate.core.elastoplastic import EP_NPARAMS, EP_NSTATE
 from palpate.core.simulator import run_block
 from palpate.simulation import initial_state, kernel_parameters
 
@@ -27,7 +28,7 @@ def _differential_decay(dob_cutoff, **plant):
     n = 2000
     log = np.empty((n, L.N_LOG))
     run_block(p, s, 0, n, log, 0, np.empty((0, 3)), np.zeros(1), np.zeros(1),
-              np.empty((0, L.N_TRACE)), np.empty((0, 2)))
+              np.empty((0, L.N_TRACE)), np.zeros(EP_NPARAMS), np.zeros(EP_NSTATE))
     return log[:, L.L_TIME], log[:, L.L_X_MASTER] - log[:, L.L_X_SLAVE]
 
 

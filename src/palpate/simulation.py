@@ -16,6 +16,7 @@ import numpy as np
 
 from .core import layout as L
 from .errors import ScenarioError
+from .online import BLOCK_STEPS as ONLINE_BLOCK_STEPS, OnlinePipeline
 from .scenario import Scenario, load_scenario
 
 __all__ = ["simulate", "Run", "kernel_parameters", "initial_state"]
@@ -204,31 +205,70 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     count = sc.simulation.log_every
     p = kernel_parameters(sc)
     s = initial_state(sc)
+    env_p, env_s = _environment_arrays(sc)
     table_t, table_f = _operator_table(sc)
     rows = (steps - 1) // count + 1
     log = np.empty((rows, L.N_LOG))
     rng = np.random.default_rng(sc.simulation.seed)
     noisy = p[L.P_NOISE_ENABLED] != 0.0
-    no_trace = np.empty((0, L.N_TRACE))
-    no_ext = np.empty((0, 2))
+    online = OnlinePipeline(sc, p)
+    if sc.contact.method == "dither":
+        c = sc.contact
+        p[L.P_EXTERNAL_CONTACT] = 1.0
+        p[L.P_SLAVE_DITHER_AMPLITUDE] = c.dither_amplitude
+        p[L.P_SLAVE_DITHER_FREQUENCY] = c.dither_frequency
+        p[L.P_SLAVE_DITHER_START] = c.dither_start
+    block = ONLINE_BLOCK_STEPS if online.active else BLOCK_STEPS
+    trace = np.empty((block if online.active else 0, L.N_TRACE))
     bar = _Progress(steps, progress)
     row = 0
     t0 = _time.perf_counter()
-    for i0 in range(0, steps, BLOCK_STEPS):
-        n = min(BLOCK_STEPS, steps - i0)
+    for i0 in range(0, steps, block):
+        n = min(block, steps - i0)
         if noisy:
             noise = rng.standard_normal((n, 3))
             noise[:, 0:2] *= sc.plant.current_noise
             noise[:, 2] *= sc.plant.force_noise
         else:
             noise = np.empty((0, 3))
-        row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, no_trace, no_ext)
+        tr = trace[:n] if online.active else trace
+        row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s)
+        if online.active:
+            online.process(i0, n, tr, log, s)
         bar.update(n)
     elapsed = _time.perf_counter() - t0
     bar.close()
     signals = {name: log[:row, j] for j, name in enumerate(L.LOG_NAMES)}
     summary = summarize(sc, signals, s)
+    online.summarize(summary, s)
+    if sc.environment.model == "elasto-plastic":
+        from .core import elastoplastic as E
+        summary["environment"] = {"permanent_set": float(env_s[E.EP_S_SET]),
+                                  "max_penetration": float(env_s[E.EP_S_DMAX]),
+                                  "yielded": bool(env_s[E.EP_S_YIELDED]),
+                                  "ruptured": bool(env_s[E.EP_S_RUPTURED])}
     return Run(scenario=sc, signals=signals, summary=summary, elapsed=elapsed)
+
+
+def _environment_arrays(sc: Scenario):
+    """Parameters and state of the elasto-plastic law (zeros for KV and HC)."""
+    from .core import elastoplastic as E
+    if sc.environment.model != "elasto-plastic":
+        return np.zeros(E.EP_NPARAMS), np.zeros(E.EP_NSTATE)
+    from .models import ElastoPlastic
+    env = sc.environment
+    try:
+        model = ElastoPlastic(stiffness=env.stiffness, damping=env.damping,
+                              exponent=env.exponent,
+                              damping_model=env.elastic_model,
+                              yield_force=env.yield_force, yield_depth=env.yield_depth,
+                              hardening=env.hardening, ultimate_depth=env.ultimate_depth,
+                              ultimate_force=env.ultimate_force,
+                              residual_force=env.residual_force,
+                              softening_length=env.softening_length)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"environment (elasto-plastic): {exc}") from None
+    return model.params(), np.zeros(E.EP_NSTATE)
 
 
 def _converge_time(t, est, truth, tol=0.02):

@@ -18,6 +18,7 @@ import types
 from numba import njit
 
 from . import layout as L
+from .elastoplastic import elastoplastic_force
 
 PI = 3.14159265358979323846
 
@@ -66,7 +67,7 @@ def _quantize(x, q):
     return math.floor(x / q + 0.5) * q
 
 
-def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contact):
+def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
     """Advance the closed loop by ``n`` steps starting at global step ``i0``.
 
     Parameters
@@ -87,8 +88,8 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
         Operator force table for the "from-file" profile (time from start [s], force [N]).
     trace : float64[n, N_TRACE] or float64[0, N_TRACE]
         Full-rate samples for estimators and detectors run outside the kernel.
-    ext_contact : float64[n, 2] or float64[0, 2]
-        Externally decided (contact flag, detected position) when ``external_contact`` is 1.
+    env_p, env_s : float64[:]
+        Parameters and state of the elasto-plastic environment (``core.elastoplastic``).
 
     Returns
     -------
@@ -302,7 +303,7 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
                 fDe = De * xn
                 Fs = -(fKe + fDe * dxs_temp)
             else:
-                Fs = 0.0
+                Fs = -elastoplastic_force(env_p, env_s, xs_temp - X_ENV, dxs_temp)
         else:
             Fs = 0.0
         # --- DOB and RFOB (figure 2.6) ----------------------------------------------------
@@ -333,10 +334,7 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
             eFs_ext += noise[k, 2]
         # --- contact (5.1) and penetration ------------------------------------------------
         if external:
-            if ext_contact[k, 0] != 0.0 and not trigger:
-                trigger = True
-                ex_env = ext_contact[k, 1]
-                time_c = time
+            pass  # the driver sets trigger, time_c and ex_env from its contact detector
         elif time > t_arm and eFs_ext >= f_th and ex_env == 0:
             contact = True
             trigger = True
@@ -576,7 +574,7 @@ def kernel_for(switches):
     return kern
 
 
-def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, ext_contact):
+def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
     """Dispatch to the specialised kernel for ``p`` (see :func:`_run_block_template`)."""
-    return kernel_for(switches_of(p, trace.shape[0] > 0))(p, s, i0, n, log, row0, noise, table_t, table_f,
-                                               trace, ext_contact)
+    return kernel_for(switches_of(p, trace.shape[0] > 0))(p, s, i0, n, log, row0, noise, table_t,
+                                                           table_f, trace, env_p, env_s)

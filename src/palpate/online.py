@@ -1,0 +1,170 @@
+"""What runs beside the closed loop, block by block: a library estimator, the dither contact
+detector and the deformation detector.
+
+The closed-loop kernel records the slave's full-rate signals of each block (penetration,
+pseudo-derivative velocity and acceleration, RFOB force, measured position); this module feeds
+them to the streaming estimators and detectors (one kernel call each per block), writes their
+outputs into the logged rows, and feeds decisions back to the loop between blocks: the contact
+trigger of the dither method (operator motion starts, detected contact position) and the
+countermeasure of the deformation detector.  Decisions therefore reach the loop with at most
+one block of delay (``BLOCK_STEPS`` samples).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .core import layout as L
+from .errors import ScenarioError
+
+__all__ = ["OnlinePipeline", "BLOCK_STEPS"]
+
+#: Steps per block when something runs beside the loop (10 ms at T = 1e-4 s).
+BLOCK_STEPS = 100
+
+_COUNTERMEASURE = {"none": 0, "hold": 1, "limit": 2, "retract": 3}
+
+
+def estimator_options(sc, cls) -> dict:
+    """Scenario ``estimator.*`` (and the observer of ``controller.*``) as estimator options,
+    restricted to those the class accepts."""
+    est = sc.estimator
+    opts = {
+        "forgetting": est.forgetting, "forgetting_factor": est.forgetting_factor,
+        "alpha1": est.alpha1, "alpha2": est.alpha2, "alpha3": est.alpha3,
+        "initial_stiffness": est.initial_stiffness, "initial_damping": est.initial_damping,
+        "initial_exponent": est.initial_exponent, "initial_covariance": est.initial_covariance,
+        "min_penetration": est.min_penetration, "min_force": est.min_force,
+        "sample_time": sc.simulation.sample_time, "anti_windup": est.anti_windup,
+        "observer_cutoff": sc.controller.dob_cutoff if est.observer_matched else None,
+    }
+    for key in ("process_noise", "measurement_noise"):
+        if getattr(est, key) is not None:
+            opts[key] = getattr(est, key)
+    if est.window is not None:
+        opts["window"] = int(est.window)
+    accepted = getattr(cls, "_defaults", {})
+    return {k: v for k, v in opts.items() if k in accepted}
+
+
+class OnlinePipeline:
+    """Estimator and detectors fed from the kernel's full-rate trace, block by block."""
+
+    def __init__(self, sc, p: np.ndarray):
+        self.sc = sc
+        self.p = p
+        self.T = sc.simulation.sample_time
+        self.count = sc.simulation.log_every
+        self.events: list[dict] = []
+        self.detected_reference = sc.estimator.penetration_reference == "detected"
+        self.estimator = None
+        if sc.estimator.method != "double-stage":
+            from .estimators import ESTIMATORS
+            name = "double-stage" if sc.estimator.method == "double-stage-rls" else \
+                sc.estimator.method
+            cls = ESTIMATORS[name]
+            try:
+                self.estimator = cls(**estimator_options(sc, cls))
+            except ValueError as exc:
+                raise ScenarioError(f"estimator.method '{sc.estimator.method}': {exc}") from None
+        self.contact = None
+        if sc.contact.method == "dither":
+            from .detection import DitherContactDetector
+            c = sc.contact
+            self.contact = DitherContactDetector(
+                loop_rate=1.0 / self.T, analysis_rate=c.analysis_rate,
+                dither_frequency=c.dither_frequency, dither_amplitude=c.dither_amplitude,
+                window=c.window, start_time=c.dither_start,
+                contact_fraction=c.contact_fraction, contact_windows=c.contact_windows,
+                release_fraction=c.release_fraction, release_windows=c.release_windows,
+                refine_exponent=sc.environment.exponent
+                if sc.environment.model == "hunt-crossley" else 1.0)
+        self.deformation = None
+        if sc.deformation.enabled:
+            from .detection import DeformationDetector
+            d = sc.deformation
+            self.deformation = DeformationDetector(
+                sample_rate=1.0 / self.T, settle_time=d.settle_time, tolerance=d.tolerance,
+                drop_fraction=d.drop_fraction, hold_time=d.hold_time)
+            p[L.P_COUNTERMEASURE] = _COUNTERMEASURE[d.countermeasure]
+            p[L.P_COUNTERMEASURE_FORCE] = d.limit_force
+        self.countermeasure_time = None
+        self.final = None
+
+    @property
+    def active(self) -> bool:
+        return any(x is not None for x in (self.estimator, self.contact, self.deformation))
+
+    def process(self, i0: int, n: int, trace: np.ndarray, log: np.ndarray, s: np.ndarray):
+        """Run the estimator and detectors on one block and update ``log`` rows and ``s``."""
+        t = trace[:, L.TR_TIME]
+        x_meas = trace[:, L.TR_X_SLAVE_MEASURED]
+        v = trace[:, L.TR_V_SLAVE_PD]
+        f = trace[:, L.TR_F_SLAVE_RFOB]
+        if self.contact is not None:
+            self.contact.process(t, x_meas, trace[:, L.TR_A_SLAVE_PD], f)
+            if self.contact.contact and s[L.S_TRIGGER] == 0.0:
+                # declared now: the listing's profile starts from here (next block), the
+                # penetration is measured from the back-dated contact position
+                s[L.S_TRIGGER] = 1.0
+                s[L.S_TIME_C] = t[-1] + self.T
+                s[L.S_EX_ENV] = self.contact.contact_position
+        k_est = None
+        if self.estimator is not None:
+            if self.detected_reference:
+                ref = s[L.S_EX_ENV] if s[L.S_TRIGGER] != 0.0 else math.inf
+            else:
+                ref = self.sc.environment.position
+            delta = np.maximum(x_meas - ref, 0.0) if math.isfinite(ref) else np.zeros(n)
+            tr = self.estimator.trace(delta, v, f)
+            self.final = tr
+            k_est = tr.stiffness
+            rows = np.arange((i0 + self.count - 1) // self.count * self.count, i0 + n,
+                             self.count)
+            if rows.size:
+                k = rows - i0
+                r = rows // self.count
+                log[r, L.L_K_HAT] = tr.stiffness[k]
+                log[r, L.L_LAMBDA_HAT] = tr.damping[k]
+                log[r, L.L_N_HAT] = tr.exponent[k]
+                log[r, L.L_F_HAT] = tr.f_hat[k]
+                log[r, L.L_F_ERROR] = tr.error[k]
+                log[r, L.L_BETA] = tr.beta[k]
+                log[r, L.L_PENETRATION] = delta[k]
+        if self.deformation is not None:
+            if k_est is None:
+                rows_k = np.full(n, s[L.S_EK])
+            else:
+                rows_k = k_est
+            valid = trace[:, L.TR_CONTACT] != 0.0
+            res = self.deformation.process(t, x_meas, f, rows_k, valid)
+            self.events.extend(res.events)
+            if res.trigger.any() and self.p[L.P_COUNTERMEASURE] != 0 \
+                    and self.p[L.P_COUNTERMEASURE_ACTIVE] == 0.0:
+                self.p[L.P_COUNTERMEASURE_ACTIVE] = 1.0
+                self.countermeasure_time = float(t[np.argmax(res.trigger)])
+
+    def summarize(self, summary: dict, state: np.ndarray) -> None:
+        """Complete a run's summary with the estimator's final values and the detectors."""
+        if self.estimator is not None and self.final is not None:
+            tr = self.final
+            summary["estimate"] = {"stiffness": _f(tr.stiffness[-1]),
+                                   "damping": _f(tr.damping[-1]),
+                                   "exponent": _f(tr.exponent[-1])}
+            summary["estimator"]["final_force_error"] = _f(tr.error[-1])
+            summary["estimator"]["final_beta"] = _f(tr.beta[-1])
+        if self.contact is not None:
+            c = self.contact.summary(true_position=self.sc.environment.position)
+            summary["contact"] = {k: _f(v) if isinstance(v, float) else v for k, v in c.items()}
+            summary["contact"]["declared_time"] = _f(state[L.S_TIME_C]) \
+                if state[L.S_TRIGGER] != 0.0 else None
+        if self.deformation is not None:
+            summary["events"] = list(self.events)
+            summary["countermeasure"] = {"mode": self.sc.deformation.countermeasure,
+                                         "time": self.countermeasure_time}
+
+
+def _f(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
