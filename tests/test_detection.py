@@ -268,3 +268,32 @@ def test_clay_like_press_end_to_end():
     assert e["stiffness_before"] == pytest.approx(11200.0, rel=0.02)
     assert e["reduction"] >= 0.90                         # Table 6.1: 96.6%
     assert 0 <= e["time"] - t_yield <= 0.1 and e["reported_time"] - t_yield <= 0.1
+
+
+def test_threshold_and_dither_side_by_side(capsys):
+    """Same synthetic runs through both detectors (issue 4: report them side by side).
+
+    With 0.05 N force noise the Appendix A threshold (0.1 N = 2 sigma) fires on noise right
+    after the arm time (§5.1, fig. 5.4); a 0.3 N threshold avoids that but lags (fig. 5.2/5.5).
+    """
+    rows = []
+    for law in sorted(FORCE_LAWS):
+        for seed, tc in [(21, 1.2222), (22, 1.2677)]:
+            t, x, a, f = dither_run(seed, tc, noise=0.02, K=0.0)
+            f = f + FORCE_LAWS[law](np.maximum(x - X_ENV, 0.0))
+            errs = []
+            for thr in (0.1, 0.3):
+                th = ThresholdContactDetector(threshold=thr, arm_time=0.3)
+                th.process(t, x, f)
+                errs.append(th.contact_position - X_ENV)
+            di = DitherContactDetector()
+            di.process(t, x, a, f)
+            rows.append((law, seed, errs[0], errs[1], di.contact_position - X_ENV))
+    with capsys.disabled():
+        print("\nlaw        seed  threshold 0.1 N (um)  threshold 0.3 N (um)  dither (um)")
+        for law, seed, e1, e3, ed in rows:
+            print(f"{law:10s} {seed:4d}  {e1 * 1e6:20.1f}  {e3 * 1e6:20.1f}  {ed * 1e6:11.1f}")
+    for law, seed, e1, e3, ed in rows:
+        assert abs(ed) <= 20e-6
+        assert e1 < -1e-3                      # false early trigger on noise
+        assert abs(ed) <= abs(e3) + 1e-6        # equal only when the force steps (KV D v)
