@@ -135,7 +135,8 @@ _COMMON_OPTIONS: dict[str, Any] = {
     "covariance_reset": "none",
     "reset_gap": 100,                  # samples without update that make the next one an onset
 }
-_HC_OPTIONS: dict[str, Any] = {"initial_exponent": 1.5, "min_exponent": 0.0, "max_exponent": 10.0}
+_HC_OPTIONS: dict[str, Any] = {"initial_exponent": 1.5, "min_exponent": 0.0, "max_exponent": 10.0,
+                               "max_damping_ratio": 10.0}
 
 
 class Estimator:
@@ -338,6 +339,9 @@ def _log_theta0(opts):
 
 
 def _exponent_bounds(opts, prm):
+    prm[_k.M_CMAX] = float(opts["max_damping_ratio"])
+    if not prm[_k.M_CMAX] > 0:
+        raise ValueError("option max_damping_ratio must be positive (s)")
     prm[_k.M_NMIN] = float(opts["min_exponent"])
     prm[_k.M_NMAX] = float(opts["max_exponent"])
     if not prm[_k.M_NMIN] < prm[_k.M_NMAX]:
@@ -421,7 +425,7 @@ class HuntCrossleyLog(Estimator):
     accurate since ln LP(F) ≈ LP(ln F) for slowly varying F).
 
     Options: as :class:`KelvinVoigtRLS` plus ``initial_exponent`` [1.5], ``min_exponent`` [0],
-    ``max_exponent`` [10].
+    ``max_exponent`` [10], ``max_damping_ratio`` [10 s] (clamp of |θ2| = |λ/k|).
     """
 
     method = "log"
@@ -553,17 +557,27 @@ class HuntCrossleyGaussNewton(Estimator):
     for additive force noise; "none" minimises the relative error.  Cost per sample: one RLS
     update of size 3, one ``pow``, two ``log`` and one ``exp``.
 
-    Options: as :class:`HuntCrossleyLog` plus ``weighting`` ["force"] | "none".
+    A trust region scales each step so that |Δ ln k| ≤ ``max_log_stiffness_step`` [1] and
+    |Δn| ≤ ``max_exponent_step`` [0.2]: a wrong start or an inconsistent transient cannot throw
+    the estimate far along the ln k + n ln δ = const valley.
+
+    Options: as :class:`HuntCrossleyLog` plus ``weighting`` ["force"] | "none",
+    ``max_log_stiffness_step``, ``max_exponent_step``.
     """
 
     method = "gauss-newton"
     _code = _k.GN
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS,
-                 "min_penetration": 1e-4, "min_force": 0.1, "weighting": "force"}
+                 "min_penetration": 1e-4, "min_force": 0.1, "weighting": "force",
+                 "max_log_stiffness_step": 1.0, "max_exponent_step": 0.2}
     _monitors = ("cond_4_33", "cond_4_34")
 
     def _configure(self, opts, prm):
         prm[_k.M_WEIGHT] = _choice("weighting", opts["weighting"], _WEIGHTING)
+        prm[_k.M_STEPK] = float(opts["max_log_stiffness_step"])
+        prm[_k.M_STEPN] = float(opts["max_exponent_step"])
+        if not (prm[_k.M_STEPK] > 0 and prm[_k.M_STEPN] > 0):
+            raise ValueError("options max_log_stiffness_step and max_exponent_step must be positive")
         _exponent_bounds(opts, prm)
         return 3, _log_theta0(opts)
 

@@ -84,7 +84,9 @@ M_TH0 = 30      # 30..32 initial theta
 M_P0 = 33       # 33..35 initial covariance diagonal
 M_P = 36        # number of parameters
 M_NFIX = 37     # exponent of the fixed-exponent HC regression
-PARAM_SIZE = 40
+M_STEPK, M_STEPN = 38, 39  # Gauss-Newton trust region: max |d ln k|, |d n| per sample
+M_CMAX = 40     # log parameterisations: |lambda / k| <= CMAX (s)
+PARAM_SIZE = 44
 
 # trace columns
 T_K, T_LAM, T_N, T_FHAT, T_ERR, T_BETA, T_UPD, T_C428, T_C429, T_C433, T_C434 = range(11)
@@ -367,6 +369,11 @@ def _clamp_theta(state, prm, method, model):
             state[S_TH] = _LNK_MIN
         elif t > _LNK_MAX:
             state[S_TH] = _LNK_MAX
+        c = state[S_TH + 1]
+        if c > prm[M_CMAX]:
+            state[S_TH + 1] = prm[M_CMAX]
+        elif c < -prm[M_CMAX]:
+            state[S_TH + 1] = -prm[M_CMAX]
         n = state[S_TH + 2]
         if n < prm[M_NMIN]:
             state[S_TH + 2] = prm[M_NMIN]
@@ -535,7 +542,7 @@ def _step_gn(state, prm, x, v, f, gate, row):
 
     theta = [ln k, c = lambda/k, n];  F_hat = k (F1 + c F2) with F1 = LP(x^n), F2 = LP(x^n v)
     (LP = observer-matched low-pass, identity when off).  Residual e = ln f - ln F_hat of the
-    exact model, Jacobian psi = [1, k F2 / F_hat, k F3 / F_hat], F3 = LP((1 + c v) x^n ln x),
+    exact model, Jacobian psi = [1, k F2 / F_hat, k F3 / F_hat], F3 = LP(x^n ln x) + c LP(x^n v ln x),
     optionally weighted by w = F_hat / F_scale so that near convergence the cost is the force
     squared error (maximum likelihood for additive force noise).
     """
@@ -544,20 +551,51 @@ def _step_gn(state, prm, x, v, f, gate, row):
     c = state[S_TH + 1]
     n = state[S_TH + 2]
     k = math.exp(lnk)
-    if x > 0.0:
-        u1 = x ** n
-        u3 = (1.0 + c * v) * u1 * math.log(x)
-    else:
-        u1 = 0.0
-        u3 = 0.0
     if obs:
-        F1 = _lowpass(state, prm, 0, u1)
-        F2 = _lowpass(state, prm, 1, u1 * v)
-        F3 = _lowpass(state, prm, 2, u3)
+        # Filtered moments A_j = LP(x^n ln^j x), B_j = LP(x^n v ln^j x), j = 0, 1, and the
+        # previous inputs.  They were built with the exponent n_f of the last sample; shift them
+        # to the current n: the stored inputs exactly (factor x_{k-1}^d), the filter states by
+        # exp(d L) with L = A1/A0 the filter-weighted mean of ln x (exact while ln x varies
+        # little over the filter memory), so that a changing n leaves no stale states behind.
+        b = S_SCR
+        d = n - state[b + 12]
+        if d != 0.0:
+            if state[b] > 0.0:
+                sf = math.exp(d * (state[b + 1] / state[b]))
+                for q in range(4):
+                    state[b + q] *= sf
+            if state[b + 4] > 0.0:
+                su = math.exp(d * (state[b + 5] / state[b + 4]))
+                for q in range(4, 8):
+                    state[b + q] *= su
+            state[b + 12] = n
+        if x > 0.0:
+            lx = math.log(x)
+            a0 = x ** n
+        else:
+            lx = 0.0
+            a0 = 0.0
+        a1 = a0 * lx
+        mode = prm[M_OBS]
+        ga = prm[M_OBSA]
+        for j in range(4):  # channels: A0, A1, B0, B1
+            uj = a0 if j == 0 else (a1 if j == 1 else (a0 * v if j == 2 else a1 * v))
+            if mode == OBS_EULER:
+                state[b + j] += (uj - state[b + j]) * ga
+            else:
+                state[b + j] += (state[b + 4 + j] - state[b + j]) * ga
+            state[b + 4 + j] = uj
+        F1 = state[b]
+        F2 = state[b + 2]
+        F3 = state[b + 1] + c * state[b + 3]
+    elif x > 0.0:
+        F1 = x ** n
+        F2 = F1 * v
+        F3 = (1.0 + c * v) * F1 * math.log(x)
     else:
-        F1 = u1
-        F2 = u1 * v
-        F3 = u3
+        F1 = 0.0
+        F2 = 0.0
+        F3 = 0.0
     fh = k * (F1 + c * F2)
     if not (gate and fh > 1e-12):
         return False
@@ -579,6 +617,15 @@ def _step_gn(state, prm, x, v, f, gate, row):
     else:
         ew = e
     _rls(state, prm, p0, p1, p2, ew, beta)
+    # trust region: scale the step so that |d ln k| <= STEPK and |d n| <= STEPN (keeps direction)
+    d0 = state[S_TH] - lnk
+    d1 = state[S_TH + 1] - c
+    d2 = state[S_TH + 2] - n
+    sc = max(1.0, abs(d0) / prm[M_STEPK], abs(d2) / prm[M_STEPN])
+    if sc > 1.0:
+        state[S_TH] = lnk + d0 / sc
+        state[S_TH + 1] = c + d1 / sc
+        state[S_TH + 2] = n + d2 / sc
     _clamp_theta(state, prm, GN, 0)
     ferr = f - fh
     _forgetting_after(state, prm, ferr)
