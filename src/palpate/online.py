@@ -68,6 +68,8 @@ class OnlinePipeline:
                 self.estimator = cls(**estimator_options(sc, cls))
             except ValueError as exc:
                 raise ScenarioError(f"estimator.method '{sc.estimator.method}': {exc}") from None
+        self.delay = float(sc.estimator.observer_delay) if sc.estimator.observer_matched else 0.0
+        self._hist = [np.zeros(int(self.delay) + 2), np.zeros(int(self.delay) + 2)]
         self.contact = None
         if sc.contact.method == "dither":
             from .detection import DitherContactDetector
@@ -77,9 +79,7 @@ class OnlinePipeline:
                 dither_frequency=c.dither_frequency, dither_amplitude=c.dither_amplitude,
                 window=c.window, start_time=c.dither_start,
                 contact_fraction=c.contact_fraction, contact_windows=c.contact_windows,
-                release_fraction=c.release_fraction, release_windows=c.release_windows,
-                refine_exponent=sc.environment.exponent
-                if sc.environment.model == "hunt-crossley" else 1.0)
+                release_fraction=c.release_fraction, release_windows=c.release_windows)
         self.deformation = None
         if sc.deformation.enabled:
             from .detection import DeformationDetector
@@ -91,6 +91,25 @@ class OnlinePipeline:
             p[L.P_COUNTERMEASURE_FORCE] = d.limit_force
         self.countermeasure_time = None
         self.final = None
+
+    def _delayed(self, delta, v):
+        """Delay the regressor signals by ``estimator.observer_delay`` samples (fractional:
+        linear interpolation), carrying the history across blocks."""
+        d = self.delay
+        if d == 0.0:
+            return delta, v
+        m = int(math.floor(d))
+        frac = d - m
+        hist = self._hist
+        out = []
+        for j, sig in enumerate((delta, v)):
+            ext = np.concatenate((hist[j], sig))
+            cut = ext.shape[0] - sig.shape[0]
+            a = ext[cut - m:ext.shape[0] - m]
+            b = ext[cut - m - 1:ext.shape[0] - m - 1]
+            out.append((1.0 - frac) * a + frac * b)
+            hist[j] = ext[-(m + 2):]
+        return out[0], out[1]
 
     @property
     def active(self) -> bool:
@@ -117,7 +136,7 @@ class OnlinePipeline:
             else:
                 ref = self.sc.environment.position
             delta = np.maximum(x_meas - ref, 0.0) if math.isfinite(ref) else np.zeros(n)
-            tr = self.estimator.trace(delta, v, f)
+            tr = self.estimator.trace(*self._delayed(delta, v), f)
             self.final = tr
             k_est = tr.stiffness
             rows = np.arange((i0 + self.count - 1) // self.count * self.count, i0 + n,

@@ -213,6 +213,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "observer_matched": Key(True, "bool",
                                 "filter the regressors through the RFOB's low-pass "
                                 "(library methods)"),
+        "observer_delay": Key(1.0, "float",
+                              "extra delay of the regressors in the observer-matched filter "
+                              "[samples]: the environment force reaches the plant one step "
+                              "late", check=_non_negative),
         "min_penetration": Key(0.0, "float", "no update below this penetration [m]",
                                check=_non_negative),
         "min_force": Key(0.0, "float", "no update below this force [N]", check=_non_negative),
