@@ -552,8 +552,8 @@ class HuntCrossleyGaussNewton(Estimator):
     the observer-matched low-pass (identity when ``observer_cutoff`` is None); residual
     e = ln f − ln F̂ of the *exact* model and Jacobian ψ = ∂ln F̂/∂θ =
     [1, k LP(δⁿδ̇)/F̂, k LP((1 + cδ̇)δⁿ ln δ)/F̂]; RLS with forgetting and anti-windup on (wψ, we).
-    With ``weighting="force"`` (default) w = F̂ / F_scale (F_scale a slow average of f, w clipped
-    to [0.1, 10]) so that near convergence the cost is Σ(f − F̂)², the maximum-likelihood cost
+    With ``weighting="force"`` (default) w = F̂ / F_scale (F_scale a slow average of f, w
+    clipped to [0.1, 10], and w = 1 while |e| > 0.05 so transients are not over-weighted) so that near convergence the cost is Σ(f − F̂)², the maximum-likelihood cost
     for additive force noise; "none" minimises the relative error.  Cost per sample: one RLS
     update of size 3, one ``pow``, two ``log`` and one ``exp``.
 

@@ -172,7 +172,7 @@ def _symmetrise_bound(state, prm):
             m = 0.5 * (state[P + 3 * i + j] + state[P + 3 * j + i])
             state[P + 3 * i + j] = m
             state[P + 3 * j + i] = m
-    if prm[M_AW] == AW_TRACE:
+    if prm[M_AW] != AW_NONE:  # backstop (Kalman Q, round-off): scale back onto the bound
         tr = state[P] + state[P + 4] + state[P + 8]
         if tr > prm[M_MAXTR]:
             sc = prm[M_MAXTR] / tr
@@ -189,6 +189,8 @@ def _rls(state, prm, p0, p1, p2, e, beta):
     P <- P - eps a a^T / (beta + r), eps = 1 - (1 - beta) / r, r = psi^T P psi.
     """
     P = S_P
+    if prm[M_AW] != AW_NONE and state[P] + state[P + 4] + state[P + 8] >= prm[M_MAXTR]:
+        beta = 1.0  # bounded trace: no forgetting while trace(P) is at its bound
     a0 = state[P] * p0 + state[P + 1] * p1 + state[P + 2] * p2
     a1 = state[P + 3] * p0 + state[P + 4] * p1 + state[P + 5] * p2
     a2 = state[P + 6] * p0 + state[P + 7] * p1 + state[P + 8] * p2
@@ -439,6 +441,8 @@ def _step_ds(state, prm, x, v, f, gate, row):
     r11 = state[P]
     r12 = state[P + 1]
     r22 = state[P + 4]
+    if prm[M_AW] != AW_NONE and r11 + r22 + state[P + 8] >= prm[M_MAXTR]:
+        beta = 1.0  # bounded trace (anti-windup on): no forgetting while at the bound
     st1 = prm[M_STAGE1]
     if st1 == STAGE_BASIC:
         beta_sum = beta + mu1 * (r11 * mu1 + r12 * mu2) + mu2 * (r12 * mu1 + r22 * mu2)
@@ -543,7 +547,8 @@ def _step_gn(state, prm, x, v, f, gate, row):
     theta = [ln k, c = lambda/k, n];  F_hat = k (F1 + c F2) with F1 = LP(x^n), F2 = LP(x^n v)
     (LP = observer-matched low-pass, identity when off).  Residual e = ln f - ln F_hat of the
     exact model, Jacobian psi = [1, k F2 / F_hat, k F3 / F_hat], F3 = LP(x^n ln x) + c LP(x^n v ln x),
-    optionally weighted by w = F_hat / F_scale so that near convergence the cost is the force
+    optionally weighted by w = F_hat / F_scale (F_scale a slow mean of f; w = 1 while the
+    relative error exceeds 5 %) so that near convergence the cost is the force
     squared error (maximum likelihood for additive force noise).
     """
     obs = prm[M_OBS] != OBS_OFF
@@ -608,8 +613,13 @@ def _step_gn(state, prm, x, v, f, gate, row):
         sc = state[S_FSCALE]
         sc = f if sc <= 0.0 else sc + (f - sc) * 1e-3
         state[S_FSCALE] = sc
-        w = fh / sc
-        w = 0.1 if w < 0.1 else (10.0 if w > 10.0 else w)
+        # force weighting only near convergence (relative error < 5 %): in transients (start,
+        # step changes) heavy weights on badly linearised samples would dominate the memory
+        if abs(e) < 0.05:
+            w = fh / sc
+            w = 0.1 if w < 0.1 else (10.0 if w > 10.0 else w)
+        else:
+            w = 1.0
         p0 *= w
         p1 *= w
         p2 *= w
