@@ -115,7 +115,7 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
     t_id = p[L.P_IDENTIFICATION_TIME]
     id_average = p[L.P_IDENTIFICATION_MODE] != 0.0
     t_id_from = p[L.P_IDENTIFICATION_FROM]
-    profile = int(p[L.P_OPERATOR_PROFILE])
+    profile = SW_PROFILE
     F_CMD = p[L.P_OPERATOR_FORCE]
     FSIN = p[L.P_OPERATOR_FREQUENCY]
     t_op = p[L.P_OPERATOR_START_TIME]
@@ -534,7 +534,7 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
 #: Switches frozen into each compiled kernel, as (global name, parameter slot).
 SWITCHES = (("SW_ENVIRONMENT", L.P_ENVIRONMENT_MODEL), ("SW_STAGE1", L.P_STAGE1),
             ("SW_STAGE2", L.P_STAGE2), ("SW_UPDATE", L.P_FORGETTING_UPDATE),
-            ("SW_PD", L.P_PSEUDO_DERIVATIVE))
+            ("SW_PD", L.P_PSEUDO_DERIVATIVE), ("SW_PROFILE", L.P_OPERATOR_PROFILE))
 _KERNELS = {}
 
 
@@ -545,7 +545,7 @@ EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
 
 
 def switches_of(p, tracing=False):
-    """Compile-time switches of a parameter array: (model, stage1, stage2, update, PD, extras)."""
+    """Compile-time switches: (model, stage1, stage2, update, PD, operator profile, extras)."""
     extras = tracing or any(p[slot] != 0.0 for slot in EXTRA_SLOTS)
     return tuple(int(p[slot]) for _, slot in SWITCHES) + (int(extras),)
 
@@ -561,12 +561,12 @@ def kernel_for(switches):
     """
     kern = _KERNELS.get(switches)
     if kern is None:
-        env, st1, st2, upd, pd, extras = switches
+        env, st1, st2, upd, pd, prof, extras = switches
         g = dict(_run_block_template.__globals__)
         g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_UPDATE=bool(upd),
-                 SW_PD=bool(pd), SW_EXTRAS=bool(extras))
+                 SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
         fn = types.FunctionType(_run_block_template.__code__, g, "run_block")
-        name = f"run_block_e{env}_k{st1}_n{st2}_u{upd}_p{pd}_x{extras}"
+        name = f"run_block_e{env}_k{st1}_n{st2}_u{upd}_p{pd}_o{prof}_x{extras}"
         fn.__qualname__ = fn.__name__ = name
         fn.__doc__ = _run_block_template.__doc__
         fn.__module__ = __name__
