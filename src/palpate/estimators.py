@@ -216,6 +216,8 @@ class Estimator:
         nbuf = int(prm[_k.M_WIN]) if self._code == _k.SW else 1
         self._buf = np.zeros((nbuf, 4))
         self._row = np.zeros(_k.TRACE_COLS)
+        self._theta_view = self._state[:p]
+        self._update_one = _k.update_one
         self.reset()
 
     # -- subclass hooks ------------------------------------------------------------------------
@@ -237,6 +239,8 @@ class Estimator:
     def update(self, x, v, f):
         """Process one sample and return theta (internal parameters, shape (p,)).
 
+        A thin call into one compiled kernel (no input checks: pass Python or NumPy floats).
+
         Parameters
         ----------
         x : float
@@ -246,8 +250,8 @@ class Estimator:
         f : float
             Contact force (N).
         """
-        _k.update_one(self._state, self._prm, self._buf, float(x), float(v), float(f), self._row)
-        return self._state[:self._p].copy()
+        self._update_one(self._state, self._prm, self._buf, x, v, f, self._row)
+        return self._theta_view.copy()
 
     def _block(self, x, v, f, want_trace):
         x, v, f = _as_block(x, v, f)

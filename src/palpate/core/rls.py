@@ -14,8 +14,8 @@ There are exactly two entry points, both ``@njit(cache=True, fastmath=False)``:
 
 Both run the same per-sample function :func:`_step`, so a block gives bit-for-bit the result of
 the same samples fed one by one.  No exceptions are used for control flow: a failed gate or a
-non-finite candidate update simply leaves the parameters where they were (the rejection is
-counted in ``state[S_NREJ]``).
+non-finite candidate update is rejected: theta is restored, P restarts from P0 and the
+rejection is counted in ``state[S_NREJ]``.
 """
 from __future__ import annotations
 
@@ -57,7 +57,7 @@ S_SWG = 34      # sliding window: Gram matrix [3x3] (34..42)
 S_SWB = 43      # sliding window: sum of psi*y (43..45)
 S_S2N = 46      # double stage: running stage-2 residual variance (log units)
 S_MON = 47      # 1 while a trace is recorded (monitors and trace row are only computed then)
-S_BACK = 48     # scratch: backup of state[:S_S2 + 1] for the non-finite guard (48..65)
+S_BACK = 48     # scratch: backup for the non-finite guard (48..54)
 S_SCR = 66      # scratch of the sliding-window solve (66..89)
 STATE_SIZE = 90
 
@@ -165,6 +165,17 @@ def _forgetting_after(state, prm, ferr):
 
 
 @njit(**_JITI)
+def _bound_trace(state, prm):
+    if prm[M_AW] != AW_NONE:  # backstop (Kalman Q, round-off): scale back onto the bound
+        P = S_P
+        tr = state[P] + state[P + 4] + state[P + 8]
+        if tr > prm[M_MAXTR]:
+            sc = prm[M_MAXTR] / tr
+            for i in range(9):
+                state[P + i] *= sc
+
+
+@njit(**_JITI)
 def _symmetrise_bound(state, prm):
     P = S_P
     for i in range(3):
@@ -214,16 +225,18 @@ def _rls(state, prm, p0, p1, p2, e, beta):
             state[P + 7] = state[P + 5]
     else:
         ib = 1.0 / beta
-        state[P] = (state[P] - a0 * a0 / den) * ib
-        state[P + 1] = (state[P + 1] - a0 * a1 / den) * ib
-        state[P + 2] = (state[P + 2] - a0 * a2 / den) * ib
-        state[P + 4] = (state[P + 4] - a1 * a1 / den) * ib
-        state[P + 5] = (state[P + 5] - a1 * a2 / den) * ib
-        state[P + 8] = (state[P + 8] - a2 * a2 / den) * ib
+        ig = 1.0 / den
+        state[P] = (state[P] - a0 * a0 * ig) * ib
+        state[P + 1] = (state[P + 1] - a0 * a1 * ig) * ib
+        state[P + 2] = (state[P + 2] - a0 * a2 * ig) * ib
+        state[P + 4] = (state[P + 4] - a1 * a1 * ig) * ib
+        state[P + 5] = (state[P + 5] - a1 * a2 * ig) * ib
+        state[P + 8] = (state[P + 8] - a2 * a2 * ig) * ib
         state[P + 3] = state[P + 1]
         state[P + 6] = state[P + 2]
         state[P + 7] = state[P + 5]
-    _symmetrise_bound(state, prm)
+    # P is symmetric by construction (upper triangle mirrored); bound its trace if asked
+    _bound_trace(state, prm)
 
 
 @njit(**_JITI)
@@ -651,7 +664,7 @@ def _step_gn(state, prm, x, v, f, gate, row):
     return True
 
 
-@njit(**_JIT)
+@njit(**_JITI)
 def _step_linear(state, prm, buf, x, v, f, gate, row, method):
     """KV (4.26), logarithmic HC (4.30-4.32), Kalman, NLMS and sliding window regressions."""
     model = int(prm[M_MODEL])
@@ -746,8 +759,14 @@ def _step(state, prm, buf, x, v, f, row):
     gate = x > prm[M_MINPEN] and f > prm[M_MINF]
     if gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0 and state[S_GAP] >= prm[M_RESETGAP]:
         reset_covariance(prm, state)  # covariance reset at contact onset
-    for i in range(S_S2 + 1):
-        state[S_BACK + i] = state[i]
+    # backup for the non-finite guard (theta, beta, f_hat, error, residual variance)
+    state[S_BACK] = state[0]
+    state[S_BACK + 1] = state[1]
+    state[S_BACK + 2] = state[2]
+    state[S_BACK + 3] = state[S_BETA]
+    state[S_BACK + 4] = state[S_FHAT]
+    state[S_BACK + 5] = state[S_ERR]
+    state[S_BACK + 6] = state[S_S2]
     mon = state[S_MON] != 0.0
     if mon:
         row[T_C428] = 0.0
@@ -765,8 +784,15 @@ def _step(state, prm, buf, x, v, f, row):
         for i in range(S_S2 + 1):
             acc += state[i] * 0.0  # NaN if any entry is NaN or infinite
         if acc != 0.0 or acc != acc:  # reject the candidate update
-            for i in range(S_S2 + 1):
-                state[i] = state[S_BACK + i]
+            # reject the candidate: restore theta and restart the covariance from P0
+            state[0] = state[S_BACK]
+            state[1] = state[S_BACK + 1]
+            state[2] = state[S_BACK + 2]
+            state[S_BETA] = state[S_BACK + 3]
+            state[S_FHAT] = state[S_BACK + 4]
+            state[S_ERR] = state[S_BACK + 5]
+            state[S_S2] = state[S_BACK + 6]
+            reset_covariance(prm, state)
             state[S_NREJ] += 1.0
             upd = False
             if mon:
