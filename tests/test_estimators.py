@@ -587,5 +587,26 @@ def test_inputs_are_validated():
         e.update_many([1e-3, 2e-3], [0.0], [1.0, 2.0])
     th = e.update_many([1e-3], [0.0], [np.nan])  # NaN force: the gate fails, nothing leaks
     assert np.all(np.isfinite(th))
-    th = e.update(np.inf, 0.0, 1.0)
-    assert np.all(np.isfinite(th)) and e.rejected_updates >= 0
+    th = e.update(np.inf, 0.0, 1.0)  # log(inf): the candidate is rejected, P restarts
+    assert np.all(np.isfinite(th)) and e.rejected_updates == 1
+    np.testing.assert_array_equal(e.P, HuntCrossleyLog().P)
+    ds = HuntCrossleyDoubleStage()
+    ds.update(1e-3, 1e308, 1e308)
+    assert ds.rejected_updates == 1 and all(map(math.isfinite, ds.parameters.values()))
+
+
+def test_kernel_arrays_allow_calls_from_numba_code():
+    from numba import njit
+
+    from palpate.core import rls
+
+    @njit
+    def loop(state, prm, buf, row, x, v, f):
+        for i in range(x.size):
+            rls.update_one(state, prm, buf, x[i], v[i], f[i], row)
+
+    x, v = motion(2000)
+    f = hc(x, v)
+    a, b = HuntCrossleyLog(), HuntCrossleyLog()
+    loop(*a.kernel_arrays, x, v, f)
+    np.testing.assert_array_equal(a.theta, b.update_many(x, v, f)[-1])

@@ -303,6 +303,13 @@ class Estimator:
         return float(self._state[_k.S_S2])
 
     @property
+    def kernel_arrays(self) -> tuple:
+        """``(state, prm, buf, row)``: the live arrays of this estimator, for calling
+        :func:`palpate.core.rls.update_one` / :func:`~palpate.core.rls.update_block` from other
+        numba code (e.g. a simulator loop).  Mutating them mutates the estimator."""
+        return self._state, self._prm, self._buf, self._row
+
+    @property
     def rejected_updates(self) -> int:
         """Candidate updates rejected because they were not finite."""
         return int(self._state[_k.S_NREJ])
