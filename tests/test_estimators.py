@@ -610,3 +610,23 @@ def test_kernel_arrays_allow_calls_from_numba_code():
     a, b = HuntCrossleyLog(), HuntCrossleyLog()
     loop(*a.kernel_arrays, x, v, f)
     np.testing.assert_array_equal(a.theta, b.update_many(x, v, f)[-1])
+
+
+@pytest.mark.parametrize("method", list(_ROBUST))
+def test_garbage_inputs_never_leak_non_finite_values(method):
+    rng = np.random.default_rng(99)
+    n = 200_000
+    x = rng.choice([-1e-3, 0.0, 1e-9, 2e-3, 1e3, np.inf, np.nan], n) * rng.uniform(0, 2, n)
+    v = rng.choice([-1e3, -1.0, 0.0, 0.01, 1e3, np.inf, np.nan], n)
+    f = rng.choice([-5.0, 0.0, 1e-6, 30.0, 1e12, np.inf, np.nan], n)
+    for aw in ("trace", "directional"):
+        opts = dict(_ROBUST[method])
+        if "anti_windup" in ESTIMATORS[method]._defaults:
+            opts["anti_windup"] = aw
+        e = make_estimator(method, **opts)
+        tr = e.trace(x, v, f)
+        assert np.all(np.isfinite(tr.theta))
+        for name in ("stiffness", "damping", "exponent", "beta", "f_hat", "error", "cond_4_28",
+                     "cond_4_29", "cond_4_33", "cond_4_34"):
+            assert np.all(np.isfinite(getattr(tr, name))), name
+        assert np.all(np.isfinite(e.P))

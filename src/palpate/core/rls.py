@@ -808,6 +808,10 @@ def _step(state, prm, buf, x, v, f, row):
     if state[S_STARTED] != 0.0:
         state[S_T] += prm[M_T]
     if mon:
+        for j in range(T_C428, T_C434 + 1):  # monitors: overflow means "condition violated"
+            c = row[j]
+            if not abs(c) < 1e300:
+                row[j] = 1e300
         k, lam, n = physical(state, prm)
         row[T_K] = k
         row[T_LAM] = lam
