@@ -348,13 +348,16 @@ def _initial_conditions(count=20, seed=2024):
             for _ in range(count)]
 
 
-@pytest.mark.parametrize("method", ["log", "gauss-newton"])
-def test_converges_from_20_initial_conditions(method):
+@pytest.mark.parametrize("method, with_observer", [("log", False), ("gauss-newton", False),
+                                                   ("gauss-newton", True)])
+def test_converges_from_20_initial_conditions(method, with_observer):
     x, v = motion(50000)
-    f = hc(x, v)
+    f = observer(hc(x, v)) if with_observer else hc(x, v)
+    opts = {"observer_cutoff": G_OBS} if with_observer else {}
     worst = np.zeros(3)
     for k0, l0, n0 in _initial_conditions():
-        e = make_estimator(method, initial_stiffness=k0, initial_damping=l0, initial_exponent=n0)
+        e = make_estimator(method, initial_stiffness=k0, initial_damping=l0, initial_exponent=n0,
+                           **opts)
         th = e.update_many(x, v, f)
         assert np.all(np.isfinite(th))
         worst = np.maximum(worst, rel_err(e.parameters))

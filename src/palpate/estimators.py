@@ -14,17 +14,13 @@ and offers ``update(x, v, f) -> theta``, ``update_many(x, v, f) -> (N, p) array`
 
 Methods (registry :data:`ESTIMATORS`, factory :func:`make_estimator`):
 
-=================  ===========================  ==========================================
-name               class                        thesis
-=================  ===========================  ==========================================
-kelvin-voigt       :class:`KelvinVoigtRLS`      4.24, 4.26
-double-stage       :class:`HuntCrossleyDoubleStage`  4.27-4.29, Appendix A
-log                :class:`HuntCrossleyLog`     4.30-4.34
-kalman             :class:`KalmanRLS`           random-walk Kalman filter
-nlms               :class:`NormalizedGradient`  normalised LMS
-sliding-window     :class:`SlidingWindowLS`     exact least squares on the last N samples
-gauss-newton       :class:`HuntCrossleyGaussNewton`  unbiased nonlinear (alias "unbiased")
-=================  ===========================  ==========================================
+* ``"kelvin-voigt"`` -- :class:`KelvinVoigtRLS` (4.24, 4.26);
+* ``"double-stage"`` -- :class:`HuntCrossleyDoubleStage` (4.27-4.29, Appendix A);
+* ``"log"`` -- :class:`HuntCrossleyLog` (4.30-4.34);
+* ``"kalman"`` -- :class:`KalmanRLS` (random-walk parameters);
+* ``"nlms"`` -- :class:`NormalizedGradient` (normalised LMS);
+* ``"sliding-window"`` -- :class:`SlidingWindowLS` (exact least squares on the last N samples);
+* ``"gauss-newton"`` / ``"unbiased"`` -- :class:`HuntCrossleyGaussNewton` (nonlinear, unbiased).
 
 A pure-function twin of every class is :func:`initial_state` / :func:`step` / :func:`run`.
 """
