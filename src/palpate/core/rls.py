@@ -780,9 +780,10 @@ def _step(state, prm, buf, x, v, f, row):
     else:
         upd = _step_linear(state, prm, buf, x, v, f, gate, row, method)
     if upd:
-        acc = 0.0
-        for i in range(S_S2 + 1):
-            acc += state[i] * 0.0  # NaN if any entry is NaN or infinite
+        # NaN if any is NaN or infinite (a non-finite off-diagonal of P reaches theta at the
+        # next update and is caught then)
+        acc = (state[S_TH] + state[S_TH + 1] + state[S_TH + 2] + state[S_P] + state[S_P + 4]
+               + state[S_P + 8] + state[S_FHAT] + state[S_ERR] + state[S_S2]) * 0.0
         if acc != 0.0 or acc != acc:  # reject the candidate update
             # reject the candidate: restore theta and restart the covariance from P0
             state[0] = state[S_BACK]
