@@ -423,6 +423,48 @@ def _residual_var(state, e):
     state[S_S2] += (e * e - state[S_S2]) * w
 
 
+@njit(**_JITI)
+def _hc_moments(state, prm, x, v, n):
+    """Observer-matched moments of the HC model for exponent n (state scratch S_SCR..+12).
+
+    Returns (A0, A1, B0, B1) with A_j = LP(x^n ln^j x), B_j = LP(x^n v ln^j x).
+    """
+    # Filtered moments A_j = LP(x^n ln^j x), B_j = LP(x^n v ln^j x), j = 0, 1, and the
+    # previous inputs.  They were built with the exponent n_f of the last sample; shift them
+    # to the current n: the stored inputs exactly (factor x_{k-1}^d), the filter states by
+    # exp(d L) with L = A1/A0 the filter-weighted mean of ln x (exact while ln x varies
+    # little over the filter memory), so that a changing n leaves no stale states behind.
+    b = S_SCR
+    d = n - state[b + 12]
+    if d != 0.0:
+        if state[b] > 0.0:
+            sf = math.exp(d * (state[b + 1] / state[b]))
+            for q in range(4):
+                state[b + q] *= sf
+        if state[b + 4] > 0.0:
+            su = math.exp(d * (state[b + 5] / state[b + 4]))
+            for q in range(4, 8):
+                state[b + q] *= su
+        state[b + 12] = n
+    if x > 0.0:
+        lx = math.log(x)
+        a0 = x ** n
+    else:
+        lx = 0.0
+        a0 = 0.0
+    a1 = a0 * lx
+    mode = prm[M_OBS]
+    ga = prm[M_OBSA]
+    for j in range(4):  # channels: A0, A1, B0, B1
+        uj = a0 if j == 0 else (a1 if j == 1 else (a0 * v if j == 2 else a1 * v))
+        if mode == OBS_EULER:
+            state[b + j] += (uj - state[b + j]) * ga
+        else:
+            state[b + j] += (state[b + 4 + j] - state[b + j]) * ga
+        state[b + 4 + j] = uj
+    return state[b], state[b + 1], state[b + 2], state[b + 3]
+
+
 @njit(**_JIT)
 def _step_ds(state, prm, x, v, f, gate, row):
     """Double-stage HC estimator (4.27), operation for operation as Appendix A (KL_EST/N_EST)."""
@@ -435,11 +477,10 @@ def _step_ds(state, prm, x, v, f, gate, row):
     F2 = 0.0
     F3 = 0.0
     if obs:  # regressor filters run on every sample
-        u1 = x ** en if x > 0.0 else 0.0
-        u3 = (ek + elambda * v) * u1 * math.log(x) if x > 0.0 else 0.0
-        F1 = _lowpass(state, prm, 0, u1)
-        F2 = _lowpass(state, prm, 1, u1 * v)
-        F3 = _lowpass(state, prm, 2, u3)
+        A0, A1, B0, B1 = _hc_moments(state, prm, x, v, en)
+        F1 = A0
+        F2 = B0
+        F3 = ek * A1 + elambda * B1
     if not gate:
         return False
     beta = _forgetting_now(state, prm)
@@ -570,42 +611,10 @@ def _step_gn(state, prm, x, v, f, gate, row):
     n = state[S_TH + 2]
     k = math.exp(lnk)
     if obs:
-        # Filtered moments A_j = LP(x^n ln^j x), B_j = LP(x^n v ln^j x), j = 0, 1, and the
-        # previous inputs.  They were built with the exponent n_f of the last sample; shift them
-        # to the current n: the stored inputs exactly (factor x_{k-1}^d), the filter states by
-        # exp(d L) with L = A1/A0 the filter-weighted mean of ln x (exact while ln x varies
-        # little over the filter memory), so that a changing n leaves no stale states behind.
-        b = S_SCR
-        d = n - state[b + 12]
-        if d != 0.0:
-            if state[b] > 0.0:
-                sf = math.exp(d * (state[b + 1] / state[b]))
-                for q in range(4):
-                    state[b + q] *= sf
-            if state[b + 4] > 0.0:
-                su = math.exp(d * (state[b + 5] / state[b + 4]))
-                for q in range(4, 8):
-                    state[b + q] *= su
-            state[b + 12] = n
-        if x > 0.0:
-            lx = math.log(x)
-            a0 = x ** n
-        else:
-            lx = 0.0
-            a0 = 0.0
-        a1 = a0 * lx
-        mode = prm[M_OBS]
-        ga = prm[M_OBSA]
-        for j in range(4):  # channels: A0, A1, B0, B1
-            uj = a0 if j == 0 else (a1 if j == 1 else (a0 * v if j == 2 else a1 * v))
-            if mode == OBS_EULER:
-                state[b + j] += (uj - state[b + j]) * ga
-            else:
-                state[b + j] += (state[b + 4 + j] - state[b + j]) * ga
-            state[b + 4 + j] = uj
-        F1 = state[b]
-        F2 = state[b + 2]
-        F3 = state[b + 1] + c * state[b + 3]
+        A0, A1, B0, B1 = _hc_moments(state, prm, x, v, n)
+        F1 = A0
+        F2 = B0
+        F3 = A1 + c * B1
     elif x > 0.0:
         F1 = x ** n
         F2 = F1 * v
