@@ -507,8 +507,10 @@ class DeformationDetector:
                 ev.append({"type": "plastic-deformation", "time": float(out[i, K.DO_EV_TIME]),
                            "position": float(out[i, K.DO_EV_POSITION]),
                            "stiffness_before": float(out[i, K.DO_EV_BEFORE]),
-                           "stiffness_after": float(out[i, K.DO_EV_AFTER]),
-                           "reduction": float(out[i, K.DO_EV_REDUCTION]),
+                           # an elastic model fitted to plastic flow can dip below zero:
+                           # no elastic resistance is left, report 0 (reduction 100 %)
+                           "stiffness_after": max(float(out[i, K.DO_EV_AFTER]), 0.0),
+                           "reduction": min(float(out[i, K.DO_EV_REDUCTION]), 1.0),
                            "reported_time": float(tt[i])})
             else:
                 ev.append({"type": "rupture", "time": float(out[i, K.DO_EV_TIME]),
@@ -519,3 +521,49 @@ class DeformationDetector:
         self.events.extend(ev)
         return DeformationResult(reference=out[:, K.DO_REFERENCE], flag=out[:, K.DO_FLAG] != 0,
                                  trigger=out[:, K.DO_EVENT] == K.EVENT_DROP, events=ev)
+
+
+def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
+                min_rise=0.02):
+    """Back-date a contact onset on the force: the last sample before the force leaves its
+    free-motion band for good (a noise-adaptive change point).
+
+    The free-motion band is the median of ``f`` over ``t < baseline_until`` plus
+    ``max(k_sigma * sigma, min_rise)``, with ``sigma`` the robust (MAD) standard deviation of
+    that stretch.  The onset is the first sample in ``[search_from, search_to]`` from which
+    the force stays above the band to ``search_to``, walked back to the last sample not above
+    ``median + 2 sigma``.
+
+    Parameters
+    ----------
+    t, f, x : ndarray
+        Time [s], contact force [N] and slave position [m], same length.
+    search_from, search_to : float
+        Search interval [s] (e.g. one window before the first attenuated window, and its end).
+    baseline_until : float
+        End of the free-motion stretch used for the band [s].
+
+    Returns
+    -------
+    (time, position) or None
+        None when no onset is found (e.g. no free-motion samples).
+    """
+    t, f, x = (np.asarray(a, dtype=float) for a in (t, f, x))
+    free = t < baseline_until
+    if free.sum() < 10:
+        return None
+    med = float(np.median(f[free]))
+    sigma = 1.4826 * float(np.median(np.abs(f[free] - med)))
+    band = med + max(k_sigma * sigma, min_rise)
+    idx = np.flatnonzero((t >= search_from) & (t <= search_to))
+    if idx.size == 0:
+        return None
+    above = f[idx] > band
+    if not above[-1]:
+        return None
+    below = np.flatnonzero(~above)
+    start = idx[below[-1] + 1] if below.size else idx[0]
+    j = start
+    while j > 0 and f[j - 1] > med + 2.0 * sigma and t[j - 1] >= search_from - (search_to - search_from):
+        j -= 1
+    return float(t[j]), float(x[j])

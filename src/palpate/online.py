@@ -18,10 +18,12 @@ import numpy as np
 from .core import layout as L
 from .errors import ScenarioError
 
-__all__ = ["OnlinePipeline", "BLOCK_STEPS"]
+__all__ = ["OnlinePipeline", "BLOCK_STEPS", "OPEN_BLOCK_STEPS"]
 
-#: Steps per block when something runs beside the loop (10 ms at T = 1e-4 s).
+#: Steps per block when a decision is fed back to the loop (10 ms at T = 1e-4 s).
 BLOCK_STEPS = 100
+#: Steps per block when nothing is fed back (estimation and monitoring only).
+OPEN_BLOCK_STEPS = 10_000
 
 _COUNTERMEASURE = {"none": 0, "hold": 1, "limit": 2, "retract": 3}
 
@@ -71,6 +73,8 @@ class OnlinePipeline:
         self.delay = float(sc.estimator.observer_delay) if sc.estimator.observer_matched else 0.0
         self._hist = [np.zeros(int(self.delay) + 2), np.zeros(int(self.delay) + 2)]
         self.contact = None
+        self._history: list[np.ndarray] = []
+        self.contact_refined = None
         if sc.contact.method == "dither":
             from .detection import DitherContactDetector
             c = sc.contact
@@ -92,6 +96,24 @@ class OnlinePipeline:
         self.countermeasure_time = None
         self.final = None
 
+    def _refine_contact(self) -> float:
+        """Contact position: the detector's onset (first attenuated window), refined by the
+        force change point of :func:`palpate.detection.force_onset` over that window and the
+        one before it; the free-motion band comes from the force before them."""
+        from .detection import force_onset
+        h = np.vstack(self._history)
+        self._history = []
+        ev = [e for e in self.contact.events if e.get("type") == "contact"][-1]
+        coarse = ev.get("coarse_time", ev["time"])
+        window = self.sc.contact.window / self.sc.contact.analysis_rate
+        found = force_onset(h[:, 0], h[:, 1], h[:, 2], coarse - window, coarse + window,
+                            coarse - window)
+        if found is None:
+            self.contact_refined = (ev["time"], ev["position"])
+        else:
+            self.contact_refined = found
+        return self.contact_refined[1]
+
     def _delayed(self, delta, v):
         """Delay the regressor signals by ``estimator.observer_delay`` samples (fractional:
         linear interpolation), carrying the history across blocks."""
@@ -112,6 +134,12 @@ class OnlinePipeline:
         return out[0], out[1]
 
     @property
+    def feeds_back(self) -> bool:
+        """Whether decisions reach the loop (contact trigger, countermeasure)."""
+        return self.contact is not None or (self.deformation is not None
+                                            and self.p[L.P_COUNTERMEASURE] != 0)
+
+    @property
     def active(self) -> bool:
         return any(x is not None for x in (self.estimator, self.contact, self.deformation))
 
@@ -123,12 +151,14 @@ class OnlinePipeline:
         f = trace[:, L.TR_F_SLAVE_RFOB]
         if self.contact is not None:
             self.contact.process(t, x_meas, trace[:, L.TR_A_SLAVE_PD], f)
-            if self.contact.contact and s[L.S_TRIGGER] == 0.0:
-                # declared now: the listing's profile starts from here (next block), the
-                # penetration is measured from the back-dated contact position
-                s[L.S_TRIGGER] = 1.0
-                s[L.S_TIME_C] = t[-1] + self.T
-                s[L.S_EX_ENV] = self.contact.contact_position
+            if s[L.S_TRIGGER] == 0.0:
+                self._history.append(np.column_stack((t, f, x_meas)))
+                if self.contact.contact:
+                    # declared now: the listing's profile starts from here (next block), the
+                    # penetration is measured from the back-dated contact position
+                    s[L.S_TRIGGER] = 1.0
+                    s[L.S_TIME_C] = t[-1] + self.T
+                    s[L.S_EX_ENV] = self._refine_contact()
         k_est = None
         if self.estimator is not None:
             if self.detected_reference:
@@ -152,10 +182,7 @@ class OnlinePipeline:
                 log[r, L.L_BETA] = tr.beta[k]
                 log[r, L.L_PENETRATION] = delta[k]
         if self.deformation is not None:
-            if k_est is None:
-                rows_k = np.full(n, s[L.S_EK])
-            else:
-                rows_k = k_est
+            rows_k = trace[:, L.TR_K_HAT] if k_est is None else k_est
             valid = trace[:, L.TR_CONTACT] != 0.0
             res = self.deformation.process(t, x_meas, f, rows_k, valid)
             self.events.extend(res.events)
@@ -176,12 +203,18 @@ class OnlinePipeline:
         if self.contact is not None:
             c = self.contact.summary(true_position=self.sc.environment.position)
             summary["contact"] = {k: _f(v) if isinstance(v, float) else v for k, v in c.items()}
+            if self.contact_refined is not None:
+                summary["contact"]["window_time"] = summary["contact"]["time"]
+                summary["contact"]["time"], summary["contact"]["position"] = self.contact_refined
+                summary["contact"]["position_error"] = (self.contact_refined[1]
+                                                        - self.sc.environment.position)
             summary["contact"]["declared_time"] = _f(state[L.S_TIME_C]) \
                 if state[L.S_TRIGGER] != 0.0 else None
         if self.deformation is not None:
             summary["events"] = list(self.events)
             summary["countermeasure"] = {"mode": self.sc.deformation.countermeasure,
                                          "time": self.countermeasure_time}
+            summary["deformation"] = {"elastic_stiffness": _f(self.deformation.reference)}
 
 
 def _f(x):

@@ -16,7 +16,8 @@ import numpy as np
 
 from .core import layout as L
 from .errors import ScenarioError
-from .online import BLOCK_STEPS as ONLINE_BLOCK_STEPS, OnlinePipeline
+from .online import BLOCK_STEPS as ONLINE_BLOCK_STEPS, OPEN_BLOCK_STEPS as ONLINE_OPEN_BLOCK_STEPS
+from .online import OnlinePipeline
 from .scenario import Scenario, load_scenario
 
 __all__ = ["simulate", "Run", "kernel_parameters", "initial_state"]
@@ -218,7 +219,8 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         p[L.P_SLAVE_DITHER_AMPLITUDE] = c.dither_amplitude
         p[L.P_SLAVE_DITHER_FREQUENCY] = c.dither_frequency
         p[L.P_SLAVE_DITHER_START] = c.dither_start
-    block = ONLINE_BLOCK_STEPS if online.active else BLOCK_STEPS
+    block = (ONLINE_BLOCK_STEPS if online.feeds_back else ONLINE_OPEN_BLOCK_STEPS) \
+        if online.active else BLOCK_STEPS
     trace = np.empty((block if online.active else 0, L.N_TRACE))
     bar = _Progress(steps, progress)
     row = 0

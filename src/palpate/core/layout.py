@@ -99,7 +99,7 @@ LOG_NAMES = (
 
 #: Full-rate samples the driver may request for estimators and detectors outside the kernel.
 TRACE_NAMES = ("penetration", "v_slave_pd", "f_slave_rfob", "contact", "a_slave_pd",
-               "x_slave_measured", "f_contact", "time")
+               "x_slave_measured", "f_contact", "time", "k_hat")
 
 for _prefix, _names in (("P_", PARAM_NAMES), ("S_", STATE_NAMES), ("L_", LOG_NAMES),
                         ("TR_", TRACE_NAMES)):

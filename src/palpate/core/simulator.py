@@ -233,6 +233,9 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
         ddxs_ref = (ddx_com_ref + ddx_dif_ref) / 2
         Fm_ref = Mn * ddxm_ref + eFm_dob
         Fs_ref = Mn * ddxs_ref + eFs_dob
+        if slave_dither and time >= sd_t0:
+            # (5.1): the dither is part of the current reference, so the observers see it
+            Fs_ref += sd_amp * math.sin(2 * PI * sd_f * (time - sd_t0))
         # --- operator force ---------------------------------------------------------------
         if profile == 0:
             if time > t_op:
@@ -263,8 +266,6 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
             ripple = Kt * ripple_amp * math.sin(2 * PI * ripple_f * time)
             Fm_tot += ripple - (Fc * _sign(dxm_res) + Bv * dxm_res)
             Fs_tot += ripple - (Fc * _sign(dxs_res) + Bv * dxs_res)
-        if slave_dither and time >= sd_t0:
-            Fs_tot += sd_amp * kt_ratio * math.sin(2 * PI * sd_f * (time - sd_t0))
         if noisy:
             Fm_tot += Kt * noise[k, 0]
             Fs_tot += Kt * noise[k, 1]
@@ -439,6 +440,7 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
             trace[k, L.TR_X_SLAVE_MEASURED] = xs_meas
             trace[k, L.TR_F_CONTACT] = -Fs
             trace[k, L.TR_TIME] = time
+            trace[k, L.TR_K_HAT] = ek
         # --- logging (every COUNT steps from step 0, as the listing's counter) -------------
         if counter < COUNT:
             counter += 1
