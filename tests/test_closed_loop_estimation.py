@@ -19,8 +19,9 @@ def _final(preset, method, k0, l0, n0):
     return np.array([e["stiffness"], e["damping"], e["exponent"]])
 
 
-def test_kv_7_4_1_converges_one_second_after_contact():
-    run = simulate("kv-7.4.1")
+@pytest.mark.parametrize("k0, d0", [(5e3, 10.0), (200.0, 500.0)])
+def test_kv_7_4_1_converges_one_second_after_contact(k0, d0):
+    run = simulate("kv-7.4.1", estimator__initial_stiffness=k0, estimator__initial_damping=d0)
     s, tc = run.signals, run.summary["contact"]["time"]
     i = np.searchsorted(s["time"], tc + 1.0)
     assert abs(s["k_hat"][i] / 1e3 - 1) < 0.01      # K within 1 %
