@@ -33,7 +33,7 @@ def test_kv_7_4_1_converges_one_second_after_contact(k0, d0):
         assert np.all(np.isfinite(s[name]))
 
 
-def test_observer_matched_filtering_removes_the_damping_bias_in_closed_loop():
+def test_observer_matched_filtering_removes_the_kv_damping_bias_in_closed_loop():
     matched = simulate("kv-7.4.1", environment__damping=10.0).summary["estimate"]["damping"]
     plain = simulate("kv-7.4.1", environment__damping=10.0,
                      estimator__observer_matched=False).summary["estimate"]["damping"]
@@ -42,15 +42,48 @@ def test_observer_matched_filtering_removes_the_damping_bias_in_closed_loop():
     assert plain < 10.0 - 1.0
 
 
-def test_hc_7_4_3_log_method_converges_from_any_initial_condition():
-    finals = np.array([_final("hc-7.4.3", "log", *ic) for ic in _initial_conditions()])
-    k_err = np.abs(finals[:, 0] / 1e4 - 1)
-    n_err = np.abs(finals[:, 2] / 1.2 - 1)
-    lam_err = np.abs(finals[:, 1] / 1e3 - 1)
-    print(f"\nlog method over 20 initial conditions: max |k err| {k_err.max():.4f}, "
-          f"max |n err| {n_err.max():.4f}, lambda err {lam_err.min():.3f}..{lam_err.max():.3f}")
-    assert np.all(k_err < 0.02) and np.all(n_err < 0.02)
-    assert np.all(np.isfinite(finals))
+def test_hc_7_4_3_converges_from_any_initial_condition():
+    ics = _initial_conditions()
+    truth = np.array([1e4, 1e3, 1.2])
+    log = np.abs(np.array([_final("hc-7.4.3", "log", *ic) for ic in ics]) / truth - 1)
+    gn = np.abs(np.array([_final("hc-7.4.3", "gauss-newton", *ic) for ic in ics]) / truth - 1)
+    print(f"\n20 initial conditions, max |relative error| (k, lambda, n): log {log.max(0)}, "
+          f"gauss-newton {gn.max(0)}")
+    # the logarithmic method "converges regardless of the initial condition" on k and n
+    assert np.all(log[:, 0] < 0.02) and np.all(log[:, 2] < 0.02)
+    # the unbiased nonlinear estimator with observer-matched filtering also gets lambda
+    assert np.all(gn[:, 0] < 0.02) and np.all(gn[:, 2] < 0.02) and np.all(gn[:, 1] < 0.10)
+
+
+def test_observer_matching_removes_the_hunt_crossley_damping_bias():
+    errs = {}
+    for label, ov in (("matched", {}),
+                      ("no inertia term", {"estimator__inertia_compensation": False}),
+                      ("unfiltered", {"estimator__observer_matched": False})):
+        lam = simulate("hc-7.4.3", estimator__method="gauss-newton", **ov).summary[
+            "estimate"]["damping"]
+        errs[label] = lam / 1e3 - 1
+    print(f"\nlambda relative error: {errs}")
+    assert abs(errs["matched"]) < 0.05
+    assert errs["no inertia term"] < -0.15       # pseudo-derivative residual of the RFOB
+    assert errs["unfiltered"] < -1.0             # observer lag: lambda comes out negative
+
+
+def test_noisy_data_unbiased_estimator_beats_the_log_method():
+    noisy = {"plant__force_noise": 0.05, "plant__encoder_resolution": 1e-7}
+    truth = np.array([1e4, 1e3, 1.2])
+    rms = {"gauss-newton": [], "log": []}
+    for seed in range(6):
+        for method in rms:  # same seed: the same closed-loop data for both estimators
+            run = simulate("hc-7.4.3", estimator__method=method, simulation__seed=seed, **noisy)
+            s = run.signals
+            last = s["time"] > s["time"][-1] - 3.0
+            est = np.column_stack([s["k_hat"][last], s["lambda_hat"][last], s["n_hat"][last]])
+            rms[method].append(np.sqrt(np.mean(((est - truth) / truth) ** 2, axis=0)))
+    gn, lg = np.mean(rms["gauss-newton"], axis=0), np.mean(rms["log"], axis=0)
+    print(f"\nnoisy, mean over 6 seeds of the RMS relative error over the last 3 s "
+          f"(k, lambda, n): gauss-newton {gn}, log {lg}")
+    assert np.all(gn < lg)
 
 
 def test_hc_7_4_2_double_stage_depends_on_the_initial_condition():

@@ -71,6 +71,14 @@ class OnlinePipeline:
             except ValueError as exc:
                 raise ScenarioError(f"estimator.method '{sc.estimator.method}': {exc}") from None
         self.delay = float(sc.estimator.observer_delay) if sc.estimator.observer_matched else 0.0
+        self._inertia = None
+        if sc.estimator.observer_matched and sc.estimator.inertia_compensation \
+                and sc.controller.pseudo_derivative:
+            T = sc.simulation.sample_time
+            coef = sc.plant.mass * (1.0 / sc.controller.derivative_cutoff - 1.5 * T)
+            self._inertia = (coef, sc.controller.dob_cutoff * T)
+            self._a_last = 0.0
+            self._lp_state = np.zeros(1)
         self._hist = [np.zeros(int(self.delay) + 2), np.zeros(int(self.delay) + 2)]
         self.contact = None
         self._history: list[np.ndarray] = []
@@ -113,6 +121,28 @@ class OnlinePipeline:
         else:
             self.contact_refined = found
         return self.contact_refined[1]
+
+    def _compensated(self, f, trace):
+        """Remove the RFOB's inertia residual from its force (observer-matched mode).
+
+        The RFOB subtracts ``Mn`` times the derivative of the *pseudo-derivative* velocity,
+        which lags the plant's acceleration; what is left reaches its output through the
+        observer's low-pass.  With the listing's trapezoidal pseudo-derivative (cutoff Gpd)
+        and update order, the residual is ``Mn (1/Gpd - 1.5 T) d(a_pd)/dt`` (measured in the
+        closed loop: it explains 97-99 % of the low-passed residual for Gpd = 2000-4000 rad/s).
+        Without it the contact ringing biases a small damping (lambda = 1e3 of hc-7.4.3 by
+        about -19 %).
+        """
+        if self._inertia is None:
+            return f
+        from scipy.signal import lfilter
+        a_pd = trace[:, L.TR_A_SLAVE_PD]
+        da = np.diff(a_pd, prepend=self._a_last) / self.T
+        self._a_last = a_pd[-1]
+        coef, alpha = self._inertia
+        y, self._lp_state = lfilter([0.0, alpha], [1.0, alpha - 1.0], coef * da,
+                                    zi=self._lp_state)
+        return f - y
 
     def _delayed(self, delta, v):
         """Delay the regressor signals by ``estimator.observer_delay`` samples (fractional:
@@ -166,7 +196,7 @@ class OnlinePipeline:
             else:
                 ref = self.sc.environment.position
             delta = np.maximum(x_meas - ref, 0.0) if math.isfinite(ref) else np.zeros(n)
-            tr = self.estimator.trace(*self._delayed(delta, v), f)
+            tr = self.estimator.trace(*self._delayed(delta, v), self._compensated(f, trace))
             self.final = tr
             k_est = tr.stiffness
             rows = np.arange((i0 + self.count - 1) // self.count * self.count, i0 + n,

@@ -217,6 +217,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
                               "extra delay of the regressors in the observer-matched filter "
                               "[samples]: the environment force reaches the plant one step "
                               "late", check=_non_negative),
+        "inertia_compensation": Key(True, "bool",
+                                    "observer-matched mode: remove the RFOB's "
+                                    "pseudo-derivative inertia residual from the force"),
         "min_penetration": Key(0.0, "float", "no update below this penetration [m]",
                                check=_non_negative),
         "min_force": Key(0.0, "float", "no update below this force [N]", check=_non_negative),
