@@ -93,3 +93,14 @@ def test_no_deformation_event_on_elastic_environments(preset):
     assert events == 0
     # the detector did watch a converged estimate (not a vacuous zero)
     assert learned >= (20 if preset == "kv-7.4.1" else 5)
+
+
+def test_hunt_crossley_estimation_from_the_detected_position_only():
+    run = simulate("dither-hc-7.4.3")
+    c, e = run.summary["contact"], run.summary["estimate"]
+    print(f"\ndither-hc-7.4.3: magnitude {c['magnitude_free']:.3f} -> {c['magnitude_contact']:.3f}, "
+          f"position error {c['position_error'] * 1e6:.1f} um; estimate {e}")
+    assert abs(c["position_error"]) < 20e-6
+    assert abs(e["stiffness"] / 1e4 - 1) < 0.03
+    assert abs(e["damping"] / 1e3 - 1) < 0.10
+    assert abs(e["exponent"] / 1.2 - 1) < 0.01

@@ -263,6 +263,11 @@ class DitherContactDetector(_ContactBase):
     refine_exponent : float, default 0.0  exponent n of the post-contact force ramp; 0 searches
                                           n in {1, 1.1, ..., 2} (use 1 for KV, the HC
                                           exponent if known)
+    amplification : float, default 0         > 1: a window whose magnitude exceeds this multiple
+                                          of the free level also counts as contact (a soft
+                                          contact resonating near the dither amplifies it,
+                                          (5.2)); release then needs the magnitude back below
+                                          ``1 + (amplification - 1)/2`` x free; 0: off
     refine_step : bool, default True      also consider a force step at the onset (KV damping
                                           force D v), accepted only when it beats the pure
                                           ramp fit clearly (5-sigma residual test)
@@ -274,7 +279,7 @@ class DitherContactDetector(_ContactBase):
                  dither_amplitude=0.1, window=20, start_time=0.5, skip_windows=1,
                  learn_windows=3, contact_fraction=0.3, contact_windows=2,
                  release_fraction=0.6, release_windows=2, phase_threshold=0.0, refine=True,
-                 search_back=1, refine_exponent=0.0, refine_step=True):
+                 search_back=1, refine_exponent=0.0, refine_step=True, amplification=0.0):
         from .core import detection as K
         self.loop_rate = _num("loop_rate", loop_rate, lo=0, lo_open=True)
         self.analysis_rate = _num("analysis_rate", analysis_rate, lo=0, lo_open=True,
@@ -302,13 +307,16 @@ class DitherContactDetector(_ContactBase):
         self.search_back = _num("search_back", search_back, lo=0, integer=True)
         self.refine_exponent = _num("refine_exponent", refine_exponent, lo=0)
         self.refine_step = bool(refine_step)
+        self.amplification = _num("amplification", amplification, lo=0)
+        if 0 < self.amplification <= 1:
+            raise ValueError(f"amplification must be 0 (off) or > 1, got {amplification!r}")
         self.params = K.dither_params(self.loop_rate, self.analysis_rate, self.dither_frequency,
                                       self.window, self.start_time, self.skip_windows,
                                       self.learn_windows, self.contact_fraction,
                                       self.contact_windows, self.release_fraction,
                                       self.release_windows, self.phase_threshold, self.refine,
                                       self.search_back, self.refine_exponent,
-                                      self.refine_step)
+                                      self.refine_step, self.amplification)
         super().__init__()
 
     def reset(self):
@@ -524,29 +532,38 @@ class DeformationDetector:
 
 
 def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
-                min_rise=0.02):
-    """Back-date a contact onset on the force: the last sample before the force leaves its
-    free-motion band for good (a noise-adaptive change point).
+                min_rise=0.02, lag=0.0, fit_span=10.0):
+    """Back-date a contact onset on the force: a noise-adaptive change point refined by the
+    shape of the rising force.
 
-    The free-motion band is the median of ``f`` over ``t < baseline_until`` plus
-    ``max(k_sigma * sigma, min_rise)``, with ``sigma`` the robust (MAD) standard deviation of
-    that stretch.  The onset is the first sample in ``[search_from, search_to]`` from which
-    the force stays above the band to ``search_to``, walked back to the last sample not above
-    ``median + 2 sigma``.
+    1. Free-motion band: the median of ``f`` over ``t < baseline_until`` plus
+       ``max(k_sigma * sigma, min_rise)``, ``sigma`` the robust (MAD) standard deviation there.
+    2. Crossing: the first sample in ``[search_from, search_to]`` from which the force stays
+       above the band to ``search_to``, walked back to the last sample not above
+       ``median + max(2 sigma, min_rise / 4)``.
+    3. Shape: on the samples from the crossing until the force reaches ``fit_span`` times the
+       band height, least squares ``f - median = b (t - tau)^m`` over a grid of onsets ``tau``
+       before the crossing and exponents ``m`` in {1, 1.25, ..., 2.5} (KV ramp to Hunt-Crossley
+       ``k (v t)^n``, with a little extra curvature for the observer's low-pass); the onset is
+       the best ``tau`` minus ``lag``, the observer's delay of a ramp (1/Gobs).
 
     Parameters
     ----------
     t, f, x : ndarray
         Time [s], contact force [N] and slave position [m], same length.
     search_from, search_to : float
-        Search interval [s] (e.g. one window before the first attenuated window, and its end).
+        Search interval [s] (e.g. one window before the first attenuated window, and the
+        declaration).
     baseline_until : float
         End of the free-motion stretch used for the band [s].
+    lag : float
+        Delay of the force measurement [s] (RFOB: 1/Gobs), removed from the onset.
 
     Returns
     -------
     (time, position) or None
-        None when no onset is found (e.g. no free-motion samples).
+        The onset and the slave position there (linearly interpolated); None when no onset is
+        found (e.g. no free-motion samples, or the force is not above the band at the end).
     """
     t, f, x = (np.asarray(a, dtype=float) for a in (t, f, x))
     free = t < baseline_until
@@ -554,7 +571,8 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
         return None
     med = float(np.median(f[free]))
     sigma = 1.4826 * float(np.median(np.abs(f[free] - med)))
-    band = med + max(k_sigma * sigma, min_rise)
+    height = max(k_sigma * sigma, min_rise)
+    band = med + height
     idx = np.flatnonzero((t >= search_from) & (t <= search_to))
     if idx.size == 0:
         return None
@@ -564,6 +582,36 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
     below = np.flatnonzero(~above)
     start = idx[below[-1] + 1] if below.size else idx[0]
     j = start
-    while j > 0 and f[j - 1] > med + 2.0 * sigma and t[j - 1] >= search_from - (search_to - search_from):
+    floor = med + max(2.0 * sigma, 0.25 * min_rise)
+    while j > idx[0] and f[j - 1] > floor:
         j -= 1
-    return float(t[j]), float(x[j])
+    # shape fit on the rise
+    end = j
+    while end < idx[-1] and f[end] - med < fit_span * height:
+        end += 1
+    tj = t[j]
+    onset = tj
+    if end - j >= 5:
+        tt, ff = t[j:end + 1], f[j:end + 1] - med
+        dt = t[1] - t[0] if t.size > 1 else 1e-4
+        span = max(tt[-1] - tt[0], dt)
+        best = np.inf
+        for tau in np.linspace(tj - 2.0 * span, tj, 201):
+            d = tt - tau
+            if d[0] <= 0.0:
+                d = np.maximum(d, 0.0)
+            for m in np.arange(1.0, 2.51, 0.25):
+                g = d ** m
+                gg = float(g @ g)
+                if gg <= 0.0:
+                    continue
+                b = float(g @ ff) / gg
+                if b <= 0.0:
+                    continue
+                r = float(np.sum((ff - b * g) ** 2))
+                if r < best:
+                    best, onset = r, tau
+    onset -= lag
+    if onset < t[0]:
+        onset = t[0]
+    return float(onset), float(np.interp(onset, t, x))

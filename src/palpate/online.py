@@ -91,7 +91,8 @@ class OnlinePipeline:
                 dither_frequency=c.dither_frequency, dither_amplitude=c.dither_amplitude,
                 window=c.window, start_time=c.dither_start,
                 contact_fraction=c.contact_fraction, contact_windows=c.contact_windows,
-                release_fraction=c.release_fraction, release_windows=c.release_windows)
+                release_fraction=c.release_fraction, release_windows=c.release_windows,
+                amplification=c.amplification)
         self.deformation = None
         if sc.deformation.enabled:
             from .detection import DeformationDetector
@@ -106,16 +107,17 @@ class OnlinePipeline:
 
     def _refine_contact(self) -> float:
         """Contact position: the detector's onset (first attenuated window), refined by the
-        force change point of :func:`palpate.detection.force_onset` over that window and the
-        one before it; the free-motion band comes from the force before them."""
+        force change point of :func:`palpate.detection.force_onset` from one window before
+        it up to the declaration; the free-motion band comes from the force before that."""
         from .detection import force_onset
         h = np.vstack(self._history)
         self._history = []
         ev = [e for e in self.contact.events if e.get("type") == "contact"][-1]
         coarse = ev.get("coarse_time", ev["time"])
         window = self.sc.contact.window / self.sc.contact.analysis_rate
-        found = force_onset(h[:, 0], h[:, 1], h[:, 2], coarse - window, coarse + window,
-                            coarse - window)
+        found = force_onset(h[:, 0], h[:, 1], h[:, 2], coarse - window, h[-1, 0],
+                            coarse - window,
+                            lag=0.5 / self.sc.controller.dob_cutoff)
         if found is None:
             self.contact_refined = (ev["time"], ev["position"])
         else:

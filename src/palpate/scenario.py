@@ -151,6 +151,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
                           check=_non_negative),
         "ramp_time": Key(1.0, "float", "duration of the 'ramp' profile [s]", check=_positive),
         "file": Key("", "path", "CSV of time [s], force [N] for the 'from-file' profile"),
+        "hand_damping": Key(0.0, "float",
+                            "damping of the operator's hand holding the master [N s/m] "
+                            "(0: an ideal force source, as the listing)",
+                            check=_non_negative),
         "approach_force_ratio": Key(0.001, "float",
                                     "approach force before contact, fraction of F_CMD"),
         "dither_amplitude": Key(0.04, "float", "listing's master dither amplitude [N]"),
@@ -254,6 +258,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                 check=_unit_interval),
         "release_windows": Key(2, "int", "consecutive windows for release",
                                check=_at_least_one),
+        "amplification": Key(0.0, "float",
+                             "> 1: a magnitude above this multiple of the free level also "
+                             "means contact (soft contact resonating near the dither); 0 off",
+                             check=lambda v: None if v == 0 or v > 1 else "must be 0 or > 1"),
     },
     "deformation": {
         "enabled": Key(False, "bool", "watch the stiffness estimate for plastic deformation"),

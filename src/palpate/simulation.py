@@ -64,6 +64,7 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
     p[L.P_APPROACH_FORCE_RATIO] = op.approach_force_ratio
     p[L.P_DITHER_AMPLITUDE] = op.dither_amplitude
     p[L.P_DITHER_FREQUENCY] = op.dither_frequency
+    p[L.P_HAND_DAMPING] = op.hand_damping
     p[L.P_ENVIRONMENT_MODEL] = _MODEL_CODES[env.model]
     p[L.P_ENVIRONMENT_POSITION] = env.position
     p[L.P_STIFFNESS] = env.stiffness

@@ -35,7 +35,9 @@ Output layout shared by the contact detectors: ``out`` is float64[n, C_NCOLS]
      DP_REFINE (0: onset = start of the first attenuated window; 1: change point on the force
      ring), DP_SEARCH_BACK (windows before the first attenuated one searched for the change
      point), DP_REFINE_EXPONENT (n of the post-contact force model, below; <= 0: searched),
-     DP_REFINE_STEP (1: allow a step at the onset in that model)
+     DP_REFINE_STEP (1: allow a step at the onset in that model),
+     DP_AMPLIFICATION (> 1: a window above this multiple of the free level also counts as
+     contact, for soft contacts whose resonance lies near the dither; 0: off)
    state[DP_NSTATE]: see DS_* constants (free level DS_MAG_FREE, DS_PHASE_FREE, DS_LEARNED,
      contact DS_CONTACT, last contact DS_EVENT_TIME / DS_EVENT_POSITION / DS_EVENT_COARSE_TIME,
      mean in-contact magnitude DS_CMAG_SUM / DS_CMAG_N, DS_N_CONTACTS)
@@ -125,7 +127,8 @@ DP_REFINE = 11
 DP_SEARCH_BACK = 12
 DP_REFINE_EXPONENT = 13
 DP_REFINE_STEP = 14
-DP_NPARAMS = 15
+DP_AMPLIFICATION = 15
+DP_NPARAMS = 16
 
 DS_STARTED = 0
 DS_SAMPLE = 1          # loop samples processed since the analysis start
@@ -241,7 +244,8 @@ def threshold_init():
 def dither_params(loop_rate=1e4, analysis_rate=200.0, dither_frequency=10.0, window=20,
                   start_time=0.5, skip_windows=1, learn_windows=3, contact_fraction=0.3,
                   contact_windows=2, release_fraction=0.6, release_windows=2,
-                  phase_threshold=0.0, refine=True, search_back=1, refine_exponent=0.0, refine_step=True):
+                  phase_threshold=0.0, refine=True, search_back=1, refine_exponent=0.0, refine_step=True,
+                  amplification=0.0):
     p = np.zeros(DP_NPARAMS)
     D = int(round(loop_rate / analysis_rate))
     p[DP_DECIMATION] = D
@@ -259,6 +263,7 @@ def dither_params(loop_rate=1e4, analysis_rate=200.0, dither_frequency=10.0, win
     p[DP_SEARCH_BACK] = search_back
     p[DP_REFINE_EXPONENT] = refine_exponent
     p[DP_REFINE_STEP] = 1.0 if refine_step else 0.0
+    p[DP_AMPLIFICATION] = amplification
     return p
 
 
@@ -523,7 +528,8 @@ def _dither_window(params, state, ring, t_now, x_now):
                 state[DS_LEARNED] = 1.0
         return 0
     free = state[DS_MAG_FREE]
-    low = mag < params[DP_CONTACT_FRACTION] * free
+    amp = params[DP_AMPLIFICATION]
+    low = mag < params[DP_CONTACT_FRACTION] * free or (amp > 1.0 and mag > amp * free)
     pth = params[DP_PHASE_THRESHOLD]
     if pth > 0.0 and not low:
         dphi = phase - state[DS_PHASE_FREE]
@@ -577,7 +583,8 @@ def _dither_window(params, state, ring, t_now, x_now):
             state[DS_LOW_RUN] = 0.0
         return 0
     # in contact
-    if mag > params[DP_RELEASE_FRACTION] * free:
+    if mag > params[DP_RELEASE_FRACTION] * free and (
+            amp <= 1.0 or mag < (1.0 + 0.5 * (amp - 1.0)) * free):
         state[DS_HIGH_RUN] += 1.0
         if state[DS_HIGH_RUN] >= params[DP_RELEASE_WINDOWS]:
             state[DS_CONTACT] = 0.0

@@ -69,6 +69,7 @@ PARAM_NAMES = (
     "countermeasure",          # 0 none, 1 hold operator force, 2 limit force, 3 retract
     "countermeasure_force",    # force limit for 2 [N]
     "countermeasure_active",   # set by the driver when the deformation detector fires
+    "hand_damping",            # damping of the operator's hand on the master [N s/m]
 )
 
 #: Loop-carried state of the closed-loop kernel (``state`` array).

@@ -154,10 +154,12 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
     cm_force = p[L.P_COUNTERMEASURE_FORCE]
     cm_active = p[L.P_COUNTERMEASURE_ACTIVE] != 0.0
     COUNT = int(p[L.P_LOG_EVERY])
+    hand_b = p[L.P_HAND_DAMPING]
+    hand = hand_b != 0.0
     do_trace = trace.shape[0] > 0
     if not SW_EXTRAS:  # compile-time: the listing's configuration, no option can be on
         quantized = noisy = nonideal = slave_dither = external = detected_ref = False
-        cm_active = do_trace = False
+        cm_active = do_trace = hand = False
 
     # --- state ---------------------------------------------------------------------------
     ddx_com_res = s[L.S_DDX_COM_RES]
@@ -259,6 +261,8 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
                 Fm = -cm_force
         else:
             Fm_held = Fm
+        if hand:
+            Fm -= hand_b * dxm_res
         # --- plant: motors with trapezoidal integration -----------------------------------
         Fm_tot = Fm_ref * kt_ratio + (Fm + FMDIS) + Fd
         Fs_tot = Fs_ref * kt_ratio + (Fs + FSDIS)
@@ -543,7 +547,7 @@ _KERNELS = {}
 #: Parameter slots of the options beyond the listing; all zero means SW_EXTRAS can be off.
 EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
                L.P_SLAVE_DITHER_AMPLITUDE, L.P_EXTERNAL_CONTACT, L.P_PENETRATION_REFERENCE,
-               L.P_COUNTERMEASURE)
+               L.P_COUNTERMEASURE, L.P_HAND_DAMPING)
 
 
 def switches_of(p, tracing=False):
