@@ -92,7 +92,7 @@ class OnlinePipeline:
                 window=c.window, start_time=c.dither_start,
                 contact_fraction=c.contact_fraction, contact_windows=c.contact_windows,
                 release_fraction=c.release_fraction, release_windows=c.release_windows,
-                amplification=c.amplification)
+                amplification=c.amplification, phase_threshold=c.phase_threshold)
         self.deformation = None
         if sc.deformation.enabled:
             from .detection import DeformationDetector

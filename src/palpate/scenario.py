@@ -258,6 +258,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                 check=_unit_interval),
         "release_windows": Key(2, "int", "consecutive windows for release",
                                check=_at_least_one),
+        "phase_threshold": Key(0.0, "float",
+                               "second cue (fig. 5.7): a window whose phase moved this far "
+                               "from free motion [rad] and is attenuated below the release "
+                               "fraction also counts; 0 off", check=_non_negative),
         "amplification": Key(0.0, "float",
                              "> 1: a magnitude above this multiple of the free level also "
                              "means contact (soft contact resonating near the dither); 0 off",
