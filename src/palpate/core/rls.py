@@ -96,6 +96,39 @@ TRACE_COLS = 11
 # between these small functions cost nothing (with it, ~100 ns/sample of atomic increfs).
 _JIT = dict(cache=True, fastmath=False, _nrt=False)
 
+
+@njit(inline="always", **_JIT)
+def listing_stage1(variant, ek, elambda, r11, r12, r22, mu1, mu2, eF_err, beta):
+    """Stage 1 of the double-stage estimator (4.24, 4.27), in the listing's exact order of
+    operations: "appendix-basic" (KL_EST 0), "standard" (1) or "fixed" (2, no update).
+
+    Shared by the library estimator and the closed-loop kernel (which must stay bit-exact to
+    Appendix A).  Returns ``(k, lambda, r11, r12, r22)``; P = [[r11, r12], [r12, r22]].
+    """
+    if variant == STAGE_BASIC:
+        beta_sum = beta + mu1 * (r11 * mu1 + r12 * mu2) + mu2 * (r12 * mu1 + r22 * mu2)
+        r11 = r11 / beta_sum
+        r12 = r12 / beta_sum
+        r22 = r22 / beta_sum
+        q1 = r11 * mu1 + r12 * mu2
+        q2 = r12 * mu1 + r22 * mu2
+        theta1 = ek + q1 * eF_err
+        theta2 = elambda + q2 * eF_err
+        return theta1, theta2, r11, r12, r22
+    if variant == STAGE_STANDARD:
+        q1t = r11 * mu1 + r12 * mu2
+        q2t = r12 * mu1 + r22 * mu2
+        beta_sum = beta + mu1 * q1t + mu2 * q2t
+        q1 = q1t / beta_sum
+        q2 = q2t / beta_sum
+        theta1 = ek + q1 * eF_err
+        theta2 = elambda + q2 * eF_err
+        r11t = r11 - r11 * q1 * mu1 - r12 * q1 * mu2
+        r12t = r12 - r12 * q1 * mu1 - r22 * q1 * mu2
+        r22t = r22 - r12 * q2 * mu1 - r22 * q2 * mu2
+        return theta1, theta2, r11t / beta, r12t / beta, r22t / beta
+    return ek, elambda, r11, r12, r22
+
 _JITI = dict(_JIT, inline="always")  # small per-sample helpers: inlined at the numba-IR level
 
 _PI = 3.14159265358979323846  # the listing's PI
@@ -497,34 +530,8 @@ def _step_ds(state, prm, x, v, f, gate, row):
     r22 = state[P + 4]
     if prm[M_AW] != AW_NONE and r11 + r22 + state[P + 8] >= prm[M_MAXTR]:
         beta = 1.0  # bounded trace (anti-windup on): no forgetting while at the bound
-    st1 = prm[M_STAGE1]
-    if st1 == STAGE_BASIC:
-        beta_sum = beta + mu1 * (r11 * mu1 + r12 * mu2) + mu2 * (r12 * mu1 + r22 * mu2)
-        r11 = r11 / beta_sum
-        r12 = r12 / beta_sum
-        r22 = r22 / beta_sum
-        q1 = r11 * mu1 + r12 * mu2
-        q2 = r12 * mu1 + r22 * mu2
-        theta1 = ek + q1 * eF_err
-        theta2 = elambda + q2 * eF_err
-        ek = theta1
-        elambda = theta2
-    elif st1 == STAGE_STANDARD:
-        q1t = r11 * mu1 + r12 * mu2
-        q2t = r12 * mu1 + r22 * mu2
-        beta_sum = beta + mu1 * q1t + mu2 * q2t
-        q1 = q1t / beta_sum
-        q2 = q2t / beta_sum
-        theta1 = ek + q1 * eF_err
-        theta2 = elambda + q2 * eF_err
-        r11t = r11 - r11 * q1 * mu1 - r12 * q1 * mu2
-        r12t = r12 - r12 * q1 * mu1 - r22 * q1 * mu2
-        r22t = r22 - r12 * q2 * mu1 - r22 * q2 * mu2
-        r11 = r11t / beta
-        r12 = r12t / beta
-        r22 = r22t / beta
-        ek = theta1
-        elambda = theta2
+    ek, elambda, r11, r12, r22 = listing_stage1(int(prm[M_STAGE1]), ek, elambda, r11, r12, r22,
+                                                mu1, mu2, eF_err, beta)
     st2 = prm[M_STAGE2]
     r = state[P + 8]
     err2 = 0.0

@@ -19,6 +19,7 @@ from numba import njit
 
 from . import layout as L
 from .elastoplastic import elastoplastic_force
+from .rls import listing_stage1
 
 PI = 3.14159265358979323846
 
@@ -360,33 +361,8 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
             mu2 = mu1 * Ddxs_temp
             eF = mu1 * ek + mu2 * elambda
             eF_err = eFs_ext - eF
-            if kl_est == 0:
-                beta_sum = beta + mu1 * (r11 * mu1 + r12 * mu2) + mu2 * (r12 * mu1 + r22 * mu2)
-                r11 = r11 / beta_sum
-                r12 = r12 / beta_sum
-                r22 = r22 / beta_sum
-                q1 = r11 * mu1 + r12 * mu2
-                q2 = r12 * mu1 + r22 * mu2
-                theta1 = ek + q1 * eF_err
-                theta2 = elambda + q2 * eF_err
-                ek = theta1
-                elambda = theta2
-            elif kl_est == 1:
-                q1t = r11 * mu1 + r12 * mu2
-                q2t = r12 * mu1 + r22 * mu2
-                beta_sum = beta + mu1 * q1t + mu2 * q2t
-                q1 = q1t / beta_sum
-                q2 = q2t / beta_sum
-                theta1 = ek + q1 * eF_err
-                theta2 = elambda + q2 * eF_err
-                r11t = r11 - r11 * q1 * mu1 - r12 * q1 * mu2
-                r12t = r12 - r12 * q1 * mu1 - r22 * q1 * mu2
-                r22t = r22 - r12 * q2 * mu1 - r22 * q2 * mu2
-                r11 = r11t / beta
-                r12 = r12t / beta
-                r22 = r22t / beta
-                ek = theta1
-                elambda = theta2
+            ek, elambda, r11, r12, r22 = listing_stage1(kl_est, ek, elambda, r11, r12, r22,
+                                                        mu1, mu2, eF_err, beta)
             if n_est == 0:
                 phi = math.log(eFs_ext / (ek + elambda * Ddxs_temp))
                 mu = math.log(deltaX)
