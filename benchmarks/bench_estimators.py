@@ -18,7 +18,6 @@ reported for information.
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import time
 

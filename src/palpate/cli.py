@@ -77,7 +77,8 @@ def _cmd_simulate(args) -> int:
         from . import plots
         plots.write_run_figures(run, args.figures)
     if args.json:
-        json.dump(run.summary, sys.stdout, default=_json_default)
+        from .io import json_default
+        json.dump(run.summary, sys.stdout, default=json_default)
         sys.stdout.write("\n")
     elif out is None:
         s = run.summary
@@ -86,13 +87,6 @@ def _cmd_simulate(args) -> int:
               f"{s['contact']['time']} s, {s['contact']['position']} m; "
               f"k={est['stiffness']:.6g} lambda={est['damping']:.6g} n={est['exponent']:.6g}")
     return 0
-
-
-def _json_default(o):
-    import numpy as np
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    raise TypeError(type(o).__name__)
 
 
 def _cmd_scenarios(args) -> int:

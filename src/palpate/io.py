@@ -63,7 +63,7 @@ def write_signals(path: str | Path, signals: dict, metadata: dict | None = None)
             table = pa.table({k: np.asarray(v) for k, v in signals.items()})
             if metadata:
                 table = table.replace_schema_metadata(
-                    {"palpate": json.dumps(metadata, default=_json_default)})
+                    {"palpate": json.dumps(metadata, default=json_default)})
             pq.write_table(table, tmp)
         else:
             delim = "," if fmt == "csv" else "\t"
@@ -89,8 +89,9 @@ def read_signals(path: str | Path) -> tuple[dict, dict]:
     return {n: np.asarray(data[n], dtype=float) for n in data.dtype.names}, {}
 
 
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
+def json_default(o):
+    """``json.dump`` fallback for numpy scalars and arrays and paths."""
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
         return o.item()
     if isinstance(o, np.ndarray):
         return o.tolist()

@@ -349,8 +349,9 @@ class Scenario:
     """
 
     def __init__(self, name: str, values: dict[str, dict[str, Any]], description: str = "",
-                 base_dir: Path | None = None):
+                 base_dir: Path | None = None, explicit: dict | None = None):
         self.name = name
+        self._explicit = copy.deepcopy(explicit or {})  # the keys given, for with_overrides
         self.description = description
         self.base_dir = base_dir
         self.values = values
@@ -445,9 +446,7 @@ def _build(name: str, raw: dict, description: str, base_dir: Path | None) -> Sce
     if values["operator"]["profile"] == "from-file" and not values["operator"]["file"]:
         raise ScenarioError("key 'operator.file' must name a CSV when operator.profile "
                             "is 'from-file'")
-    scenario = Scenario(name, values, description, base_dir)
-    scenario._explicit = copy.deepcopy(raw)
-    return scenario
+    return Scenario(name, values, description, base_dir, explicit=raw)
 
 
 def _preset_files() -> dict[str, Any]:

@@ -70,7 +70,6 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
     p[L.P_STIFFNESS] = env.stiffness
     p[L.P_DAMPING] = env.damping
     p[L.P_EXPONENT] = env.exponent
-    p[L.P_FORGETTING_FACTOR] = est.forgetting_factor
     p[L.P_FORGETTING_UPDATE] = 1.0 if est.forgetting == "error-dependent" else 0.0
     p[L.P_ALPHA1] = est.alpha1
     p[L.P_ALPHA2] = est.alpha2
@@ -83,7 +82,6 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
     p[L.P_STAGE1] = _STAGE_CODES[est.stage1]
     p[L.P_STAGE2] = _STAGE_CODES[est.stage2]
     p[L.P_PENETRATION_REFERENCE] = 1.0 if est.penetration_reference == "detected" else 0.0
-    p[L.P_CONTACT_METHOD] = 0.0
     p[L.P_FORCE_THRESHOLD] = con.force_threshold
     p[L.P_ARM_TIME] = con.arm_time
     p[L.P_COULOMB_FRICTION] = pl.coulomb_friction

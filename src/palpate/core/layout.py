@@ -39,7 +39,6 @@ PARAM_NAMES = (
     "stiffness",              # Ke or K
     "damping",                # De or Lambda
     "exponent",               # n (HC)
-    "forgetting_factor",      # BETA
     "forgetting_update",      # UPDATE (0/1)
     "alpha1",
     "alpha2",
@@ -52,7 +51,6 @@ PARAM_NAMES = (
     "stage1",                 # KL_EST 0/1/2
     "stage2",                 # N_EST 0/1/2
     "penetration_reference",  # 0 true position, 1 detected
-    "contact_method",         # 0 threshold, 1 dither (detection outside the kernel)
     "force_threshold",        # 0.1 [N]
     "arm_time",               # 0.3 [s]
     "coulomb_friction",       # [N]
@@ -84,7 +82,6 @@ STATE_NAMES = (
     "trigger", "time_c", "ex_env", "contact", "deltaX",
     "en", "beta", "ek", "elambda", "r11", "r12", "r22", "r",
     "eF", "eF_err", "Fm_res", "Fs_res", "counter", "Fm_held",
-    "ep_permanent", "ep_max_depth", "ep_max_force", "ep_ruptured",
 )
 
 #: Logged columns: the contract of design.md section 4, then extra columns.

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 # --------------------------------------------------------------------------------------------
@@ -347,6 +346,23 @@ def _chol_solve(state, p):
 
 
 @njit(**_JIT)
+def _accumulate(state, a0, a1, a2, y, sign):
+    """Add (sign = 1) or remove (sign = -1) one row [a0, a1, a2 | y] from the sliding window's
+    normal equations G = sum psi psi^T (upper triangle), b = sum psi y."""
+    G = S_SWG
+    B = S_SWB
+    state[G] += sign * (a0 * a0)
+    state[G + 1] += sign * (a0 * a1)
+    state[G + 2] += sign * (a0 * a2)
+    state[G + 4] += sign * (a1 * a1)
+    state[G + 5] += sign * (a1 * a2)
+    state[G + 8] += sign * (a2 * a2)
+    state[B] += sign * (a0 * y)
+    state[B + 1] += sign * (a1 * y)
+    state[B + 2] += sign * (a2 * y)
+
+
+@njit(**_JIT)
 def _sliding(state, prm, buf, p0, p1, p2, y):
     """Exact least squares on the last ``window`` updates (rank-1 add + downdate, recomputed
     from the ring buffer every ``window`` rows to stop round-off drift)."""
@@ -355,49 +371,22 @@ def _sliding(state, prm, buf, p0, p1, p2, y):
     pos = int(state[S_SWPOS])
     cnt = int(state[S_SWCNT])
     G = S_SWG
-    B = S_SWB
     if cnt == n:  # downdate the oldest row
-        o0, o1, o2, oy = buf[pos, 0], buf[pos, 1], buf[pos, 2], buf[pos, 3]
-        state[G] -= o0 * o0
-        state[G + 1] -= o0 * o1
-        state[G + 2] -= o0 * o2
-        state[G + 4] -= o1 * o1
-        state[G + 5] -= o1 * o2
-        state[G + 8] -= o2 * o2
-        state[B] -= o0 * oy
-        state[B + 1] -= o1 * oy
-        state[B + 2] -= o2 * oy
+        _accumulate(state, buf[pos, 0], buf[pos, 1], buf[pos, 2], buf[pos, 3], -1.0)
     else:
         cnt += 1
     buf[pos, 0] = p0
     buf[pos, 1] = p1
     buf[pos, 2] = p2
     buf[pos, 3] = y
-    state[G] += p0 * p0
-    state[G + 1] += p0 * p1
-    state[G + 2] += p0 * p2
-    state[G + 4] += p1 * p1
-    state[G + 5] += p1 * p2
-    state[G + 8] += p2 * p2
-    state[B] += p0 * y
-    state[B + 1] += p1 * y
-    state[B + 2] += p2 * y
+    _accumulate(state, p0, p1, p2, y, 1.0)
     pos = (pos + 1) % n
     since = state[S_SWSINCE] + 1.0
     if since >= n:  # exact recomputation
         for i in range(12):
             state[G + i] = 0.0
         for r in range(cnt):
-            q0, q1, q2, qy = buf[r, 0], buf[r, 1], buf[r, 2], buf[r, 3]
-            state[G] += q0 * q0
-            state[G + 1] += q0 * q1
-            state[G + 2] += q0 * q2
-            state[G + 4] += q1 * q1
-            state[G + 5] += q1 * q2
-            state[G + 8] += q2 * q2
-            state[B] += q0 * qy
-            state[B + 1] += q1 * qy
-            state[B + 2] += q2 * qy
+            _accumulate(state, buf[r, 0], buf[r, 1], buf[r, 2], buf[r, 3], 1.0)
         since = 0.0
     state[G + 3] = state[G + 1]
     state[G + 6] = state[G + 2]

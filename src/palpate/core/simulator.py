@@ -68,6 +68,12 @@ def _quantize(x, q):
     return math.floor(x / q + 0.5) * q
 
 
+# Compile-time switches read by the template; each compiled kernel gets its own values
+# (see :func:`kernel_for`).  These module-level values are only the listing's defaults.
+SW_ENVIRONMENT, SW_STAGE1, SW_STAGE2, SW_UPDATE, SW_PD, SW_PROFILE, SW_EXTRAS = \
+    1, 1, 1, True, True, 0, False
+
+
 def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
     """Advance the closed loop by ``n`` steps starting at global step ``i0``.
 
@@ -339,9 +345,8 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
         if noisy:
             eFs_ext += noise[k, 2]
         # --- contact (5.1) and penetration ------------------------------------------------
-        if external:
-            pass  # the driver sets trigger, time_c and ex_env from its contact detector
-        elif time > t_arm and eFs_ext >= f_th and ex_env == 0:
+        # with an external detector the driver sets trigger, time_c and ex_env between blocks
+        if not external and time > t_arm and eFs_ext >= f_th and ex_env == 0:
             contact = True
             trigger = True
             ex_env = xs_meas
