@@ -149,3 +149,11 @@ def _is_float(s: str) -> bool:
         return True
     except ValueError:
         return False
+
+
+# Recordings of real rigs (readers live in palpate.recording; re-exported here).
+from .recording import (Recording, RecordingTable, inspect_file, open_table,  # noqa: E402
+                        parse_unit, read_recording)
+
+__all__ += ["Recording", "RecordingTable", "read_recording", "inspect_file", "open_table",
+            "parse_unit"]
