@@ -251,23 +251,24 @@ class _TextTable(RecordingTable):
 
     @staticmethod
     def _sniff(kept):
+        """(delimiter, index of the first data row in ``kept``, columns) from the first lines:
+        the delimiter whose numeric rows agree best on one column count (a ragged row or
+        numeric metadata lines do not change it)."""
+        from collections import Counter
         best = None
         lines = [ln for _, ln in kept[:400]]
         for delim in (",", "\t", ";", "|", " "):
             rows = [ln.split() if delim == " " else next(csv.reader([ln], delimiter=delim))
                     for ln in lines]
-            counts = [len(r) for r in rows]
-            numeric = [len(r) >= 1 and all(_is_number(c) or c.strip() == "" for c in r)
-                       and any(_is_number(c) for c in r) for r in rows]
-            for d in range(len(rows)):
-                if not numeric[d] or counts[d] < (2 if delim != " " else 1):
-                    continue
-                nxt = range(d + 1, min(d + 6, len(rows)))
-                if all(counts[j] == counts[d] for j in nxt):
-                    key = (counts[d] >= 2, -d, counts[d])
-                    if best is None or key > best[0]:
-                        best = (key, delim, d, counts[d])
-                    break
+            num = [i for i, r in enumerate(rows)
+                   if all(_is_number(c) or not c.strip() for c in r) and any(_is_number(c) for c in r)]
+            if not num:
+                continue
+            m, agree = Counter(len(rows[i]) for i in num).most_common(1)[0]
+            d = next(i for i in num if len(rows[i]) == m)
+            key = (m >= 2, agree, m)
+            if best is None or key > best[0]:
+                best = (key, delim, d, m)
         if best is None:
             return None, None, None
         return best[1], best[2], best[3]
