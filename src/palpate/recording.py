@@ -190,7 +190,8 @@ class _TextTable(RecordingTable):
         if b"\x00" in data[:65536]:
             raise RecordingError(f"{path}: not a text file (binary content); give a CSV, TSV, "
                                  ".dat, Parquet or MATLAB .mat file")
-        data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+        if b"\r" in data:
+            data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
         try:
             head = data[:262144].decode("utf-8")
         except UnicodeDecodeError:
@@ -229,17 +230,22 @@ class _TextTable(RecordingTable):
         self.names = header
         self.units = {n: parse_unit(n)[1] for n in header}
         self.first_data_line = kept[self.data_start][0]
-        # drop comment and blank lines, then everything before the first data row
-        clean = re.sub(rb"(?m)^[ \t]*(?:#[^\n]*)?\n", b"", data)
-        if self.delimiter == " ":
-            clean = re.sub(rb"(?m)^[ \t]+", b"", clean)
-            clean = re.sub(rb"[ \t]+(?=\n|$)", b"", clean)
-            clean = re.sub(rb"[ \t]+", b",", clean)
-        self._skip = self.data_start
+        # the body starts at the first data row; comment lines in it are dropped (one regex
+        # pass, only when there is a '#'); blank lines are skipped by the parser itself
         pos = 0
-        for _ in range(self.data_start):  # byte offset of the first data row (few lines)
-            pos = clean.index(b"\n", pos) + 1
-        self._clean = clean[pos:]
+        for _ in range(self.first_data_line - 1):  # byte offset of the first data row
+            pos = data.index(b"\n", pos) + 1
+        body = data[pos:]
+        if b"#" in body:
+            body = re.sub(rb"(?m)^[ \t]*#[^\n]*(?:\n|$)", b"", body)
+        if self.delimiter == " ":
+            body = re.sub(rb"(?m)^[ \t]+", b"", body)
+            body = re.sub(rb"[ \t]+(?=\n|$)", b"", body)
+            body = re.sub(rb"[ \t]+", b",", body)
+        elif re.search(rb"\n[ \t]+\n", body):
+            body = re.sub(rb"(?m)^[ \t]+$", b"", body)
+        self._skip = self.data_start
+        self._clean = body
         self._data = data
         self._cache: dict[str, np.ndarray] = {}
         self.format = {"\t": "tsv", " ": "whitespace"}.get(self.delimiter, "csv")
