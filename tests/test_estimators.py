@@ -430,9 +430,10 @@ def test_constant_penetration_no_excitation_million_samples(method, anti_windup)
     if "forgetting" in cls._defaults:
         opts.update(forgetting="constant", forgetting_factor=0.99)  # worst case for windup
     e = make_estimator(method, **opts)
+    bound = max(1e6, np.trace(e.P))  # the anti-windup bound: trace of the initial covariance
     th = e.update_many(x, v, f)
     _check_bounded(e, th)
-    assert np.max(np.abs(np.linalg.eigvalsh(e.P))) < 1e6
+    assert np.max(np.abs(np.linalg.eigvalsh(e.P))) <= bound
     fh = e.trace(x[:10], v[:10], f[:10]).f_hat
     if method not in ("nlms", "sliding-window"):  # (the window stays rank deficient)
         assert np.allclose(fh, f[:10], rtol=1e-2)  # whatever it learnt explains the force
@@ -452,7 +453,10 @@ def test_stiffness_step_reconverges_within_half_a_second(method):
         K = np.where(t < t_step, K_HC, 2 * K_HC)
         f = (K + LAM * v) * x ** N_EXP
         opts = {}
-    e = make_estimator(method, **opts)  # default: error-dependent forgetting (4.23)
+    # the listing's tuning: error-dependent forgetting (4.23), which tracks a change of
+    # material, and P0 = 100 (the no-arg defaults are for a stationary recording)
+    e = make_estimator(method, forgetting="error-dependent", forgetting_factor=0.99,
+                       initial_covariance=100.0, **opts)
     tr = e.trace(x, v, f)
     assert np.all(np.isfinite(tr.stiffness)) and np.all(np.isfinite(e.P))
     before = (t > t_step - 1.0) & (t < t_step)
@@ -536,7 +540,7 @@ def test_exponential_forgetting_law():
 
 
 def test_error_dependent_law_values():
-    e = KelvinVoigtRLS(alpha1=0.05, alpha2=500.0, alpha3=2.0)
+    e = KelvinVoigtRLS(forgetting="error-dependent", alpha1=0.05, alpha2=500.0, alpha3=2.0)
     e.update(1e-3, 0.0, 1e3 * 1e-3 + 100.0)  # huge error -> beta -> 1 - alpha1
     assert e.beta == pytest.approx(0.95, abs=1e-4)
     e.update(1e-3, 0.0, e.parameters["stiffness"] * 1e-3)  # tiny error -> beta -> 1

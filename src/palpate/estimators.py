@@ -131,6 +131,11 @@ _COMMON_OPTIONS: dict[str, Any] = {
     "covariance_reset": "none",
     "reset_gap": 100,                  # samples without update that make the next one an onset
 }
+# No-arg defaults for a recording of unknown material (the listing's closed-loop tuning,
+# P0 = 100 and the error-dependent law, stays in the presets, which set it explicitly):
+# constant beta = 1 does not forget a stationary material; P0 is set per class to be
+# uninformative for its regressors; trace anti-windup stays on.
+_RECORDING_DEFAULTS: dict[str, Any] = {"forgetting": "constant", "forgetting_factor": 1.0}
 _HC_OPTIONS: dict[str, Any] = {"initial_exponent": 1.5, "min_exponent": 0.0, "max_exponent": 10.0,
                                "max_damping_ratio": 10.0}
 
@@ -372,7 +377,8 @@ class KelvinVoigtRLS(Estimator):
 
     method = "kelvin-voigt"
     _code = _k.KV
-    _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS}
+    _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_RECORDING_DEFAULTS,
+                 "initial_covariance": 1e12}
 
     def _configure(self, opts, prm):
         prm[_k.M_MODEL] = _k.MODEL_KV
@@ -437,8 +443,8 @@ class HuntCrossleyLog(Estimator):
 
     method = "log"
     _code = _k.LOG
-    _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS,
-                 "min_penetration": 1e-4, "min_force": 0.1}
+    _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS, **_RECORDING_DEFAULTS,
+                 "initial_covariance": 1e6, "min_penetration": 1e-4, "min_force": 0.1}
     _monitors = ("cond_4_33", "cond_4_34")
 
     def _configure(self, opts, prm):
@@ -574,7 +580,7 @@ class HuntCrossleyGaussNewton(Estimator):
 
     method = "gauss-newton"
     _code = _k.GN
-    _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS,
+    _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS, "forgetting": "exponential",
                  "min_penetration": 1e-4, "min_force": 0.1, "weighting": "force",
                  "max_log_stiffness_step": 1.0, "max_exponent_step": 0.2}
     _monitors = ("cond_4_33", "cond_4_34")
