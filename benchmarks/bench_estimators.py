@@ -12,8 +12,9 @@ Rounds are interleaved (padasip, update loop, update_many, ...) and medians are 
 the ratios against the targets (padasip ≥ 10× slower than ``update()``, ≥ 200× slower than
 ``update_many``).  JIT compilation is excluded (warm-up call before timing).  The estimator
 runs with the same algorithm as FilterRLS (constant forgetting, no anti-windup); the default
-configuration (error-dependent forgetting 4.23, bounded trace) and the other methods are
-reported for information.
+configurations (no-arg constructors: constant forgetting with beta = 1 and a bounded trace
+for the log method) of every method are timed too, and the no-arg log method is held to the
+same >= 200x target.
 """
 from __future__ import annotations
 
@@ -119,6 +120,9 @@ def main(argv=None):
               f"{'met' if r1 >= 10 else 'NOT met'})")
         print(f"  ratio padasip / update_many  {r2:8.1f}  (target >= 200: "
               f"{'met' if r2 >= 200 else 'NOT met'})")
+        r3 = med["padasip"] / med["log update_many"]
+        print(f"  ratio padasip / update_many, no-arg HuntCrossleyLog()  {r3:8.1f}  (target >= "
+              f"200: {'met' if r3 >= 200 else 'NOT met'})")
     # a sanity check that both ran the same algorithm
     if pa is not None:
         e2 = make_estimator("log", **same, initial_stiffness=1.0, initial_damping=0.0,
