@@ -280,23 +280,23 @@ class StreamingIdentifier:
                 f"derivative_cutoff={G:.6g} rad/s is too high for a step of "
                 f"{t[bad] - (t[bad - 1] if bad > 0 else self._t_last):.6g} s at sample "
                 f"{self._n + bad} (needs cutoff * step < 2)")
+        # delay x and f by the pseudo-derivative's delay 1/G where the velocity is derived;
+        # the history always keeps the bracket of the next query times (chunking-invariant)
+        tau = 1.0 / G
+        T_all = np.concatenate((self._dh[:, 0], t))
+        X_all = np.concatenate((self._dh[:, 1], x))
+        F_all = np.concatenate((self._dh[:, 2], f))
         xu, fu, vu = x, f, v
         if need.any():
-            tau = 1.0 / G
-            T_all = np.concatenate((self._dh[:, 0], t))
-            X_all = np.concatenate((self._dh[:, 1], x))
-            F_all = np.concatenate((self._dh[:, 2], f))
             tq = t - tau
-            xd = np.interp(tq, T_all, X_all)
-            fd = np.interp(tq, T_all, F_all)
-            xu = np.where(need, xd, x)
-            fu = np.where(need, fd, f)
+            xu = np.where(need, np.interp(tq, T_all, X_all), x)
+            fu = np.where(need, np.interp(tq, T_all, F_all), f)
             vu = np.where(need, vpd, v)
+        if self._G is not None:
             keep = max(int(np.searchsorted(T_all, T_all[-1] - tau, "right")) - 2, 0)
             self._dh = np.column_stack((T_all[keep:], X_all[keep:], F_all[keep:]))
         else:
-            self._dh = np.column_stack((t[-2:], x[-2:], f[-2:])) if self._dh.shape[0] == 0 \
-                else np.vstack((self._dh, np.column_stack((t, x, f))))[-2:]
+            self._dh = np.column_stack((T_all, X_all, F_all))
         if self.force_offset != 0.0:
             fu = fu - self.force_offset
         o = {k: np.full(n, math.nan) for k in OUTPUTS}
