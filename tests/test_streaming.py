@@ -70,7 +70,8 @@ def test_rise_while_retracting_is_not_a_contact():
 
 def test_make_estimator_strict():
     assert make_estimator("kv").method == "kelvin-voigt"
-    assert make_estimator("hc").method == "gauss-newton"
+    assert make_estimator("hc").method == "profile"
+    assert make_estimator("hc", "unbiased").method == "gauss-newton"
     assert make_estimator("hc", "kalman").options["model"] == "log"
     with pytest.raises(PalpateInputError, match="'stage1' is not an option of --method 'log'"):
         make_estimator("hc", "log", {"stage1": "standard"})

@@ -119,7 +119,7 @@ def _result(model, names, sol, res, f_used, scale_back):
 
 
 def fit_kelvin_voigt(x, v, f, *, min_penetration=0.0, observer_cutoff=None, sample_time=None,
-                     loss="linear", f_scale=1.0) -> FitResult:
+                     loss="linear", f_scale=1.0, elastic=False) -> FitResult:
     """Fit F = K δ + D δ̇ (3.5) to a recording by least squares.
 
     Parameters
@@ -132,6 +132,9 @@ def fit_kelvin_voigt(x, v, f, *, min_penetration=0.0, observer_cutoff=None, samp
         Fit the model through the observer low-pass of cutoff G (rad/s), sample time T (s).
     loss, f_scale
         Passed to :func:`scipy.optimize.least_squares` (robust losses, e.g. "soft_l1").
+    elastic : bool
+        Fit the elastic part F = K δ alone (when the excitation cannot separate D from K);
+        ``damping`` and its std are then NaN.
 
     Returns
     -------
@@ -142,7 +145,8 @@ def fit_kelvin_voigt(x, v, f, *, min_penetration=0.0, observer_cutoff=None, samp
 
     x, v, f, mask, a = _prepare(x, v, f, min_penetration, observer_cutoff, sample_time)
     inside = x > min_penetration
-    basis = np.stack([np.where(inside, x, 0.0), np.where(inside, v, 0.0)], axis=1)
+    cols = [np.where(inside, x, 0.0)] + ([] if elastic else [np.where(inside, v, 0.0)])
+    basis = np.stack(cols, axis=1)
     basis = _observe(basis, a)[mask]
     fu = f[mask]
     sc = np.maximum(np.sqrt(np.mean(basis ** 2, axis=0)), 1e-300)  # column scaling
@@ -161,11 +165,15 @@ def fit_kelvin_voigt(x, v, f, *, min_penetration=0.0, observer_cutoff=None, samp
         return cov / np.outer(sc, sc)
 
     sol.jac = -A
+    if elastic:
+        r = _result("kelvin-voigt", ["stiffness"], sol, resid(sol.x), fu, back)
+        r.parameters["damping"], r.std["damping"] = math.nan, math.nan
+        return r
     return _result("kelvin-voigt", ["stiffness", "damping"], sol, resid(sol.x), fu, back)
 
 
 def fit_hunt_crossley(x, v, f, *, initial=None, min_penetration=0.0, observer_cutoff=None,
-                      sample_time=None, loss="linear", f_scale=1.0) -> FitResult:
+                      sample_time=None, loss="linear", f_scale=1.0, elastic=False) -> FitResult:
     """Fit F = (k + λ δ̇) δⁿ (3.8) to a recording by nonlinear least squares.
 
     The fit runs in coordinates (ln k, λ/k, n), started from the logarithmic linear regression
@@ -184,6 +192,9 @@ def fit_hunt_crossley(x, v, f, *, initial=None, min_penetration=0.0, observer_cu
         Fit the model through the observer low-pass of cutoff G (rad/s), sample time T (s).
     loss, f_scale
         Passed to :func:`scipy.optimize.least_squares`.
+    elastic : bool
+        Fit the elastic part F = k δⁿ alone (λ = 0 in the model); ``damping`` and its std
+        are then NaN.
 
     Returns
     -------
@@ -205,6 +216,8 @@ def fit_hunt_crossley(x, v, f, *, initial=None, min_penetration=0.0, observer_cu
         k0 = float(initial["stiffness"])
         t0 = np.array([math.log(k0), float(initial["damping"]) / k0, float(initial["exponent"])])
     fu = f[mask]
+    if elastic:
+        return _fit_hc_elastic(lx, inside, mask, fu, t0, a, loss, f_scale, least_squares)
 
     def model(t):
         e = np.where(inside, np.exp(np.minimum(t[0] + t[2] * lx, 700.0)), 0.0)  # k x^n
@@ -231,3 +244,31 @@ def fit_hunt_crossley(x, v, f, *, initial=None, min_penetration=0.0, observer_cu
 
     sol.jac = jac(th)
     return _result("hunt-crossley", ["stiffness", "damping", "exponent"], sol, resid(th), fu, back)
+
+
+def _fit_hc_elastic(lx, inside, mask, fu, t0, a, loss, f_scale, least_squares):
+    """F = k δⁿ in coordinates (ln k, n), force residual."""
+    t0 = np.array([t0[0], t0[2]])
+
+    def model(t):
+        e = np.where(inside, np.exp(np.minimum(t[0] + t[1] * lx, 700.0)), 0.0)
+        return _observe(np.stack([e, e * lx], axis=1), a)[mask]
+
+    def resid(t):
+        return fu - model(t)[:, 0]
+
+    sol = least_squares(resid, t0, jac=lambda t: -model(t), method="lm" if loss == "linear"
+                        else "trf", loss=loss, f_scale=f_scale, x_scale="jac")
+    th = sol.x
+    k = math.exp(th[0])
+    G = np.array([[k, 0.0], [0.0, 1.0]])
+
+    def back(cov, t=None):
+        if cov is None:
+            return np.array([math.exp(t[0]), t[1]])
+        return G @ cov @ G.T
+
+    sol.jac = -model(th)
+    r = _result("hunt-crossley", ["stiffness", "exponent"], sol, resid(th), fu, back)
+    r.parameters["damping"], r.std["damping"] = math.nan, math.nan
+    return r

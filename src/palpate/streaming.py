@@ -28,23 +28,33 @@ import numpy as np
 
 from .errors import PalpateInputError
 
-__all__ = ["StreamingIdentifier", "make_estimator", "MODELS", "DEFAULT_METHODS", "OUTPUTS"]
+__all__ = ["StreamingIdentifier", "make_estimator", "methods", "MODELS", "DEFAULT_METHODS", "OUTPUTS"]
 
 #: Model names (and aliases) -> canonical name.
 MODELS = {"kv": "kelvin-voigt", "kelvin-voigt": "kelvin-voigt",
           "hc": "hunt-crossley", "hunt-crossley": "hunt-crossley"}
-#: Default online method per model: for Hunt-Crossley the force-domain (unbiased Gauss-Newton)
-#: estimator, which fits real soft materials better than the log-linearised regression (4.31).
-DEFAULT_METHODS = {"kelvin-voigt": "kelvin-voigt", "hunt-crossley": "gauss-newton"}
+#: Default online method per model: for Hunt-Crossley the force-domain profile least squares
+#: (:mod:`palpate.profile_ls`), which fits real soft materials better than the log-linearised
+#: regression (4.31) and does not stall like a recursive Gauss-Newton.
+DEFAULT_METHODS = {"kelvin-voigt": "kelvin-voigt", "hunt-crossley": "profile"}
 _METHOD_MODELS = {"kelvin-voigt": ("kelvin-voigt",), "double-stage": ("hunt-crossley",),
                   "log": ("hunt-crossley",), "gauss-newton": ("hunt-crossley",),
+                  "profile": ("hunt-crossley",),
                   "unbiased": ("hunt-crossley",), "kalman": ("kelvin-voigt", "hunt-crossley"),
                   "nlms": ("kelvin-voigt", "hunt-crossley"),
                   "sliding-window": ("kelvin-voigt", "hunt-crossley")}
 #: Keys of the dict returned by :meth:`StreamingIdentifier.process` (per-sample arrays).
-OUTPUTS = ("time", "penetration", "velocity", "force", "stiffness", "damping", "exponent",
+OUTPUTS = ("time", "position", "penetration", "velocity", "force", "stiffness", "damping", "exponent",
            "std_stiffness", "std_damping", "std_exponent", "f_hat", "in_contact",
            "contact_position", "episode", "updated", "status")
+
+
+def methods() -> dict:
+    """Online methods: :data:`palpate.estimators.ESTIMATORS` plus "profile"
+    (:class:`palpate.profile_ls.HuntCrossleyProfileLS`)."""
+    from .estimators import ESTIMATORS
+    from .profile_ls import HuntCrossleyProfileLS
+    return {**ESTIMATORS, "profile": HuntCrossleyProfileLS}
 
 
 def make_estimator(model, method=None, options=None):
@@ -55,7 +65,7 @@ def make_estimator(model, method=None, options=None):
     model : str
         "kv" / "kelvin-voigt" or "hc" / "hunt-crossley".
     method : str, optional
-        Any method of :data:`palpate.estimators.ESTIMATORS` that fits the model; None takes
+        Any method of :func:`methods` that fits the model; None takes
         :data:`DEFAULT_METHODS`.  The generic regressions ("kalman", "nlms", "sliding-window")
         get ``model="kelvin-voigt"`` for KV and ``"log"`` for HC unless ``options`` says.
     options : dict, optional
@@ -66,18 +76,18 @@ def make_estimator(model, method=None, options=None):
     PalpateInputError
         Naming the unknown model, method or option (and the allowed ones) or the bad value.
     """
-    from .estimators import ESTIMATORS
+    registry = methods()
     if model not in MODELS:
         raise PalpateInputError(f"unknown --model {model!r}; allowed: kv, hc")
     model = MODELS[model]
     method = DEFAULT_METHODS[model] if method is None else method
-    if method not in ESTIMATORS:
-        raise PalpateInputError(f"unknown --method {method!r}; allowed: " + ", ".join(ESTIMATORS))
+    if method not in registry:
+        raise PalpateInputError(f"unknown --method {method!r}; allowed: " + ", ".join(registry))
     if model not in _METHOD_MODELS[method]:
         raise PalpateInputError(f"--method {method!r} does not fit --model "
                                 f"{'kv' if model == 'kelvin-voigt' else 'hc'}; it fits "
                                 + " or ".join(_METHOD_MODELS[method]))
-    cls = ESTIMATORS[method]
+    cls = registry[method]
     opts = dict(options or {})
     if "model" in cls._defaults and "model" not in opts:
         opts["model"] = "kelvin-voigt" if model == "kelvin-voigt" else "log"
@@ -301,6 +311,7 @@ class StreamingIdentifier:
             fu = fu - self.force_offset
         o = {k: np.full(n, math.nan) for k in OUTPUTS}
         o["time"] = t.copy()
+        o["position"] = np.array(xu, dtype=float, copy=True)
         o["velocity"] = np.array(vu, dtype=float, copy=True)
         o["force"] = np.array(fu, dtype=float, copy=True)
         o["in_contact"] = np.zeros(n, dtype=bool)
@@ -406,7 +417,7 @@ class StreamingIdentifier:
         t_on, x_on = onset
         s = int(np.searchsorted(th, t_on, "left"))
         s = min(max(s, 0), k)
-        if float(np.mean(vh[s:k + 1])) <= 0.0:
+        if k > s + 1 and float(np.mean(vh[s:k + 1])) <= 0.0:
             self._suppressed = True
             self.warnings.append(f"force rise at t={th[k]:.6g} s while the slave moves away "
                                  "from the environment: not counted as a contact")
