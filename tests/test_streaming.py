@@ -61,7 +61,7 @@ def test_episodes_and_contact_positions():
 def test_rise_while_retracting_is_not_a_contact():
     t = np.arange(4000) * 1e-3
     x = -0.01 * t          # moving away
-    f = np.where((t > 2) & (t < 2.2), 1.0, 0.0)
+    f = np.clip(np.minimum(t - 2.0, 2.2 - t) / 0.02, 0.0, 1.0)  # a 20 ms rise and fall
     s = StreamingIdentifier("kv", force_threshold=0.2)
     o = s.process(t, x, np.full_like(t, np.nan), f)
     assert len(s.episodes) == 0 and not o["in_contact"].any()

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["plot_positions", "plot_forces", "plot_estimates", "plot_run", "write_run_figures"]
+__all__ = ["plot_positions", "plot_forces", "plot_estimates", "plot_run", "write_run_figures",
+           "plot_identification", "plot_identification_estimates", "write_identification_figures"]
 
 
 def _axes(ax, nrows=1):
@@ -98,6 +99,69 @@ def write_run_figures(run, directory) -> list[Path]:
         fig = fn(run)
         fig.tight_layout()
         path = out / f"{kind}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+# ------------------------------------------------------------------ identification figures
+def _model_force(model, p, d, v):
+    if p is None or p.get("stiffness") is None:
+        return None
+    lam = p.get("damping") or 0.0
+    if model == "kelvin-voigt":
+        return p["stiffness"] * d + lam * v
+    return (p["stiffness"] + lam * v) * d ** p["exponent"]
+
+
+def plot_identification(ident, ax=None):
+    """Force against penetration on the contact samples, with the online and offline models
+    evaluated on the same samples (:class:`palpate.identification.Identification`)."""
+    fig, axes = _axes(ax)
+    a = axes[0]
+    s = ident.signals
+    m = s["in_contact"].astype(bool)
+    d, v, f = s["penetration"][m], s["velocity"][m], s["force"][m]
+    a.plot(d * 1e3, f, ".", ms=2, color="0.6", label="recording (contact)")
+    summ = ident.summary
+    o = np.argsort(d)
+    for label, p, style in (("online " + summ["method"], summ["parameters"], "-"),
+                            ("offline least squares",
+                             (summ.get("offline") or {}).get("parameters"), "--")):
+        fh = _model_force(summ["model"], p, d, v)
+        if fh is not None:
+            a.plot(d[o] * 1e3, fh[o], style, lw=1, label=label)
+    a.set_xlabel("penetration δ [mm]")
+    a.set_ylabel("contact force [N]")
+    a.legend(loc="upper left", fontsize=8)
+    return fig
+
+
+def plot_identification_estimates(ident, ax=None):
+    """Online stiffness, damping and exponent against time."""
+    fig, axes = _axes(ax, nrows=3)
+    s = ident.signals
+    t = s["time"]
+    for a, key, unit in zip(axes, ("stiffness", "damping", "exponent"),
+                            ("N/m^n", "N s/m^(n+1)", "-")):
+        a.plot(t, s[key], lw=1)
+        a.set_ylabel(f"{key} [{unit}]")
+    axes[-1].set_xlabel("time [s]")
+    return fig
+
+
+def write_identification_figures(ident, directory) -> list[Path]:
+    """Write force_penetration.png and estimates.png into ``directory`` (created)."""
+    import matplotlib.pyplot as plt
+    out = Path(directory)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fn in (("force_penetration", plot_identification),
+                     ("estimates", plot_identification_estimates)):
+        fig = fn(ident)
+        fig.tight_layout()
+        path = out / f"{name}.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         paths.append(path)

@@ -146,10 +146,12 @@ class HuntCrossleyProfileLS:
         s2 = self._state[_k.S_COST] / (nobs - 3)
         S = np.array([[self._stats[0, j], self._stats[1, j]],
                       [self._stats[1, j], self._stats[2, j]]])
-        try:
+        det = S[0, 0] * S[1, 1] - S[0, 1] ** 2
+        if S[1, 1] == 0.0 or not det > 1e-12 * S[0, 0] * S[1, 1]:
+            if S[0, 0] > 0:  # damping not excited: the elastic part alone
+                C[0, 0] = s2 / S[0, 0]
+        else:
             C[:2, :2] = s2 * np.linalg.inv(S)
-        except np.linalg.LinAlgError:
-            pass
         curv = self._state[_k.S_CURV]
         C[2, :2] = C[:2, 2] = 0.0
         C[2, 2] = 2.0 * s2 / curv if curv > 0 else math.nan

@@ -405,10 +405,11 @@ class StreamingIdentifier:
         nonfree = np.flatnonzero(free[:j0] == 0.0)
         b0 = int(nonfree[-1]) + 1 if nonfree.size else 0
         onset = None
-        if j0 - b0 >= 10:
+        if j0 - b0 >= 20:  # the first half of the free stretch is the free-motion band
+            half = (b0 + j0) // 2
             found = force_onset(th[b0:k + 1], fh[b0:k + 1], xh[b0:k + 1],
-                                search_from=th[max(j0 - 1, b0)], search_to=th[k],
-                                baseline_until=th[j0])
+                                search_from=th[half], search_to=th[k],
+                                baseline_until=th[half])
             if found is not None:
                 onset = found
         if onset is None:
