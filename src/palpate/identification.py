@@ -60,6 +60,8 @@ class Identification:
         The estimator options used.
     offline : FitResult or None
         The offline least-squares fit.
+    timings : dict
+        Wall time (s) of the steps: ``read``, ``prepare``, ``online``, ``offline``.
     """
 
     summary: dict
@@ -67,6 +69,7 @@ class Identification:
     source: dict = field(default_factory=dict)
     options: dict = field(default_factory=dict)
     offline: object = field(default=None, repr=False)
+    timings: dict = field(default_factory=dict, repr=False)
 
     @property
     def parameters(self) -> dict:
@@ -205,7 +208,17 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     rng_ = _parse_range(range)
     opts = dict(options or {})
     make_estimator(model, method, opts)  # unknown method/option: fail before reading
+    import time as _time
+    clock = [_time.perf_counter()]
+    timings = {}
+
+    def lap(name):
+        now = _time.perf_counter()
+        timings[name] = timings.get(name, 0.0) + now - clock[0]
+        clock[0] = now
+
     rec = _as_recording(recording, time, position, force, velocity, position_scale, force_scale)
+    lap("read")
     t, x = rec.t, rec.x
     n = t.shape[0]
     dt = float(np.median(np.diff(t)))
@@ -281,8 +294,10 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     if "sample_time" in type(probe)._defaults and "sample_time" not in est_opts:
         est_opts["sample_time"] = dt
     kw = dict(env_position=env_position, force_threshold=thr,
+              std_every=max(128, int(round(fs / 10.0))),
               velocity="pseudo-derivative", derivative_cutoff=vel.get("cutoff"),
               penetration_range=rng_, options=est_opts)
+    lap("prepare")
     ident = StreamingIdentifier(model, method, **kw)
     out = ident.process(t, x, v, f)
     used = _used_samples(ident, out, rng_)
@@ -306,6 +321,7 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
             out = ident.process(t, x, v, f)
             used = _used_samples(ident, out, rng_)
     warnings.extend(ident.warnings)
+    lap("online")
 
     # -- results --------------------------------------------------------------------------
     nused = int(used.sum())
@@ -349,8 +365,7 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
             ep["online"] = {**ep["online"], "damping": None}
         if m.sum() >= 10:
             try:
-                r = _offline(mname, d_all[m], v_all[m], f_all[m], elastic)
-                ep["offline"] = _fit_dict(r, elastic)
+                ep["offline"] = _episode_fit(mname, d_all[m], v_all[m], f_all[m], elastic)
             except ValueError:
                 ep["offline"] = None
         else:
@@ -390,6 +405,7 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
                                 / abs(od["parameters"][k]))
                             for k in ("stiffness", "damping", "exponent")}
         summary["offline"] = od
+    lap("offline")
     signals = {k: out[k] for k in ("time", "penetration", "velocity", "force", "stiffness",
                                    "damping", "exponent", "std_stiffness", "std_damping",
                                    "std_exponent", "f_hat", "contact_position")}
@@ -400,7 +416,8 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
         signals["damping"] = np.full(n, math.nan)
         signals["std_damping"] = np.full(n, math.nan)
     return Identification(summary=summary, signals=signals, source=dict(rec.source),
-                          options=dict(ident.estimator_options), offline=offline)
+                          options=dict(ident.estimator_options), offline=offline,
+                          timings=timings)
 
 
 def _used_samples(ident, out, rng_):
@@ -444,6 +461,25 @@ def _offline(model, d, v, f, elastic):
     if model == "kelvin-voigt":
         return fit_kelvin_voigt(d, v, f, elastic=elastic)
     return fit_hunt_crossley(d, v, f, elastic=elastic)
+
+
+def _episode_fit(model, d, v, f, elastic):
+    """Per-episode offline fit: Kelvin-Voigt is linear, so its least-squares solution comes
+    from numpy.linalg.lstsq directly; Hunt-Crossley uses scipy's least_squares."""
+    if model != "kelvin-voigt":
+        return _fit_dict(_offline(model, d, v, f, elastic), elastic)
+    A = d[:, None] if elastic else np.column_stack((d, v))
+    sc = np.sqrt(np.mean(A * A, axis=0))
+    sc[sc == 0] = 1.0
+    th, *_ = np.linalg.lstsq(A / sc, f, rcond=None)
+    th = th / sc
+    res = f - A @ th
+    rmse = float(np.sqrt(np.mean(res ** 2)))
+    rngf = float(np.ptp(f))
+    par = {"stiffness": _num(th[0]), "damping": None if elastic else _num(th[1]),
+           "exponent": 1.0}
+    return {"parameters": par, "rmse": _num(rmse), "nrmse": _num(rmse / rngf) if rngf else None,
+            "samples": int(f.size), "method": "numpy.linalg.lstsq"}
 
 
 def _fit_dict(r, elastic):

@@ -60,7 +60,8 @@ def write_signals(path: str | Path, signals: dict, metadata: dict | None = None)
         if fmt == "parquet":
             import pyarrow as pa
             import pyarrow.parquet as pq
-            table = pa.table({k: np.asarray(v) for k, v in signals.items()})
+            table = pa.Table.from_arrays([_arrow_array(v) for v in signals.values()],
+                                         names=list(signals))
             if metadata:
                 table = table.replace_schema_metadata(
                     {"palpate": json.dumps(metadata, default=json_default)})
@@ -72,6 +73,22 @@ def write_signals(path: str | Path, signals: dict, metadata: dict | None = None)
             np.savetxt(tmp, data, fmt="%.17g", delimiter=delim, header=delim.join(names),
                        comments="")
     return path
+
+
+_ARROW_TYPES = {"f8": "float64", "f4": "float32", "i8": "int64", "i4": "int32", "i2": "int16",
+                "i1": "int8", "u1": "uint8"}
+
+
+def _arrow_array(v):
+    """A pyarrow array over a numpy array's memory (pyarrow.array() imports pandas, which
+    costs a quarter of a second per process)."""
+    import pyarrow as pa
+    a = np.ascontiguousarray(v)
+    key = a.dtype.str.lstrip("<=|")
+    if a.ndim == 1 and key in _ARROW_TYPES and a.dtype.byteorder in "=<|":
+        return pa.Array.from_buffers(getattr(pa, _ARROW_TYPES[key])(), a.shape[0],
+                                     [None, pa.py_buffer(a)])
+    return pa.array(a)
 
 
 def read_signals(path: str | Path) -> tuple[dict, dict]:

@@ -185,7 +185,7 @@ class _TextTable(RecordingTable):
 
     def __init__(self, path: Path, data: bytes):
         super().__init__(path)
-        if not data.strip():
+        if not data or data.isspace():
             raise RecordingError(f"{path}: empty file")
         if b"\x00" in data[:65536]:
             raise RecordingError(f"{path}: not a text file (binary content); give a CSV, TSV, "
@@ -242,8 +242,6 @@ class _TextTable(RecordingTable):
             body = re.sub(rb"(?m)^[ \t]+", b"", body)
             body = re.sub(rb"[ \t]+(?=\n|$)", b"", body)
             body = re.sub(rb"[ \t]+", b",", body)
-        elif re.search(rb"\n[ \t]+\n", body):
-            body = re.sub(rb"(?m)^[ \t]+$", b"", body)
         self._skip = self.data_start
         self._clean = body
         self._data = data
@@ -325,12 +323,17 @@ class _TextTable(RecordingTable):
             table = pacsv.read_csv(io.BytesIO(self._clean), read_options=ro, parse_options=po,
                                    convert_options=co)
         except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
-            raise self._diagnose(want, str(exc)) from None
+            if not re.search(rb"(?m)^[ \t]+$", self._clean):
+                raise self._diagnose(want, str(exc)) from None
+            # whitespace-only lines: blank them (the parser skips empty lines) and retry
+            self._clean = re.sub(rb"(?m)^[ \t]+$", b"", self._clean)
+            try:
+                table = pacsv.read_csv(io.BytesIO(self._clean), read_options=ro,
+                                       parse_options=po, convert_options=co)
+            except (pa.ArrowInvalid, pa.ArrowTypeError) as exc2:
+                raise self._diagnose(want, str(exc2)) from None
         for n in want:
-            col = table.column(n)
-            self._cache[n] = col.to_numpy(zero_copy_only=False).astype(np.float64, copy=False) \
-                if col.null_count == 0 else \
-                col.fill_null(math.nan).to_numpy(zero_copy_only=False).astype(np.float64)
+            self._cache[n] = _to_numpy(table.column(n))
 
     def _diagnose(self, want, message) -> RecordingError:
         """Locate the first bad row (error path only): ragged row or non-numeric value."""
@@ -392,6 +395,25 @@ class _TextTable(RecordingTable):
                 or pt.is_floating(t.schema.field(n).type) or pt.is_null(t.schema.field(n).type)]
 
 
+def _to_numpy(col) -> np.ndarray:
+    """float64 copy of a pyarrow (chunked) column, nulls as NaN, without pandas."""
+    if col.null_count:
+        col = col.fill_null(math.nan)
+    import pyarrow as pa
+    chunks = []
+    for c in col.chunks:
+        if c.type == pa.float64() and c.null_count == 0:  # the data buffer itself
+            # (Array.to_numpy imports pandas, which costs a quarter of a second)
+            chunks.append(np.frombuffer(c.buffers()[1], dtype=np.float64, count=len(c),
+                                        offset=c.offset * 8))
+        else:
+            chunks.append(c.to_numpy(zero_copy_only=False))
+    if not chunks:
+        return np.zeros(0)
+    return np.concatenate(chunks).astype(np.float64, copy=False) if len(chunks) > 1 \
+        else np.array(chunks[0], dtype=np.float64)
+
+
 def _stats(a: np.ndarray) -> dict:
     a = np.asarray(a, dtype=float)
     fin = np.isfinite(a)
@@ -427,9 +449,7 @@ class _ParquetTable(RecordingTable):
         typ = self._file.schema_arrow.field(name).type
         if not (pt.is_floating(typ) or pt.is_integer(typ) or pt.is_boolean(typ)):
             raise RecordingError(f"{self.path}: column {name!r} ({role}) is not numeric ({typ})")
-        col = self._file.read(columns=[name]).column(name)
-        a = col.fill_null(math.nan).to_numpy(zero_copy_only=False).astype(np.float64) \
-            if col.null_count else col.to_numpy(zero_copy_only=False).astype(np.float64)
+        a = _to_numpy(self._file.read(columns=[name]).column(name))
         return a, name, self.units[name], (lambda i: f"row {i + 1}")
 
     def describe(self):
@@ -440,7 +460,7 @@ class _ParquetTable(RecordingTable):
             typ = table.schema.field(n).type
             e = {"index": i, "name": n, "unit": self.units[n]}
             if pt.is_floating(typ) or pt.is_integer(typ):
-                e.update(_stats(table.column(n).fill_null(math.nan).to_numpy(zero_copy_only=False)))
+                e.update(_stats(_to_numpy(table.column(n))))
             else:
                 e["type"] = str(typ)
             cols.append(e)

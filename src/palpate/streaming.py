@@ -354,8 +354,8 @@ class StreamingIdentifier:
     def _run_threshold(self, o, t, x, v, f):
         n = t.shape[0]
         thr, rel = self.force_threshold, self.release_threshold
-        hist_start = self._hist.shape[0]
-        H = np.vstack((self._hist, np.column_stack((t, x, v, f, np.zeros(n)))))
+        free = np.zeros(n)
+        H = self._history_until  # history rows (t, x, v, f, free) up to a block sample
         dbuf = np.zeros(n)
         cp = o["contact_position"]
         pos = 0
@@ -363,12 +363,12 @@ class StreamingIdentifier:
             if not self._in_contact and not self._suppressed:
                 above = np.flatnonzero(f[pos:] >= thr)
                 i = n if above.size == 0 else pos + int(above[0])
-                H[hist_start + pos:hist_start + i, 4] = 1.0
+                free[pos:i] = 1.0
                 cp[pos:i] = self._xc
                 self._feed(o, pos, i, None, v, f)
                 if i == n:
                     break
-                self._declare(H[:hist_start + i + 1], o, i)
+                self._declare(H(t, x, v, f, free, i), o, i)
                 pos = i
                 if not self._in_contact:
                     continue
@@ -387,9 +387,20 @@ class StreamingIdentifier:
                     self._end_episode(t[j])
                 self._in_contact = False
                 self._suppressed = False
-                H[hist_start + j, 4] = 1.0
+                free[j] = 1.0
             pos = j
-        self._hist = H[-self.history:]
+        self._hist = H(t, x, v, f, free, n - 1)
+
+    def _history_until(self, t, x, v, f, free, i):
+        """The last ``history`` samples up to block sample i (inclusive), with the carried
+        history before the block."""
+        lo = max(0, i + 1 - self.history)
+        rows = np.column_stack((t[lo:i + 1], x[lo:i + 1], v[lo:i + 1], f[lo:i + 1],
+                                free[lo:i + 1]))
+        need = self.history - rows.shape[0]
+        if need > 0 and self._hist.shape[0]:
+            rows = np.vstack((self._hist[-need:], rows))
+        return rows
 
     def _declare(self, H, o, i):
         """Force above the threshold at block sample i: back-date the onset, check the
@@ -407,9 +418,14 @@ class StreamingIdentifier:
         onset = None
         if j0 - b0 >= 20:  # the first half of the free stretch is the free-motion band
             half = (b0 + j0) // 2
-            found = force_onset(th[b0:k + 1], fh[b0:k + 1], xh[b0:k + 1],
-                                search_from=th[half], search_to=th[k],
-                                baseline_until=th[half])
+            # long stretches are thinned (the free part to ~200 samples, the rise to ~400,
+            # ending at the declaration) so that the shape fit of force_onset stays cheap
+            qr = max(1, -(-(k - half) // 400))
+            rise = np.arange(k, half - 1, -qr)[::-1]
+            qf = max(1, -(-(rise[0] - b0) // 200))
+            sel = np.concatenate((np.arange(rise[0] - qf, b0 - 1, -qf)[::-1], rise))
+            found = force_onset(th[sel], fh[sel], xh[sel], search_from=th[half],
+                                search_to=th[k], baseline_until=th[half])
             if found is not None:
                 onset = found
         if onset is None:
