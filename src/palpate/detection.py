@@ -595,22 +595,22 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
         tt, ff = t[j:end + 1], f[j:end + 1] - med
         dt = t[1] - t[0] if t.size > 1 else 1e-4
         span = max(tt[-1] - tt[0], dt)
-        best = np.inf
-        for tau in np.linspace(tj - 2.0 * span, tj, 201):
-            d = tt - tau
-            if d[0] <= 0.0:
-                d = np.maximum(d, 0.0)
-            for m in np.arange(1.0, 2.51, 0.25):
-                g = d ** m
-                gg = float(g @ g)
-                if gg <= 0.0:
-                    continue
-                b = float(g @ ff) / gg
-                if b <= 0.0:
-                    continue
-                r = float(np.sum((ff - b * g) ** 2))
-                if r < best:
-                    best, onset = r, tau
+        # all onsets tau (rows) at once, one exponent m at a time; the first minimum in
+        # (tau, m) order wins, as in a loop over tau then m
+        taus = np.linspace(tj - 2.0 * span, tj, 201)
+        ms = np.arange(1.0, 2.51, 0.25)
+        Dm = np.maximum(tt[None, :] - taus[:, None], 0.0)
+        R = np.full((taus.size, ms.size), np.inf)
+        for jm, m in enumerate(ms):
+            G = Dm ** m
+            gg = np.einsum("ij,ij->i", G, G)
+            ok = gg > 0.0
+            b = np.where(ok, (G @ ff) / np.where(ok, gg, 1.0), 0.0)
+            ok &= b > 0.0
+            r = np.einsum("ij,ij->i", ff[None, :] - b[:, None] * G, ff[None, :] - b[:, None] * G)
+            R[:, jm] = np.where(ok, r, np.inf)
+        if np.isfinite(R).any():
+            onset = float(taus[np.unravel_index(int(np.argmin(R)), R.shape)[0]])
     onset -= lag
     if onset < t[0]:
         onset = t[0]
