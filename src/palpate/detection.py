@@ -2,7 +2,8 @@
 
 Public classes over the streaming kernels of :mod:`palpate.core.detection`; each ``process``
 call handles one block of loop samples (any length) and returns a result dataclass, and
-``events`` accumulates the events as dicts.  All quantities in SI units (design.md §2).
+``events`` accumulates the events as dicts.  All quantities in SI units, signs as
+docs/contracts.md ("Units and signs").
 
 * :class:`ThresholdContactDetector` — force threshold with arm time (§5.1, Appendix A).
 * :class:`DitherContactDetector` — dither (5.1) + Goertzel (5.3) attenuation of the slave
@@ -21,7 +22,7 @@ import numpy as np
 __all__ = [
     "goertzel", "sliding_goertzel",
     "ThresholdContactDetector", "DitherContactDetector", "DeformationDetector",
-    "ContactResult", "DeformationResult",
+    "ContactResult", "DeformationResult", "CONTACT_DETECTORS",
 ]
 
 
@@ -327,7 +328,7 @@ class DitherContactDetector(_ContactBase):
 
     def _flag(self):
         from .core import detection as K
-        return self.state[K.DS_CONTACT]
+        return self.state[K.DT_CONTACT]
 
     def dither(self, t):
         """Dither force (5.1) ``A_d sin(omega_d (t - start_time))`` for ``t >= start_time``, N."""
@@ -340,14 +341,14 @@ class DitherContactDetector(_ContactBase):
     def magnitude_free(self):
         """Learned free-motion raw magnitude |X| (NaN until learned)."""
         from .core import detection as K
-        return float(self.state[K.DS_MAG_FREE])
+        return float(self.state[K.DT_MAG_FREE])
 
     @property
     def magnitude_contact(self):
         """Mean raw magnitude over the windows of the last contact (NaN before)."""
         from .core import detection as K
-        n = self.state[K.DS_CMAG_N]
-        return float(self.state[K.DS_CMAG_SUM] / n) if n > 0 else float("nan")
+        n = self.state[K.DT_CMAG_N]
+        return float(self.state[K.DT_CMAG_SUM] / n) if n > 0 else float("nan")
 
     def process(self, t, x, a, f=None) -> ContactResult:
         """Process one block of loop samples.
@@ -367,17 +368,17 @@ class DitherContactDetector(_ContactBase):
         ev = _contact_events(out)
         for e in ev:
             if e["type"] == "contact":
-                e["coarse_time"] = float(self.state[K.DS_EVENT_COARSE_TIME])
+                e["coarse_time"] = float(self.state[K.DT_EVENT_COARSE_TIME])
         self.events.extend(ev)
         mag = out[:, K.C_MAGNITUDE]
         ph = out[:, K.C_PHASE]
-        dphi = np.angle(np.exp(1j * (ph - self.state[K.DS_PHASE_FREE])))
+        dphi = np.angle(np.exp(1j * (ph - self.state[K.DT_PHASE_FREE])))
         return ContactResult(flag=out[:, K.C_FLAG] != 0, magnitude=mag,
                              magnitude_amplitude=mag * (2.0 / self.window), phase=ph,
                              phase_difference=dphi, events=ev)
 
     def summary(self, true_position=None) -> dict:
-        """Summary fields ``contact.*`` of issue 4.
+        """Summary fields ``contact.*`` of a run.
 
         ``magnitude_free`` / ``magnitude_contact`` are raw |X| (thesis Table 5.2 convention),
         ``*_amplitude`` the same as ``2|X|/N`` (m/s^2); ``reduction = 1 - contact/free``.
@@ -391,6 +392,11 @@ class DitherContactDetector(_ContactBase):
         if true_position is not None and s["position"] is not None:
             s["position_error"] = s["position"] - float(true_position)
         return s
+
+
+#: Contact detectors by ``contact.method`` name.
+CONTACT_DETECTORS: dict[str, type] = {cls.method: cls for cls in (ThresholdContactDetector,
+                                                                   DitherContactDetector)}
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .core import codes as _c
 from .core import rls as _k
 
 __all__ = [
@@ -40,13 +41,16 @@ __all__ = [
     "ESTIMATORS", "make_estimator", "EstimatorState", "initial_state", "step", "run",
 ]
 
-_FORGETTING = {"constant": _k.FF_CONSTANT, "exponential": _k.FF_EXPONENTIAL,
-               "error-dependent": _k.FF_ERROR}
-_OBSERVER = {"euler-delayed": _k.OBS_EULER_DELAYED, "euler": _k.OBS_EULER, "exact": _k.OBS_EXACT}
-_ANTI_WINDUP = {"none": _k.AW_NONE, "trace": _k.AW_TRACE, "directional": _k.AW_DIRECTIONAL}
-_STAGE = {"appendix-basic": _k.STAGE_BASIC, "standard": _k.STAGE_STANDARD, "fixed": _k.STAGE_FIXED}
+def _table(names, first=0):
+    return {name: float(code) for code, name in enumerate(names[first:], first)}
+
+
+_FORGETTING = _table(_c.FORGETTING_LAWS)
+_OBSERVER = _table(_c.OBSERVER_DISCRETIZATIONS, first=1)  # "off" is observer_cutoff=None
+_ANTI_WINDUP = _table(_c.ANTI_WINDUP)
+_STAGE = _table(_c.STAGES)
 _RESET = {"none": 0.0, "contact-onset": 1.0}
-_MODEL = {"kelvin-voigt": _k.MODEL_KV, "log": _k.MODEL_LOG, "hunt-crossley": _k.MODEL_HCN}
+_MODEL = _table(_c.REGRESSIONS)
 _WEIGHTING = {"none": 0.0, "force": 1.0}
 
 
@@ -204,12 +208,12 @@ class Estimator:
             if not G > 0:
                 raise ValueError(f"option observer_cutoff={G!r} must be positive (rad/s) or None")
             prm[_k.M_OBS] = disc
-            prm[_k.M_OBSA] = -math.expm1(-G * T) if disc == _k.OBS_EXACT else G * T
+            prm[_k.M_OBSA] = -math.expm1(-G * T) if disc == _c.OBS_EXACT else G * T
         prm[_k.M_RESET] = _choice("covariance_reset", opts["covariance_reset"], _RESET)
         prm[_k.M_RESETGAP] = float(opts["reset_gap"])
         self._prm = prm
         self._state = np.zeros(_k.STATE_SIZE)
-        nbuf = int(prm[_k.M_WIN]) if self._code == _k.SW else 1
+        nbuf = int(prm[_k.M_WIN]) if self._code == _c.SW else 1
         self._buf = np.zeros((nbuf, 4))
         self._row = np.zeros(_k.TRACE_COLS)
         self._theta_view = self._state[:p]
@@ -319,8 +323,8 @@ class Estimator:
         logarithmic parameterisation); an approximation when forgetting is on."""
         C = self._theta_cov()
         k, lam, n = _k.physical(self._state, self._prm)
-        log_par = self._code == _k.GN or (self._code != _k.DS and
-                                          self._prm[_k.M_MODEL] == _k.MODEL_LOG)
+        log_par = self._code == _c.GN or (self._code != _c.DS and
+                                          self._prm[_k.M_MODEL] == _c.REG_LOG)
         if log_par:
             sk = abs(k) * math.sqrt(max(C[0, 0], 0.0))
             vl = lam * lam * C[0, 0] + 2 * lam * k * C[0, 1] + k * k * C[1, 1]
@@ -371,11 +375,11 @@ class KelvinVoigtRLS(Estimator):
     """
 
     method = "kelvin-voigt"
-    _code = _k.KV
+    _code = _c.KV
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS}
 
     def _configure(self, opts, prm):
-        prm[_k.M_MODEL] = _k.MODEL_KV
+        prm[_k.M_MODEL] = _c.REG_KV
         return 2, [float(opts["initial_stiffness"]), float(opts["initial_damping"])]
 
 
@@ -396,7 +400,7 @@ class HuntCrossleyDoubleStage(Estimator):
     """
 
     method = "double-stage"
-    _code = _k.DS
+    _code = _c.DS
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS, "anti_windup": "none",
                  "exponent_initial_covariance": 0.001, "stage1": "standard", "stage2": "standard",
                  "min_exponent": 1.0, "max_exponent": np.inf}
@@ -436,13 +440,13 @@ class HuntCrossleyLog(Estimator):
     """
 
     method = "log"
-    _code = _k.LOG
+    _code = _c.LOG
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS,
                  "min_penetration": 1e-4, "min_force": 0.1}
     _monitors = ("cond_4_33", "cond_4_34")
 
     def _configure(self, opts, prm):
-        prm[_k.M_MODEL] = _k.MODEL_LOG
+        prm[_k.M_MODEL] = _c.REG_LOG
         _exponent_bounds(opts, prm)
         return 3, _log_theta0(opts)
 
@@ -455,10 +459,10 @@ class _RegressionMixin:
         m = _choice("model", opts["model"], _MODEL)
         prm[_k.M_MODEL] = m
         if opts["min_penetration"] is None:
-            opts["min_penetration"] = 1e-4 if m == _k.MODEL_LOG else 0.0
+            opts["min_penetration"] = 1e-4 if m == _c.REG_LOG else 0.0
         if opts["min_force"] is None:
-            opts["min_force"] = 0.1 if m == _k.MODEL_LOG else 0.0
-        if m == _k.MODEL_LOG:
+            opts["min_force"] = 0.1 if m == _c.REG_LOG else 0.0
+        if m == _c.REG_LOG:
             _exponent_bounds(opts, prm)
             return 3, _log_theta0(opts)
         prm[_k.M_NFIX] = float(opts["initial_exponent"])
@@ -480,7 +484,7 @@ class KalmanRLS(_RegressionMixin, Estimator):
     """
 
     method = "kalman"
-    _code = _k.KALMAN
+    _code = _c.KALMAN
     _defaults = {**_REG_OPTIONS, "process_noise": 1e-9, "measurement_noise": 1e-4,
                  "anti_windup": "trace", "max_trace": None}
 
@@ -509,7 +513,7 @@ class NormalizedGradient(_RegressionMixin, Estimator):
     """
 
     method = "nlms"
-    _code = _k.NLMS
+    _code = _c.NLMS
     _defaults = {**_REG_OPTIONS, "step_size": 0.5, "regularization": 1e-9}
 
     def _configure(self, opts, prm):
@@ -539,7 +543,7 @@ class SlidingWindowLS(_RegressionMixin, Estimator):
     """
 
     method = "sliding-window"
-    _code = _k.SW
+    _code = _c.SW
     _defaults = {**_REG_OPTIONS, "window": 1000}
 
     def _configure(self, opts, prm):
@@ -573,7 +577,7 @@ class HuntCrossleyGaussNewton(Estimator):
     """
 
     method = "gauss-newton"
-    _code = _k.GN
+    _code = _c.GN
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS,
                  "min_penetration": 1e-4, "min_force": 0.1, "weighting": "force",
                  "max_log_stiffness_step": 1.0, "max_exponent_step": 0.2}

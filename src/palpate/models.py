@@ -28,8 +28,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .core import codes as _codes
+
 __all__ = [
-    "KelvinVoigt", "HuntCrossley", "ElastoPlastic",
+    "KelvinVoigt", "HuntCrossley", "ElastoPlastic", "MODELS",
     "power_flow", "hysteresis_loop", "energy_analysis", "EnergyAnalysis",
     "simulate_impact", "Impact", "restitution_coefficient",
 ]
@@ -53,6 +55,22 @@ def _arrays(delta, delta_dot):
     return np.broadcast_arrays(d, v)
 
 
+def _law_force(model, delta, delta_dot, clip):
+    """Force of a stateless model through the kernel the closed loop uses
+    (:func:`palpate.core.environment.contact_force`), broadcast over the inputs."""
+    from .core.environment import contact_force_many
+    d, v = _arrays(delta, delta_dot)
+    flat_d = np.ascontiguousarray(d, dtype=float).ravel()
+    out = np.empty_like(flat_d)
+    contact_force_many(model.code, model.stiffness, model.damping, model.exponent, flat_d,
+                       np.ascontiguousarray(v, dtype=float).ravel(), _NO_STATE, _NO_STATE, out)
+    f = out.reshape(d.shape)
+    return np.maximum(f, 0.0) if clip else f
+
+
+_NO_STATE = np.zeros(0)
+
+
 @dataclass(frozen=True)
 class KelvinVoigt:
     """Kelvin-Voigt environment (3.5): linear spring ``stiffness`` K (N/m) parallel to a linear
@@ -65,6 +83,8 @@ class KelvinVoigt:
 
     stiffness: float
     damping: float = 0.0
+    name = "kelvin-voigt"
+    code = _codes.MODEL_KELVIN_VOIGT
 
     def __post_init__(self):
         object.__setattr__(self, "stiffness", _check_positive("stiffness", self.stiffness))
@@ -84,9 +104,7 @@ class KelvinVoigt:
 
         ``clip=True`` removes the tensile part (``F >= 0``); ``clip=False`` is the raw law.
         """
-        d, v = _arrays(delta, delta_dot)
-        f = np.where(d >= 0.0, self.stiffness * d + self.damping * v, 0.0)
-        return np.maximum(f, 0.0) if clip else f
+        return _law_force(self, delta, delta_dot, clip)
 
     def restitution(self, mass, impact_speed=None):
         """Coefficient of restitution (3.7): ``e = exp(-D pi / sqrt(4 m K - D^2))``.
@@ -120,6 +138,8 @@ class HuntCrossley:
     stiffness: float
     damping: float = 0.0
     exponent: float = 1.5
+    name = "hunt-crossley"
+    code = _codes.MODEL_HUNT_CROSSLEY
 
     def __post_init__(self):
         object.__setattr__(self, "stiffness", _check_positive("stiffness", self.stiffness))
@@ -133,10 +153,7 @@ class HuntCrossley:
     def force(self, delta, delta_dot, clip=True):
         """Contact force (3.8), N, vectorised.  ``clip=True`` removes the tensile part that
         appears when ``delta_dot < -k/lambda``; ``clip=False`` is the raw law."""
-        d, v = _arrays(delta, delta_dot)
-        dn = np.maximum(d, 0.0) ** self.exponent
-        f = np.where(d >= 0.0, dn * (self.stiffness + self.damping * v), 0.0)
-        return np.maximum(f, 0.0) if clip else f
+        return _law_force(self, delta, delta_dot, clip)
 
     def equivalent_kelvin_voigt(self, delta):
         """Local KV coefficients (3.9): ``(K, D) = (k delta^(n-1), lambda delta^n)``."""
@@ -209,6 +226,8 @@ class ElastoPlastic:
     ultimate_force: float | None = None
     residual_force: float = 0.0
     softening_length: float = 0.0
+    name = "elasto-plastic"
+    code = _codes.MODEL_ELASTO_PLASTIC
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
@@ -315,6 +334,10 @@ class ElastoPlastic:
 
 
 # --------------------------------------------------------------------------- energy analysis
+
+#: Environment models by ``environment.model`` name (codes in :mod:`palpate.core.codes`).
+MODELS: dict[str, type] = {cls.name: cls for cls in (KelvinVoigt, HuntCrossley, ElastoPlastic)}
+
 
 def power_flow(force, velocity):
     """Power flowing into the environment (3.4), ``P = F x_dot`` (W); positive into it."""

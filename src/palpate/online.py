@@ -15,17 +15,31 @@ import math
 
 import numpy as np
 
+from .core import codes as C
 from .core import layout as L
 from .errors import ScenarioError
 
-__all__ = ["OnlinePipeline", "BLOCK_STEPS", "OPEN_BLOCK_STEPS"]
+__all__ = ["OnlinePipeline", "BLOCK_STEPS", "OPEN_BLOCK_STEPS", "estimator_methods"]
 
 #: Steps per block when a decision is fed back to the loop (10 ms at T = 1e-4 s).
 BLOCK_STEPS = 100
 #: Steps per block when nothing is fed back (estimation and monitoring only).
 OPEN_BLOCK_STEPS = 10_000
 
-_COUNTERMEASURE = {"none": 0, "hold": 1, "limit": 2, "retract": 3}
+
+#: ``estimator.method`` values that are not a library estimator's registry name: the listing's
+#: estimator inside the loop, and the library's double stage under its loop name.
+IN_KERNEL_METHOD = "double-stage"
+LOOP_ALIASES = {"double-stage-rls": "double-stage"}
+
+
+def estimator_methods() -> tuple:
+    """``estimator.method`` values of a scenario: the in-kernel double stage first, then the
+    library estimators of :data:`palpate.estimators.ESTIMATORS` (the double stage as
+    "double-stage-rls")."""
+    from .estimators import ESTIMATORS
+    alias = {v: k for k, v in LOOP_ALIASES.items()}
+    return (IN_KERNEL_METHOD,) + tuple(alias.get(name, name) for name in ESTIMATORS)
 
 
 def estimator_options(sc, cls) -> dict:
@@ -61,11 +75,9 @@ class OnlinePipeline:
         self.events: list[dict] = []
         self.detected_reference = sc.estimator.penetration_reference == "detected"
         self.estimator = None
-        if sc.estimator.method != "double-stage":
+        if sc.estimator.method != IN_KERNEL_METHOD:
             from .estimators import ESTIMATORS
-            name = "double-stage" if sc.estimator.method == "double-stage-rls" else \
-                sc.estimator.method
-            cls = ESTIMATORS[name]
+            cls = ESTIMATORS[LOOP_ALIASES.get(sc.estimator.method, sc.estimator.method)]
             try:
                 self.estimator = cls(**estimator_options(sc, cls))
             except ValueError as exc:
@@ -100,7 +112,7 @@ class OnlinePipeline:
             self.deformation = DeformationDetector(
                 sample_rate=1.0 / self.T, settle_time=d.settle_time, tolerance=d.tolerance,
                 drop_fraction=d.drop_fraction, hold_time=d.hold_time)
-            p[L.P_COUNTERMEASURE] = _COUNTERMEASURE[d.countermeasure]
+            p[L.P_COUNTERMEASURE] = C.code(C.COUNTERMEASURES, d.countermeasure)
             p[L.P_COUNTERMEASURE_FORCE] = d.limit_force
         self.countermeasure_time = None
         self.final = None
@@ -194,10 +206,12 @@ class OnlinePipeline:
         k_est = None
         if self.estimator is not None:
             if self.detected_reference:
-                ref = s[L.S_EX_ENV] if s[L.S_TRIGGER] != 0.0 else math.inf
+                # measured from the contact position decided in this block (back-dated)
+                delta = np.maximum(x_meas - s[L.S_EX_ENV], 0.0) if s[L.S_TRIGGER] != 0.0 \
+                    else np.zeros(n)
             else:
-                ref = self.sc.environment.position
-            delta = np.maximum(x_meas - ref, 0.0) if math.isfinite(ref) else np.zeros(n)
+                # the listing's penetration deltaX, as the in-kernel estimator sees it
+                delta = trace[:, L.TR_PENETRATION]
             tr = self.estimator.trace(*self._delayed(delta, v), self._compensated(f, trace))
             self.final = tr
             k_est = tr.stiffness

@@ -2,7 +2,7 @@
 
 Compiles ``thesis_appendix_a.c`` (found in ``$PALPATE_SHARED/reference`` or
 ``../shared/reference``) with gcc and ``-DNAME=value`` overrides, runs it, and reads its TSV.
-:data:`DEFINE_TO_KEY` maps each ``#define`` onto the scenario key of design.md section 3, so a
+:data:`DEFINE_TO_KEY` maps each ``#define`` onto its scenario key (docs/contracts.md), so a
 configuration can be run by both programs and compared signal by signal.
 """
 from __future__ import annotations
@@ -14,10 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
+from .core import codes as C
+
 __all__ = ["find_reference_source", "compile_reference", "run_reference", "scenario_overrides",
            "DEFINE_TO_KEY", "TSV_TO_SIGNAL"]
 
-_STAGES = {0: "appendix-basic", 1: "standard", 2: "fixed"}
 
 #: ``#define`` of the listing -> (scenario key, converter).
 DEFINE_TO_KEY = {
@@ -39,7 +40,7 @@ DEFINE_TO_KEY = {
     "F_CMD": ("operator.force", float),
     "FSIN": ("operator.frequency", float),
     "fd": ("operator.dither_frequency", float),
-    "ENVIRONMENT": ("environment.model", lambda v: ("kelvin-voigt", "hunt-crossley")[int(v)]),
+    "ENVIRONMENT": ("environment.model", lambda v: C.ENVIRONMENT_MODELS[int(v)]),
     "X_ENV": ("environment.position", float),
     "BETA": ("estimator.forgetting_factor", float),
     "UPDATE": ("estimator.forgetting", lambda v: "error-dependent" if int(v) else "constant"),
@@ -50,8 +51,8 @@ DEFINE_TO_KEY = {
     "LINIT": ("estimator.initial_damping", float),
     "NINIT": ("estimator.initial_exponent", float),
     "GAMMA": ("estimator.initial_covariance", float),
-    "KL_EST": ("estimator.stage1", lambda v: _STAGES[int(v)]),
-    "N_EST": ("estimator.stage2", lambda v: _STAGES[int(v)]),
+    "KL_EST": ("estimator.stage1", lambda v: C.STAGES[int(v)]),
+    "N_EST": ("estimator.stage2", lambda v: C.STAGES[int(v)]),
 }
 #: The environment constants depend on the model: (KV name, HC name) -> key.
 _ENV_DEFINES = {"stiffness": ("Ke", "K"), "damping": ("De", "Lambda"), "exponent": (None, "NEXP")}

@@ -1,6 +1,6 @@
 """Scenarios: every constant of the thesis' Appendix A, and what lies beyond it, as named keys.
 
-A scenario is a set of ``section.key`` values (design.md section 3).  It is read from a TOML
+A scenario is a set of ``section.key`` values (docs/contracts.md, "Scenario keys").  It is read from a TOML
 file or a built-in preset, overridden with ``--set section.key=value`` (or keyword arguments of
 :func:`load_scenario`), and validated against :data:`SCHEMA`: unknown keys, wrong types and
 out-of-range values raise :class:`~palpate.errors.ScenarioError` naming the key and what is
@@ -16,6 +16,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
+from .core import codes as _codes
 from .errors import ScenarioError
 
 __all__ = ["Scenario", "load_scenario", "presets", "SCHEMA"]
@@ -33,8 +34,9 @@ class Key:
         Accepted TOML type.
     doc : str
         One line with the unit.
-    choices : tuple of str, optional
-        Allowed values of a "choice" key.
+    choices : tuple of str or callable, optional
+        Allowed values of a "choice" key; a callable returns them (a registry looked up only
+        when the key is given).
     check : callable, optional
         ``check(value) -> str | None``; returns what is wrong, or None.
     """
@@ -42,7 +44,11 @@ class Key:
     default: Any
     kind: str
     doc: str
-    choices: tuple = ()
+    choices: tuple | Callable[[], tuple] = ()
+
+    def allowed(self) -> tuple:
+        """The allowed values of a "choice" key."""
+        return self.choices() if callable(self.choices) else self.choices
     check: Callable[[Any], str | None] | None = None
 
 
@@ -66,14 +72,22 @@ def _exponent(v):
     return None if v > 0 else "must be > 0"
 
 
-STAGES = ("appendix-basic", "standard", "fixed")
-ENVIRONMENT_MODELS = ("kelvin-voigt", "hunt-crossley", "elasto-plastic")
-OPERATOR_PROFILES = ("appendix-a", "constant", "sine", "ramp", "from-file")
-#: Estimators the simulator can run; "double-stage" is the listing's, inside the loop.
-ESTIMATOR_METHODS = ("double-stage", "kelvin-voigt", "double-stage-rls", "log", "kalman",
-                     "nlms", "sliding-window", "gauss-newton", "unbiased")
+STAGES = _codes.STAGES
+ENVIRONMENT_MODELS = _codes.ENVIRONMENT_MODELS
+OPERATOR_PROFILES = _codes.OPERATOR_PROFILES
 
-#: Model-dependent defaults of ``environment.stiffness/damping/exponent`` (design.md section 3).
+
+def _estimator_methods() -> tuple:
+    from .online import estimator_methods
+    return estimator_methods()
+
+
+def _contact_methods() -> tuple:
+    from .detection import CONTACT_DETECTORS
+    return tuple(CONTACT_DETECTORS)
+
+
+#: Model-dependent defaults of ``environment.stiffness/damping/exponent``.
 ENVIRONMENT_DEFAULTS = {
     "kelvin-voigt": {"stiffness": 1000.0, "damping": 100.0, "exponent": 1.0},
     "hunt-crossley": {"stiffness": 1e5, "damping": 1e4, "exponent": 1.2},
@@ -135,7 +149,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "disturbance_identification": Key("last-sample", "choice",
                                           "capture the DOB at the last standstill sample "
                                           "(listing) or average it (section 7.2)",
-                                          choices=("last-sample", "average")),
+                                          choices=_codes.IDENTIFICATION_MODES),
         "disturbance_average_from": Key(0.05, "float",
                                         "start of the averaging window [s]",
                                         check=_non_negative),
@@ -194,11 +208,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "estimator": {
         "method": Key("double-stage", "choice", "estimator run on the slave signals",
-                      choices=ESTIMATOR_METHODS),
+                      choices=_estimator_methods),
         "forgetting_factor": Key(0.99, "float", "BETA, initial/constant forgetting factor",
                                  check=_unit_interval),
         "forgetting": Key("error-dependent", "choice", "UPDATE: forgetting law (4.23)",
-                          choices=("error-dependent", "constant", "exponential")),
+                          choices=_codes.FORGETTING_LAWS),
         "alpha1": Key(0.05, "float", "alpha1 of (4.23)"),
         "alpha2": Key(500.0, "float", "alpha2 of (4.23) [1/N]"),
         "alpha3": Key(2.0, "float", "alpha3 of (4.23) [N]"),
@@ -213,7 +227,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "stage2": Key("standard", "choice", "N_EST", choices=STAGES),
         "penetration_reference": Key("true-position", "choice",
                                      "penetration from the true or the detected position",
-                                     choices=("true-position", "detected")),
+                                     choices=_codes.PENETRATION_REFERENCES),
         "observer_matched": Key(True, "bool",
                                 "filter the regressors through the RFOB's low-pass "
                                 "(library methods)"),
@@ -235,11 +249,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "window": Key(None, "float-or-none", "sliding-window LS: window length [samples]",
                       check=_at_least_one),
         "anti_windup": Key("none", "choice", "covariance anti-windup",
-                           choices=("none", "trace", "directional")),
+                           choices=_codes.ANTI_WINDUP),
     },
     "contact": {
         "method": Key("threshold", "choice", "contact detection",
-                      choices=("threshold", "dither")),
+                      choices=_contact_methods),
         "force_threshold": Key(0.1, "float", "force threshold [N]"),
         "arm_time": Key(0.3, "float", "detection armed after this time [s]",
                         check=_non_negative),
@@ -278,7 +292,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "tolerance": Key(0.05, "float", "stability tolerance of the elastic estimate",
                          check=_unit_interval),
         "countermeasure": Key("none", "choice", "action when deformation is detected",
-                              choices=("none", "hold", "limit", "retract")),
+                              choices=_codes.COUNTERMEASURES),
         "limit_force": Key(1.0, "float", "operator force limit / retract force [N]",
                            check=_non_negative),
     },
@@ -311,9 +325,9 @@ def _coerce(key: str, spec: Key, value: Any) -> Any:
     elif kind in ("str", "path", "choice"):
         if not isinstance(value, str):
             raise ScenarioError(f"key '{key}' must be a string, got {value!r}")
-        if kind == "choice" and value not in spec.choices:
+        if kind == "choice" and value not in spec.allowed():
             raise ScenarioError(
-                f"key '{key}' must be one of {', '.join(spec.choices)}; got {value!r}")
+                f"key '{key}' must be one of {', '.join(spec.allowed())}; got {value!r}")
     if spec.check is not None and value is not None:
         problem = spec.check(value)
         if problem:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .core import codes as C
 from .core import layout as L
 from .errors import ScenarioError
 from .online import BLOCK_STEPS as ONLINE_BLOCK_STEPS, OPEN_BLOCK_STEPS as ONLINE_OPEN_BLOCK_STEPS
@@ -21,10 +22,6 @@ from .online import OnlinePipeline
 from .scenario import Scenario, load_scenario
 
 __all__ = ["simulate", "Run", "kernel_parameters", "initial_state"]
-
-_STAGE_CODES = {"appendix-basic": 0, "standard": 1, "fixed": 2}
-_PROFILE_CODES = {"appendix-a": 0, "constant": 1, "sine": 2, "ramp": 3, "from-file": 4}
-_MODEL_CODES = {"kelvin-voigt": 0, "hunt-crossley": 1, "elasto-plastic": 2}
 
 #: Steps per kernel call: long enough to amortise the call, short enough for a progress bar.
 BLOCK_STEPS = 1_000_000
@@ -54,9 +51,9 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
     p[L.P_PSEUDO_DERIVATIVE] = float(ct.pseudo_derivative)
     p[L.P_DERIVATIVE_CUTOFF] = ct.derivative_cutoff
     p[L.P_IDENTIFICATION_TIME] = ct.disturbance_identification_time
-    p[L.P_IDENTIFICATION_MODE] = 1.0 if ct.disturbance_identification == "average" else 0.0
+    p[L.P_IDENTIFICATION_MODE] = C.code(C.IDENTIFICATION_MODES, ct.disturbance_identification)
     p[L.P_IDENTIFICATION_FROM] = ct.disturbance_average_from
-    p[L.P_OPERATOR_PROFILE] = _PROFILE_CODES[op.profile]
+    p[L.P_OPERATOR_PROFILE] = C.code(C.OPERATOR_PROFILES, op.profile)
     p[L.P_OPERATOR_FORCE] = op.force
     p[L.P_OPERATOR_FREQUENCY] = op.frequency
     p[L.P_OPERATOR_START_TIME] = op.start_time
@@ -65,23 +62,22 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
     p[L.P_DITHER_AMPLITUDE] = op.dither_amplitude
     p[L.P_DITHER_FREQUENCY] = op.dither_frequency
     p[L.P_HAND_DAMPING] = op.hand_damping
-    p[L.P_ENVIRONMENT_MODEL] = _MODEL_CODES[env.model]
+    p[L.P_ENVIRONMENT_MODEL] = C.code(C.ENVIRONMENT_MODELS, env.model)
     p[L.P_ENVIRONMENT_POSITION] = env.position
     p[L.P_STIFFNESS] = env.stiffness
     p[L.P_DAMPING] = env.damping
     p[L.P_EXPONENT] = env.exponent
-    p[L.P_FORGETTING_UPDATE] = 1.0 if est.forgetting == "error-dependent" else 0.0
+    if est.method == "double-stage" and est.forgetting == "exponential":
+        raise ScenarioError("key 'estimator.forgetting' = 'exponential' is not available in the "
+                            "listing's in-loop estimator (estimator.method 'double-stage'); "
+                            "use 'constant', 'error-dependent', or method 'double-stage-rls'")
+    p[L.P_FORGETTING_LAW] = C.code(C.FORGETTING_LAWS, est.forgetting)
     p[L.P_ALPHA1] = est.alpha1
     p[L.P_ALPHA2] = est.alpha2
     p[L.P_ALPHA3] = est.alpha3
-    p[L.P_INITIAL_STIFFNESS] = est.initial_stiffness
-    p[L.P_INITIAL_DAMPING] = est.initial_damping
-    p[L.P_INITIAL_EXPONENT] = est.initial_exponent
-    p[L.P_INITIAL_COVARIANCE] = est.initial_covariance
-    p[L.P_EXPONENT_INITIAL_COVARIANCE] = est.exponent_initial_covariance
-    p[L.P_STAGE1] = _STAGE_CODES[est.stage1]
-    p[L.P_STAGE2] = _STAGE_CODES[est.stage2]
-    p[L.P_PENETRATION_REFERENCE] = 1.0 if est.penetration_reference == "detected" else 0.0
+    p[L.P_STAGE1] = C.code(C.STAGES, est.stage1)
+    p[L.P_STAGE2] = C.code(C.STAGES, est.stage2)
+    p[L.P_PENETRATION_REFERENCE] = C.code(C.PENETRATION_REFERENCES, est.penetration_reference)
     p[L.P_FORCE_THRESHOLD] = con.force_threshold
     p[L.P_ARM_TIME] = con.arm_time
     p[L.P_COULOMB_FRICTION] = pl.coulomb_friction

@@ -43,6 +43,12 @@ from __future__ import annotations
 import numpy as np
 import numba as nb
 
+from .jit import JIT
+
+#: Parameters of the law.
+PARAM_NAMES = ("stiffness", "damping", "exponent", "hc", "yield_depth", "yield_force",
+               "hardening", "ultimate_depth", "residual_force", "softening_length")
+# --- generated: slots PARAM_NAMES EP_ EP_NPARAMS ---
 EP_STIFFNESS = 0
 EP_DAMPING = 1
 EP_EXPONENT = 2
@@ -54,7 +60,11 @@ EP_ULTIMATE_DEPTH = 7
 EP_RESIDUAL_FORCE = 8
 EP_SOFTENING_LENGTH = 9
 EP_NPARAMS = 10
+# --- end generated ---
 
+#: State of the material (zeros: virgin).
+STATE_NAMES = ("set", "dmax", "fmax", "ruptured", "yielded", "frupt")
+# --- generated: slots STATE_NAMES EP_S_ EP_NSTATE ---
 EP_S_SET = 0
 EP_S_DMAX = 1
 EP_S_FMAX = 2
@@ -62,6 +72,7 @@ EP_S_RUPTURED = 3
 EP_S_YIELDED = 4
 EP_S_FRUPT = 5
 EP_NSTATE = 6
+# --- end generated ---
 
 
 def make_params(stiffness, damping, exponent=1.0, hunt_crossley=False, yield_depth=np.inf,
@@ -87,7 +98,7 @@ def make_state():
     return np.zeros(EP_NSTATE)
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**JIT)
 def _elastic(k, n, e):
     if e <= 0.0:
         return 0.0
@@ -96,7 +107,7 @@ def _elastic(k, n, e):
     return k * e ** n
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**JIT)
 def _backbone(params, state, delta):
     """Backbone force B(delta) for the current rupture status."""
     k = params[EP_STIFFNESS]
@@ -114,7 +125,7 @@ def _backbone(params, state, delta):
     return params[EP_YIELD_FORCE] + params[EP_HARDENING] * (delta - dy)
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**JIT)
 def elastoplastic_force(params, state, delta, delta_dot):
     """Contact force (N, >= 0) of the elasto-plastic environment; updates ``state`` in place.
 
@@ -171,7 +182,7 @@ def elastoplastic_force(params, state, delta, delta_dot):
     return f
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**JIT)
 def elastoplastic_force_many(params, state, delta, delta_dot, out):
     """Apply :func:`elastoplastic_force` along a trajectory (arrays in, ``out`` filled)."""
     for i in range(delta.shape[0]):

@@ -19,16 +19,21 @@ slave gives 0.1 m/s^2, times N/2 = 10).  Callers report both.
 The "absolute" phase used by the detectors is referenced to sample 0 of the stream,
 ``X_abs = X * exp(-1j*omega*n0)``, so that ``A cos(omega n + phi)`` reads ``phi`` in every window.
 
-All kernels are ``@njit(cache=True, fastmath=False)``.
+All kernels are ``@njit(cache=True, fastmath=False)``; the per-sample steps
+(:func:`goertzel_step`, :func:`goertzel_output`, :func:`decimate_step`) are shared with the dither
+detector (:mod:`palpate.core.detection.dither`).
 """
 from __future__ import annotations
 
 import numpy as np
 import numba as nb
 
+from .jit import INLINE, JIT
+
 __all__ = [
     "goertzel_blocks", "goertzel_stream", "sliding_goertzel",
     "decimate_mean", "decimate_pick",
+    "goertzel_step", "goertzel_output", "decimate_step",
     "GS_S1", "GS_S2", "GS_COUNT", "GS_START", "GS_SAMPLE", "GS_SIZE",
     "SG_POS", "SG_COUNT", "SG_SAMPLE", "SG_ACC_RE", "SG_ACC_IM", "SG_HEADER",
     "DM_ACC", "DM_COUNT", "DM_SIZE",
@@ -36,40 +41,85 @@ __all__ = [
 
 _TWO_PI = 2.0 * np.pi
 
-# goertzel_stream state layout (float64[GS_SIZE])
-GS_S1 = 0       # w(n-1)
-GS_S2 = 1       # w(n-2)
-GS_COUNT = 2    # samples accumulated in the current window
-GS_START = 3    # stream index of the current window's first sample
-GS_SAMPLE = 4   # stream index of the next sample
+#: State of :func:`goertzel_stream` (zeros to start).
+STREAM_STATE_NAMES = (
+    "s1",      # w(n-1)
+    "s2",      # w(n-2)
+    "count",   # samples accumulated in the current window
+    "start",   # stream index of the current window's first sample
+    "sample",  # stream index of the next sample
+)
+# --- generated: slots STREAM_STATE_NAMES GS_ GS_SIZE ---
+GS_S1 = 0
+GS_S2 = 1
+GS_COUNT = 2
+GS_START = 3
+GS_SAMPLE = 4
 GS_SIZE = 5
+# --- end generated ---
 
-# sliding_goertzel state layout (float64[SG_HEADER + N]); ring of the last N samples after header
-SG_POS = 0      # ring write position
-SG_COUNT = 1    # samples seen, saturates at N
-SG_SAMPLE = 2   # stream index of the next sample
-SG_ACC_RE = 3   # running sum of x[m] cos(omega m) over the last N samples
-SG_ACC_IM = 4   # running sum of -x[m] sin(omega m)
+#: Header of the state of :func:`sliding_goertzel`; the ring of the last N samples follows it.
+SLIDING_STATE_NAMES = (
+    "pos",     # ring write position
+    "count",   # samples seen, saturates at N
+    "sample",  # stream index of the next sample
+    "acc_re",  # running sum of x[m] cos(omega m) over the last N samples
+    "acc_im",  # running sum of -x[m] sin(omega m)
+)
+# --- generated: slots SLIDING_STATE_NAMES SG_ SG_HEADER ---
+SG_POS = 0
+SG_COUNT = 1
+SG_SAMPLE = 2
+SG_ACC_RE = 3
+SG_ACC_IM = 4
 SG_HEADER = 5
+# --- end generated ---
 
-# decimate_mean state layout (float64[DM_SIZE])
+#: State of :func:`decimate_mean`.
+DECIMATE_STATE_NAMES = ("acc", "count")
+# --- generated: slots DECIMATE_STATE_NAMES DM_ DM_SIZE ---
 DM_ACC = 0
 DM_COUNT = 1
 DM_SIZE = 2
+# --- end generated ---
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**INLINE)
+def goertzel_step(s1, s2, coeff, x):
+    """One step of the Goertzel recursion (5.3), ``w(n) = x(n) + 2 cos(omega) w(n-1) - w(n-2)``
+    with ``coeff = 2 cos(omega)``; returns ``(w(n), w(n-1))``."""
+    return x + coeff * s1 - s2, s1
+
+
+@nb.njit(**INLINE)
+def goertzel_output(s1, s2, omega):
+    """``y = w(N-1) - exp(-j omega) w(N-2)`` as ``(re, im)``: the window's DTFT value up to the
+    phase factor ``exp(-j omega (N-1))``."""
+    return s1 - np.cos(omega) * s2, np.sin(omega) * s2
+
+
+@nb.njit(**INLINE)
+def decimate_step(acc, count, x, D):
+    """One input of the boxcar-mean decimation by ``D``: ``(acc, count, ready, mean)``; when
+    ``ready`` the mean of the last D inputs is ``mean`` and the accumulator restarts."""
+    acc += x
+    count += 1
+    if count >= D:
+        return 0.0, 0, True, acc / D
+    return acc, count, False, 0.0
+
+
+@nb.njit(**JIT)
 def _finish(s1, s2, omega, N):
     """Complete (5.3) after N recursion steps: X = exp(-j w (N-1)) (w(N-1) - exp(-j w) w(N-2))."""
-    yr = s1 - np.cos(omega) * s2
-    yi = np.sin(omega) * s2
+    yr, yi = goertzel_output(s1, s2, omega)
     ph = -omega * (N - 1.0)
     c = np.cos(ph)
     s = np.sin(ph)
     return complex(yr * c - yi * s, yr * s + yi * c)
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**JIT)
 def goertzel_blocks(x, omega, N):
     """Goertzel (5.3) over consecutive windows ``x[j*N:(j+1)*N]``.
 
@@ -91,14 +141,12 @@ def goertzel_blocks(x, omega, N):
         s2 = 0.0
         base = j * N
         for n in range(N):
-            s0 = x[base + n] + coeff * s1 - s2
-            s2 = s1
-            s1 = s0
+            s1, s2 = goertzel_step(s1, s2, coeff, x[base + n])
         out[j] = _finish(s1, s2, omega, N)
     return out
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**JIT)
 def goertzel_stream(x, omega, N, state, out, done):
     """Streaming block Goertzel: windows may straddle calls.
 
@@ -123,9 +171,7 @@ def goertzel_stream(x, omega, N, state, out, done):
     for i in range(x.shape[0]):
         if cnt == 0:
             state[GS_START] = state[GS_SAMPLE]
-        s0 = x[i] + coeff * s1 - s2
-        s2 = s1
-        s1 = s0
+        s1, s2 = goertzel_step(s1, s2, coeff, x[i])
         cnt += 1
         state[GS_SAMPLE] += 1.0
         if cnt == N:
@@ -143,7 +189,7 @@ def goertzel_stream(x, omega, N, state, out, done):
     return nwin
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**JIT)
 def sliding_goertzel(x, omega, N, state, out):
     """Sliding single-bin DFT, updated every sample, window-local phase.
 
@@ -194,7 +240,7 @@ def sliding_goertzel(x, omega, N, state, out):
     state[SG_ACC_IM] = ai
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**JIT)
 def decimate_mean(x, D, state, out):
     """Boxcar-average decimation by D (10 kHz loop -> 200 Hz analysis: D = 50).
 
@@ -208,19 +254,16 @@ def decimate_mean(x, D, state, out):
     cnt = int(state[DM_COUNT])
     k = 0
     for i in range(x.shape[0]):
-        acc += x[i]
-        cnt += 1
-        if cnt == D:
-            out[k] = acc / D
+        acc, cnt, ready, y = decimate_step(acc, cnt, x[i], D)
+        if ready:
+            out[k] = y
             k += 1
-            acc = 0.0
-            cnt = 0
     state[DM_ACC] = acc
     state[DM_COUNT] = cnt
     return k
 
 
-@nb.njit(cache=True, fastmath=False)
+@nb.njit(**JIT)
 def decimate_pick(x, D, offset):
     """Every D-th sample starting at ``offset`` (no anti-alias filtering)."""
     n = 0

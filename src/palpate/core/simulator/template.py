@@ -1,80 +1,46 @@
-"""Closed-loop kernel of the acceleration-based bilateral teleoperation system (chapter 2).
+"""The block template of the closed-loop kernel (chapter 2).
 
-One call advances the whole loop by a block of steps: two linear motors with trapezoidal
-integration, pseudo-derivatives (cutoff Gpd), a DOB and an RFOB per motor (figure 2.6), the
-bilateral controller in common and differential modes (2.4-2.8), the operator force profile,
-the environment (3.5, 3.8), the force-threshold contact trigger (5.1) and the listing's
-double-stage estimator with the error-dependent forgetting factor (4.23, 4.27).
+:func:`run_block_template` is plain Python: :func:`palpate.core.simulator.kernel_for` compiles
+one numba function from it per combination of the compile-time switches ``SW_*`` below (the
+listing's ``#if`` blocks), with this module's globals replaced by the chosen values.  The same
+mechanism lets a variant kernel replace any global the template uses (a section, a shared
+kernel, :func:`block_check`) at compile time.
 
-The order of floating-point operations is exactly that of the thesis' Appendix A, so that the
-defaults reproduce ``thesis_appendix_a.c`` bit for bit (fastmath is off).  Options beyond the
-listing (nominal vs actual plant, friction, ripple, quantization, noise, the slave dither,
-alternative operator profiles) are only evaluated when switched on, so they cannot perturb the
-listing's arithmetic.
+The state variables are loaded from and stored into ``s`` by code generated from
+``layout.STATE_NAMES`` (:mod:`palpate.core.slots`), so every one is loaded and stored.
 """
 import math
-import types
 
 from numba import njit
 
-from . import layout as L
-from .elastoplastic import elastoplastic_force
-from .rls import listing_stage1
-
-PI = 3.14159265358979323846
-
-
-@njit(cache=True, fastmath=False)
-def _operator_force(profile, t, t0, amplitude, frequency, ramp_time, table_t, table_f):
-    """Operator force for the time-based profiles (1 constant, 2 sine, 3 ramp, 4 from-file)."""
-    if t <= t0:
-        return 0.0
-    if profile == 1:
-        return amplitude
-    if profile == 2:
-        return amplitude * (0.5 * math.cos(2 * PI * frequency * (t - t0) - PI) + 0.6)
-    if profile == 3:
-        s = (t - t0) / ramp_time
-        return amplitude * (s if s < 1.0 else 1.0)
-    return _interp(t - t0, table_t, table_f)
-
-
-@njit(cache=True, fastmath=False)
-def _interp(x, xp, fp):
-    """Linear interpolation in a strictly increasing table, held constant outside it."""
-    n = xp.shape[0]
-    if x <= xp[0]:
-        return fp[0]
-    if x >= xp[n - 1]:
-        return fp[n - 1]
-    lo, hi = 0, n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xp[mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    w = (x - xp[lo]) / (xp[hi] - xp[lo])
-    return fp[lo] + w * (fp[hi] - fp[lo])
-
-
-@njit(cache=True, fastmath=False)
-def _sign(v):
-    return 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
-
-
-@njit(cache=True, fastmath=False)
-def _quantize(x, q):
-    return math.floor(x / q + 0.5) * q
-
+from .. import layout as L
+from ..codes import (FF_ERROR, MODEL_HUNT_CROSSLEY, PROFILE_APPENDIX_A, STAGE_STANDARD)
+from ..detection.threshold import threshold_crossed
+from ..environment import contact_force
+from ..jit import INLINE, PI
+from ..rls.double_stage import listing_double_stage
+from .sections import (controller, countermeasure, dob, friction, listing_operator, motor,
+                       operator_force, pseudo_derivative, quantize, rfob)
 
 # Compile-time switches read by the template; each compiled kernel gets its own values
-# (see :func:`kernel_for`).  These module-level values are only the listing's defaults.
-SW_ENVIRONMENT, SW_STAGE1, SW_STAGE2, SW_UPDATE, SW_PD, SW_PROFILE, SW_EXTRAS = \
-    1, 1, 1, True, True, 0, False
+# (see :func:`palpate.core.simulator.kernel_for`).  These values are the listing's defaults.
+SW_ENVIRONMENT = MODEL_HUNT_CROSSLEY
+SW_STAGE1 = STAGE_STANDARD
+SW_STAGE2 = STAGE_STANDARD
+SW_FORGETTING = FF_ERROR
+SW_PD = True
+SW_PROFILE = PROFILE_APPENDIX_A
+SW_EXTRAS = False
 
 
-def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
+@njit(**INLINE)
+def block_check(p, s, log, row0, row):
+    """Called once at the end of every block with the stored state; a variant kernel may
+    replace it (e.g. to flag a diverged state in a slot of ``s``).  Does nothing here."""
+    return None
+
+
+def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
     """Advance the closed loop by ``n`` steps starting at global step ``i0``.
 
     Parameters
@@ -117,12 +83,10 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
     Ka = p[L.P_ACCELERATION_GAIN]
     Gobs = p[L.P_DOB_CUTOFF]
     Greac = p[L.P_RFOB_CUTOFF]
-    PD = SW_PD
     Gpd = p[L.P_DERIVATIVE_CUTOFF]
     t_id = p[L.P_IDENTIFICATION_TIME]
     id_average = p[L.P_IDENTIFICATION_MODE] != 0.0
     t_id_from = p[L.P_IDENTIFICATION_FROM]
-    profile = SW_PROFILE
     F_CMD = p[L.P_OPERATOR_FORCE]
     FSIN = p[L.P_OPERATOR_FREQUENCY]
     t_op = p[L.P_OPERATOR_START_TIME]
@@ -130,17 +94,13 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
     approach = p[L.P_APPROACH_FORCE_RATIO]
     dither_amp = p[L.P_DITHER_AMPLITUDE]
     fd = p[L.P_DITHER_FREQUENCY]
-    env_model = SW_ENVIRONMENT
     X_ENV = p[L.P_ENVIRONMENT_POSITION]
     Ke = p[L.P_STIFFNESS]
     De = p[L.P_DAMPING]
     NEXP = p[L.P_EXPONENT]
-    update = SW_UPDATE
     alpha1 = p[L.P_ALPHA1]
     alpha2 = p[L.P_ALPHA2]
     alpha3 = p[L.P_ALPHA3]
-    kl_est = SW_STAGE1
-    n_est = SW_STAGE2
     detected_ref = p[L.P_PENETRATION_REFERENCE] != 0.0
     f_th = p[L.P_FORCE_THRESHOLD]
     t_arm = p[L.P_ARM_TIME]
@@ -169,6 +129,7 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
         cm_active = do_trace = hand = False
 
     # --- state ---------------------------------------------------------------------------
+    # --- generated: load L.STATE_NAMES s L.S_ L.STATE_KINDS ---
     ddx_com_res = s[L.S_DDX_COM_RES]
     ddx_dif_res = s[L.S_DDX_DIF_RES]
     dx_dif_res = s[L.S_DX_DIF_RES]
@@ -187,10 +148,10 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
     xs_int = s[L.S_XS_INT]
     dxm_int = s[L.S_DXM_INT]
     dxs_int = s[L.S_DXS_INT]
-    Ddxm_res = s[L.S_DDXM_RES]
-    Ddxs_res = s[L.S_DDXS_RES]
-    Dddxm_res = s[L.S_DDDXM_RES]
-    Dddxs_res = s[L.S_DDDXS_RES]
+    Ddxm_res = s[L.S_PD_VM_RES]
+    Ddxs_res = s[L.S_PD_VS_RES]
+    Dddxm_res = s[L.S_PD_AM_RES]
+    Dddxs_res = s[L.S_PD_AS_RES]
     Fm_int = s[L.S_FM_INT]
     Fs_int = s[L.S_FS_INT]
     Fm_intr = s[L.S_FM_INTR]
@@ -220,7 +181,7 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
     Fs_res = s[L.S_FS_RES]
     counter = int(s[L.S_COUNTER])
     Fm_held = s[L.S_FM_HELD]
-
+    # --- end generated ---
 
     Ddxm_temp = 0.0
     Ddxs_temp = 0.0
@@ -236,36 +197,20 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
         i = i0 + k
         time = i * T
         # --- controller (2.7, 2.8) ----------------------------------------------------------
-        ddx_com_ref = -1 * (Kf * ddx_com_res)
-        ddx_dif_ref = Ka * ddx_dif_res + Kv * dx_dif_res + Kp * x_dif_res
-        ddxm_ref = (ddx_com_ref - ddx_dif_ref) / 2
-        ddxs_ref = (ddx_com_ref + ddx_dif_ref) / 2
-        Fm_ref = Mn * ddxm_ref + eFm_dob
-        Fs_ref = Mn * ddxs_ref + eFs_dob
+        Fm_ref, Fs_ref = controller(Kf, Ka, Kv, Kp, Mn, ddx_com_res, ddx_dif_res, dx_dif_res,
+                                    x_dif_res, eFm_dob, eFs_dob)
         if slave_dither and time >= sd_t0:
             # (5.1): the dither is part of the current reference, so the observers see it
             Fs_ref += sd_amp * math.sin(2 * PI * sd_f * (time - sd_t0))
         # --- operator force ---------------------------------------------------------------
-        if profile == 0:
-            if time > t_op:
-                if trigger:
-                    Fm = F_CMD * (0.5 * math.cos(2 * PI * FSIN * (time - time_c) - PI) + 0.6)
-                else:
-                    Fm = approach * F_CMD
-                    Fd = dither_amp * math.sin(2 * PI * fd * time)
-            else:
-                Fm = 0.0
-                Fd = 0.0
+        if SW_PROFILE == PROFILE_APPENDIX_A:
+            Fm, Fd = listing_operator(time, t_op, trigger, time_c, F_CMD, FSIN, approach,
+                                      dither_amp, fd, Fd)
         else:
-            Fm = _operator_force(profile, time, t_op, F_CMD, FSIN, ramp_time, table_t, table_f)
+            Fm = operator_force(SW_PROFILE, time, t_op, F_CMD, FSIN, ramp_time, table_t,
+                                table_f)
         if cm_active:
-            if cm_mode == 1:
-                Fm = Fm_held
-            elif cm_mode == 2:
-                if Fm > cm_force:
-                    Fm = cm_force
-            elif cm_mode == 3:
-                Fm = -cm_force
+            Fm = countermeasure(cm_mode, Fm, Fm_held, cm_force)
         else:
             Fm_held = Fm
         if hand:
@@ -275,54 +220,33 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
         Fs_tot = Fs_ref * kt_ratio + (Fs + FSDIS)
         if nonideal:
             ripple = Kt * ripple_amp * math.sin(2 * PI * ripple_f * time)
-            Fm_tot += ripple - (Fc * _sign(dxm_res) + Bv * dxm_res)
-            Fs_tot += ripple - (Fc * _sign(dxs_res) + Bv * dxs_res)
+            Fm_tot += ripple - friction(Fc, Bv, dxm_res)
+            Fs_tot += ripple - friction(Fc, Bv, dxs_res)
         if noisy:
             Fm_tot += Kt * noise[k, 0]
             Fs_tot += Kt * noise[k, 1]
-        ddxm_temp = Fm_tot / M
-        ddxs_temp = Fs_tot / M
-        dxm_temp = dxm_res + (ddxm_temp + ddxm_res) * T * 0.5
-        dxs_temp = dxs_res + (ddxs_temp + ddxs_res) * T * 0.5
-        xm_temp = xm_res + (dxm_temp + dxm_res) * T * 0.5
-        xs_temp = xs_res + (dxs_temp + dxs_res) * T * 0.5
-        # measured positions (encoder)
-        if quantized:
-            xm_meas = _quantize(xm_temp, q_enc)
-            xs_meas = _quantize(xs_temp, q_enc)
+        ddxm_temp, dxm_temp, xm_temp = motor(Fm_tot, M, T, ddxm_res, dxm_res, xm_res)
+        ddxs_temp, dxs_temp, xs_temp = motor(Fs_tot, M, T, ddxs_res, dxs_res, xs_res)
+        if quantized:  # measured positions (encoder)
+            xm_meas = quantize(xm_temp, q_enc)
+            xs_meas = quantize(xs_temp, q_enc)
         else:
             xm_meas = xm_temp
             xs_meas = xs_temp
-        # --- pseudo-derivative ------------------------------------------------------------
-        if PD:
-            Ddxm_temp = Gpd * (xm_meas - xm_int)
-            Ddxs_temp = Gpd * (xs_meas - xs_int)
-            xm_int += T * (Ddxm_res + Ddxm_temp) * 0.5
-            xs_int += T * (Ddxs_res + Ddxs_temp) * 0.5
-            Dddxm_temp = Gpd * (Ddxm_temp - dxm_int)
-            Dddxs_temp = Gpd * (Ddxs_temp - dxs_int)
-            dxm_int += T * (Dddxm_res + Dddxm_temp) * 0.5
-            dxs_int += T * (Dddxs_res + Dddxs_temp) * 0.5
+        if SW_PD:
+            Ddxm_temp, Dddxm_temp, xm_int, dxm_int = pseudo_derivative(
+                Gpd, T, xm_meas, xm_int, dxm_int, Ddxm_res, Dddxm_res)
+            Ddxs_temp, Dddxs_temp, xs_int, dxs_int = pseudo_derivative(
+                Gpd, T, xs_meas, xs_int, dxs_int, Ddxs_res, Dddxs_res)
         # --- environment (3.5, 3.8) -------------------------------------------------------
         if xs_temp > X_ENV:
-            if env_model == 0:
-                fKe = Ke
-                fDe = De
-                Fs = -(fKe * (xs_temp - X_ENV) + fDe * (dxs_temp))
-            elif env_model == 1:
-                xn = math.pow(xs_temp - X_ENV, NEXP)
-                fKe = Ke * xn
-                fDe = De * xn
-                Fs = -(fKe + fDe * dxs_temp)
-            else:
-                Fs = -elastoplastic_force(env_p, env_s, xs_temp - X_ENV, dxs_temp)
+            Fs = -contact_force(SW_ENVIRONMENT, Ke, De, NEXP, xs_temp - X_ENV, dxs_temp, env_p,
+                                env_s)
         else:
             Fs = 0.0
         # --- DOB and RFOB (figure 2.6) ----------------------------------------------------
-        eFm_dob = Fm_int - Ddxm_temp * Mn * Gobs
-        Fm_int += ((Fm_ref + Ddxm_temp * Mn * Gobs) - Fm_int) * Gobs * T
-        eFs_dob = Fs_int - Ddxs_temp * Mn * Gobs
-        Fs_int += ((Fs_ref + Ddxs_temp * Mn * Gobs) - Fs_int) * Gobs * T
+        eFm_dob, Fm_int = dob(Fm_int, Fm_ref, Ddxm_temp, Mn, Gobs, T)
+        eFs_dob, Fs_int = dob(Fs_int, Fs_ref, Ddxs_temp, Mn, Gobs, T)
         if time < t_id:
             # the RFOB follows the DOB during the standstill, which keeps the motors still
             eFm_dis = eFm_dob
@@ -332,22 +256,19 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
                 dis_sum_s += eFs_dob
                 dis_count += 1.0
         elif id_average and dis_count > 0.0:
-            # section 7.2: the mean over the window rejects the 50 Hz ripple; hold it
+            # the mean over the window rejects the 50 Hz ripple (section 7.2); hold it
             eFm_dis = dis_sum_m / dis_count
             eFs_dis = dis_sum_s / dis_count
             dis_count = -dis_count  # held from now on
-        eFm_ext = -(Fm_intr - Ddxm_temp * Mn * Gobs)
-        Fm_intr += ((Fm_ref + Ddxm_temp * Mn * Gobs) - Fm_intr - eFm_dis) * Gobs * T
-        eFs_ext = Fs_intr - Ddxs_temp * Mn * Gobs
-        Fs_intr += ((Fs_ref + Ddxs_temp * Mn * Gobs) - Fs_intr - eFs_dis) * Gobs * T
-        eFs_ext2 = Fs_intr2 - Ddxs_temp * Mn * Greac
-        Fs_intr2 += ((Fs_ref + Ddxs_temp * Mn * Greac) - Fs_intr2 - eFs_dis) * Greac * T
+        eFm_ext, Fm_intr = rfob(Fm_intr, Fm_ref, Ddxm_temp, Mn, Gobs, T, eFm_dis)
+        eFm_ext = -eFm_ext
+        eFs_ext, Fs_intr = rfob(Fs_intr, Fs_ref, Ddxs_temp, Mn, Gobs, T, eFs_dis)
+        eFs_ext2, Fs_intr2 = rfob(Fs_intr2, Fs_ref, Ddxs_temp, Mn, Greac, T, eFs_dis)
         if noisy:
             eFs_ext += noise[k, 2]
         # --- contact (5.1) and penetration ------------------------------------------------
         # with an external detector the driver sets trigger, time_c and ex_env between blocks
-        if not external and time > t_arm and eFs_ext >= f_th and ex_env == 0:
-            contact = True
+        if not external and ex_env == 0 and threshold_crossed(time, eFs_ext, t_arm, f_th):
             trigger = True
             ex_env = xs_meas
             time_c = time
@@ -356,39 +277,12 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
                 deltaX = xs_meas - ex_env
         elif xs_meas > X_ENV:
             deltaX = xs_meas - X_ENV
-        if deltaX > 0 and eFs_ext > 0 and (trigger or not detected_ref):
-            contact = True
-        else:
-            contact = False
+        contact = deltaX > 0 and eFs_ext > 0 and (trigger or not detected_ref)
         # --- double-stage estimator (4.24, 4.27) with forgetting (4.23) --------------------
         if contact:
-            mu1 = math.pow(deltaX, en)
-            mu2 = mu1 * Ddxs_temp
-            eF = mu1 * ek + mu2 * elambda
-            eF_err = eFs_ext - eF
-            ek, elambda, r11, r12, r22 = listing_stage1(kl_est, ek, elambda, r11, r12, r22,
-                                                        mu1, mu2, eF_err, beta)
-            if n_est == 0:
-                phi = math.log(eFs_ext / (ek + elambda * Ddxs_temp))
-                mu = math.log(deltaX)
-                r = r / (beta + mu * r * mu)
-                q = r * mu
-                theta = en + q * (phi - mu * en)
-                if theta < 1:
-                    theta = 1.0
-                en = theta
-            elif n_est == 1:
-                phi = math.log(eFs_ext / (ek + elambda * Ddxs_temp))
-                mu = math.log(deltaX)
-                q = r * mu / (beta + mu * r * mu)
-                err = phi - mu * en
-                theta = en + q * err
-                if theta < 1:
-                    theta = 1.0
-                r = (r - r * q * mu) / beta
-                en = theta
-            if update:
-                beta = 1 - alpha1 * (0.5 + (math.atan(alpha2 * (abs(eF_err) - alpha3))) / PI)
+            ek, elambda, en, r11, r12, r22, r, beta, eF, eF_err = listing_double_stage(
+                SW_STAGE1, SW_STAGE2, SW_FORGETTING == FF_ERROR, deltaX, Ddxs_temp, eFs_ext,
+                ek, elambda, en, r11, r12, r22, r, beta, alpha1, alpha2, alpha3)
         # --- shift registers and feedback signals -----------------------------------------
         ddxm_res = ddxm_temp
         ddxs_res = ddxs_temp
@@ -398,15 +292,13 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
         xs_res = xs_temp
         Fm_res = eFm_ext
         Fs_res = eFs_ext
-        if PD:
+        if SW_PD:
             Dddxm_res = Dddxm_temp
             Dddxs_res = Dddxs_temp
             Ddxm_res = Ddxm_temp
             Ddxs_res = Ddxs_temp
-        ddxm_f = -Fm_res / Mn
-        ddxs_f = Fs_res / Mn
-        ddx_com_res = ddxm_f + ddxs_f
-        if PD:
+        ddx_com_res = -Fm_res / Mn + Fs_res / Mn
+        if SW_PD:
             ddx_dif_res = Dddxm_res - Dddxs_res
             dx_dif_res = Ddxm_res - Ddxs_res
         else:
@@ -417,15 +309,16 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
         else:
             x_dif_res = xm_res - xs_res
         if do_trace:
-            trace[k, L.TR_PENETRATION] = deltaX
-            trace[k, L.TR_V_SLAVE_PD] = Ddxs_temp
-            trace[k, L.TR_F_SLAVE_RFOB] = eFs_ext
-            trace[k, L.TR_CONTACT] = 1.0 if contact else 0.0
-            trace[k, L.TR_A_SLAVE_PD] = Dddxs_temp
-            trace[k, L.TR_X_SLAVE_MEASURED] = xs_meas
-            trace[k, L.TR_F_CONTACT] = -Fs
-            trace[k, L.TR_TIME] = time
-            trace[k, L.TR_K_HAT] = ek
+            tr = trace[k]
+            tr[L.TR_PENETRATION] = deltaX
+            tr[L.TR_V_SLAVE_PD] = Ddxs_temp
+            tr[L.TR_F_SLAVE_RFOB] = eFs_ext
+            tr[L.TR_CONTACT] = 1.0 if contact else 0.0
+            tr[L.TR_A_SLAVE_PD] = Dddxs_temp
+            tr[L.TR_X_SLAVE_MEASURED] = xs_meas
+            tr[L.TR_F_CONTACT] = -Fs
+            tr[L.TR_TIME] = time
+            tr[L.TR_K_HAT] = ek
         # --- logging (every COUNT steps from step 0, as the listing's counter) -------------
         if counter < COUNT:
             counter += 1
@@ -463,6 +356,7 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
             counter = 1
 
     # --- store state ------------------------------------------------------------------------
+    # --- generated: store L.STATE_NAMES s L.S_ L.STATE_KINDS ---
     s[L.S_DDX_COM_RES] = ddx_com_res
     s[L.S_DDX_DIF_RES] = ddx_dif_res
     s[L.S_DX_DIF_RES] = dx_dif_res
@@ -481,10 +375,10 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
     s[L.S_XS_INT] = xs_int
     s[L.S_DXM_INT] = dxm_int
     s[L.S_DXS_INT] = dxs_int
-    s[L.S_DDXM_RES] = Ddxm_res
-    s[L.S_DDXS_RES] = Ddxs_res
-    s[L.S_DDDXM_RES] = Dddxm_res
-    s[L.S_DDDXS_RES] = Dddxs_res
+    s[L.S_PD_VM_RES] = Ddxm_res
+    s[L.S_PD_VS_RES] = Ddxs_res
+    s[L.S_PD_AM_RES] = Dddxm_res
+    s[L.S_PD_AS_RES] = Dddxs_res
     s[L.S_FM_INT] = Fm_int
     s[L.S_FS_INT] = Fs_int
     s[L.S_FM_INTR] = Fm_intr
@@ -514,54 +408,6 @@ def _run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, 
     s[L.S_FS_RES] = Fs_res
     s[L.S_COUNTER] = counter
     s[L.S_FM_HELD] = Fm_held
+    # --- end generated ---
+    block_check(p, s, log, row0, row)
     return row
-
-
-# --- compile-time specialisation ------------------------------------------------------------
-#: Switches frozen into each compiled kernel, as (global name, parameter slot).
-SWITCHES = (("SW_ENVIRONMENT", L.P_ENVIRONMENT_MODEL), ("SW_STAGE1", L.P_STAGE1),
-            ("SW_STAGE2", L.P_STAGE2), ("SW_UPDATE", L.P_FORGETTING_UPDATE),
-            ("SW_PD", L.P_PSEUDO_DERIVATIVE), ("SW_PROFILE", L.P_OPERATOR_PROFILE))
-_KERNELS = {}
-
-
-#: Parameter slots of the options beyond the listing; all zero means SW_EXTRAS can be off.
-EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
-               L.P_SLAVE_DITHER_AMPLITUDE, L.P_EXTERNAL_CONTACT, L.P_PENETRATION_REFERENCE,
-               L.P_COUNTERMEASURE, L.P_HAND_DAMPING)
-
-
-def switches_of(p, tracing=False):
-    """Compile-time switches: (model, stage1, stage2, update, PD, operator profile, extras)."""
-    extras = tracing or any(p[slot] != 0.0 for slot in EXTRA_SLOTS)
-    return tuple(int(p[slot]) for _, slot in SWITCHES) + (int(extras),)
-
-
-def kernel_for(switches):
-    """The closed-loop kernel compiled for one combination of the listing's switches.
-
-    Like the listing's ``#if`` blocks, the environment model, the estimator stages, the
-    forgetting update, the pseudo-derivative and the "options beyond the listing" flag are
-    compile-time constants: each combination is its own numba function (own cache file), so
-    the loop carries no dead branches.  Returns a dispatcher with the signature of
-    :func:`_run_block_template`.
-    """
-    kern = _KERNELS.get(switches)
-    if kern is None:
-        env, st1, st2, upd, pd, prof, extras = switches
-        g = dict(_run_block_template.__globals__)
-        g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_UPDATE=bool(upd),
-                 SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
-        fn = types.FunctionType(_run_block_template.__code__, g, "run_block")
-        name = f"run_block_e{env}_k{st1}_n{st2}_u{upd}_p{pd}_o{prof}_x{extras}"
-        fn.__qualname__ = fn.__name__ = name
-        fn.__doc__ = _run_block_template.__doc__
-        fn.__module__ = __name__
-        kern = _KERNELS[switches] = njit(cache=True, fastmath=False)(fn)
-    return kern
-
-
-def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
-    """Dispatch to the specialised kernel for ``p`` (see :func:`_run_block_template`)."""
-    return kernel_for(switches_of(p, trace.shape[0] > 0))(p, s, i0, n, log, row0, noise, table_t,
-                                                           table_f, trace, env_p, env_s)

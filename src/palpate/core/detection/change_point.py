@@ -1,0 +1,133 @@
+"""Least-squares contact onset in a force series: the two-segment "hinge" change point.
+
+Over the candidate onsets tau the kernel fits ``f = c [+ s H(t - tau)] + b ((t - tau)+)^n`` by
+least squares and keeps the tau of least residual with ``b > 0`` (and ``s >= 0``).
+"""
+import numpy as np
+import numba as nb
+
+from ..jit import JIT
+
+
+@nb.njit(**JIT)
+def _hinge_sse(f, j, table, cumt, cumt2, suff, sf, sff, step):
+    """Least-squares residual at onset ``j`` of ``c + b g(i - j)`` (``step`` False) or
+    ``c + s H(i >= j) + b g(i - j)`` (``step`` True); inf unless ``b > 0`` (and ``s >= 0``)."""
+    L = f.shape[0]
+    cnt = L - j
+    sg = cumt[cnt]
+    sgg = cumt2[cnt]
+    sh = float(cnt)
+    sfh = suff[j]
+    sfg = 0.0
+    for i in range(j, L):
+        sfg += f[i] * table[i - j]
+    # 3-parameter normal equations [[L, sh, sg], [sh, sh, sg], [sg, sg, sgg]]
+    a11 = float(L)
+    a12 = sh
+    a13 = sg
+    a22 = sh
+    a23 = sg
+    a33 = sgg
+    det = (a11 * (a22 * a33 - a23 * a23) - a12 * (a12 * a33 - a23 * a13)
+           + a13 * (a12 * a23 - a22 * a13))
+    if not step:
+        det2 = a11 * a33 - a13 * a13
+        if det2 > 0.0:
+            c = (a33 * sf - a13 * sfg) / det2
+            b = (a11 * sfg - a13 * sf) / det2
+            if b > 0.0:
+                return sff - c * sf - b * sfg
+        return np.inf
+    if det > 1e-12 * a11 * a22 * a33:
+        c = (sf * (a22 * a33 - a23 * a23) - a12 * (sfh * a33 - a23 * sfg)
+             + a13 * (sfh * a23 - a22 * sfg)) / det
+        st = (a11 * (sfh * a33 - a23 * sfg) - sf * (a12 * a33 - a23 * a13)
+              + a13 * (a12 * sfg - sfh * a13)) / det
+        b = (a11 * (a22 * sfg - sfh * a23) - a12 * (a12 * sfg - sfh * a13)
+             + sf * (a12 * a23 - a22 * a13)) / det
+        if b > 0.0 and st >= 0.0:
+            return sff - c * sf - st * sfh - b * sfg
+    return np.inf
+
+
+@nb.njit(**JIT)
+def _hinge_search(f, lo, hi, n, step, out2):
+    L = f.shape[0]
+    table = np.empty(L)
+    cumt = np.zeros(L + 1)
+    cumt2 = np.zeros(L + 1)
+    for m in range(L):
+        g = m / L
+        if n != 1.0:
+            g = g ** n
+        table[m] = g
+        cumt[m + 1] = cumt[m] + g
+        cumt2[m + 1] = cumt2[m] + g * g
+    suff = np.zeros(L + 1)
+    for i in range(L - 1, -1, -1):
+        suff[i] = suff[i + 1] + f[i]
+    sf = suff[0]
+    sff = 0.0
+    for i in range(L):
+        sff += f[i] * f[i]
+    stride = max(1, (hi - lo) // 200)
+    best = np.inf
+    bj = -1
+    for j in range(lo, hi + 1, stride):
+        e = _hinge_sse(f, j, table, cumt, cumt2, suff, sf, sff, step)
+        if e < best:
+            best = e
+            bj = j
+    if bj >= 0 and stride > 1:
+        a = max(lo, bj - stride)
+        b = min(hi, bj + stride)
+        for j in range(a, b + 1):
+            e = _hinge_sse(f, j, table, cumt, cumt2, suff, sf, sff, step)
+            if e < best:
+                best = e
+                bj = j
+    out2[0] = best
+    out2[1] = bj
+
+
+@nb.njit(**JIT)
+def hinge_change_point(f, lo, hi, n, step=False):
+    """Least-squares contact onset in a force series (two-segment "hinge" change point).
+
+    Fits ``f[i] = c + s H(i - tau) + b ((i - tau)+ / L)^n`` (constant before the onset tau;
+    with ``step``, a step ``s >= 0`` for the KV damping force ``D v`` at impact; rising
+    power-law ramp ``b > 0`` after it).  With ``step`` the best step model replaces the best
+    ramp-only model only when it lowers the residual by more than 25 residual variances. for every candidate ``tau`` in ``[lo, hi]`` (coarse grid of about
+    200 candidates, then full resolution around the best) and returns the tau of least
+    residual, or -1 if no candidate gives a rising force.  ``n > 0`` fixes the exponent; ``n <= 0``
+    also searches n in {1, 1.1, ..., 2} (KV ramp ... HC-like curvature).
+    """
+    L = f.shape[0]
+    if L < 4 or hi < lo or lo < 0:
+        return -1
+    if hi > L - 2:
+        hi = L - 2
+    res = np.empty(2)
+    best = np.inf
+    bj = -1
+    nq = 1 if n > 0.0 else 11
+    for q in range(nq):
+        nn = n if n > 0.0 else 1.0 + 0.1 * q
+        _hinge_search(f, lo, hi, nn, False, res)
+        if res[0] < best:
+            best = res[0]
+            bj = int(res[1])
+    if step and best < np.inf:
+        best3 = np.inf
+        bj3 = -1
+        for q in range(nq):
+            nn = n if n > 0.0 else 1.0 + 0.1 * q
+            _hinge_search(f, lo, hi, nn, True, res)
+            if res[0] < best3:
+                best3 = res[0]
+                bj3 = int(res[1])
+        # the step model wins only by a clear margin: 25 residual variances (a 5-sigma test)
+        if bj3 >= 0 and best - best3 > 25.0 * best / L:
+            bj = bj3
+    return bj

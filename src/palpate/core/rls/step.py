@@ -1,0 +1,111 @@
+"""Entry points of the estimator kernels: one sample (:func:`update_one`) or a block
+(:func:`update_block`), both through the per-sample dispatcher :func:`step`, so a block gives
+bit for bit the result of the same samples fed one by one.
+"""
+from numba import njit
+
+from ..codes import DS, GN
+from ..jit import INLINE_NONRT, JIT_NONRT
+from .common import physical, reset_covariance
+from .double_stage import step_double_stage
+from .gauss_newton import step_gauss_newton
+from .linear import step_linear
+from .layout import (M_METHOD, M_MINF, M_MINPEN, M_RESET, M_RESETGAP, M_T, S_BACK, S_BETA, S_ERR,
+    S_FHAT, S_GAP, S_MON, S_NREJ, S_P, S_S2, S_STARTED, S_T, S_TH, TRACE_COLS, T_BETA, T_C428,
+    T_C429, T_C433, T_C434, T_ERR, T_FHAT, T_K, T_LAM, T_N, T_UPD)
+
+
+@njit(**INLINE_NONRT)
+def step(state, prm, buf, x, v, f, row):
+    """Process one sample (filters always run; parameters updated only where the gate passes)."""
+    method = int(prm[M_METHOD])
+    gate = x > prm[M_MINPEN] and f > prm[M_MINF]
+    if gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0 and state[S_GAP] >= prm[M_RESETGAP]:
+        reset_covariance(prm, state)  # covariance reset at contact onset
+    # backup for the non-finite guard (theta, beta, f_hat, error, residual variance)
+    state[S_BACK] = state[0]
+    state[S_BACK + 1] = state[1]
+    state[S_BACK + 2] = state[2]
+    state[S_BACK + 3] = state[S_BETA]
+    state[S_BACK + 4] = state[S_FHAT]
+    state[S_BACK + 5] = state[S_ERR]
+    state[S_BACK + 6] = state[S_S2]
+    mon = state[S_MON] != 0.0
+    if mon:
+        row[T_C428] = 0.0
+        row[T_C429] = 0.0
+        row[T_C433] = 0.0
+        row[T_C434] = 0.0
+    if method == DS:
+        upd = step_double_stage(state, prm, x, v, f, gate, row)
+    elif method == GN:
+        upd = step_gauss_newton(state, prm, x, v, f, gate, row)
+    else:
+        upd = step_linear(state, prm, buf, x, v, f, gate, row, method)
+    if upd:
+        # NaN if any is NaN or infinite (a non-finite off-diagonal of P reaches theta at the
+        # next update and is caught then)
+        acc = (state[S_TH] + state[S_TH + 1] + state[S_TH + 2] + state[S_P] + state[S_P + 4]
+               + state[S_P + 8] + state[S_FHAT] + state[S_ERR] + state[S_S2]) * 0.0
+        if acc != 0.0 or acc != acc:  # reject the candidate update
+            # reject the candidate: restore theta and restart the covariance from P0
+            state[0] = state[S_BACK]
+            state[1] = state[S_BACK + 1]
+            state[2] = state[S_BACK + 2]
+            state[S_BETA] = state[S_BACK + 3]
+            state[S_FHAT] = state[S_BACK + 4]
+            state[S_ERR] = state[S_BACK + 5]
+            state[S_S2] = state[S_BACK + 6]
+            reset_covariance(prm, state)
+            state[S_NREJ] += 1.0
+            upd = False
+            if mon:
+                row[T_C428] = 0.0
+                row[T_C429] = 0.0
+                row[T_C433] = 0.0
+                row[T_C434] = 0.0
+    if upd:
+        state[S_GAP] = 0.0
+        state[S_STARTED] = 1.0
+    else:
+        state[S_GAP] += 1.0
+    if state[S_STARTED] != 0.0:
+        state[S_T] += prm[M_T]
+    if mon:
+        for j in range(T_C428, T_C434 + 1):  # monitors: overflow means "condition violated"
+            c = row[j]
+            if not abs(c) < 1e300:
+                row[j] = 1e300
+        k, lam, n = physical(state, prm)
+        row[T_K] = k
+        row[T_LAM] = lam
+        row[T_N] = n
+        row[T_FHAT] = state[S_FHAT]
+        row[T_ERR] = state[S_ERR]
+        row[T_BETA] = state[S_BETA]
+        row[T_UPD] = 1.0 if upd else 0.0
+    return upd
+
+
+@njit(**JIT_NONRT)
+def update_one(state, prm, buf, x, v, f, row):
+    """One sample; returns True when the parameters were updated."""
+    state[S_MON] = 0.0
+    return step(state, prm, buf, x, v, f, row)
+
+
+@njit(**JIT_NONRT)
+def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row):
+    """A block of samples: theta after each sample into ``theta_out`` (N, p) and, when
+    ``want_trace``, the per-sample trace row (columns ``T_*``) into ``trace_out`` (N, 11);
+    ``row`` is a scratch vector of length 11."""
+    p = theta_out.shape[1]
+    state[S_MON] = 1.0 if want_trace else 0.0
+    for i in range(x.shape[0]):
+        step(state, prm, buf, x[i], v[i], f[i], row)
+        for j in range(p):
+            theta_out[i, j] = state[S_TH + j]
+        if want_trace:
+            for j in range(TRACE_COLS):
+                trace_out[i, j] = row[j]
+    state[S_MON] = 0.0

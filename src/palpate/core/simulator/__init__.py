@@ -1,0 +1,95 @@
+"""Closed-loop kernel of the acceleration-based bilateral teleoperation system (chapter 2).
+
+One call advances the whole loop by a block of steps: two linear motors with trapezoidal
+integration, pseudo-derivatives (cutoff Gpd), a DOB and an RFOB per motor (figure 2.6), the
+bilateral controller in common and differential modes (2.4-2.8), the operator force profile,
+the environment (3.5, 3.8), the force-threshold contact trigger (5.1) and the listing's
+double-stage estimator with the error-dependent forgetting factor (4.23, 4.27).
+
+The order of floating-point operations is exactly that of the thesis' Appendix A, so that the
+defaults reproduce ``thesis_appendix_a.c`` bit for bit (fastmath is off).  Options beyond the
+listing (nominal vs actual plant, friction, ripple, quantization, noise, the slave dither,
+alternative operator profiles) are only evaluated when switched on, so they cannot perturb the
+listing's arithmetic.
+
+Modules: :mod:`.template` (the block loop), :mod:`.sections` (its named sections); this module
+compiles the template per combination of compile-time switches (:func:`kernel_for`).
+"""
+import types
+
+from numba import njit
+
+from .. import layout as L
+from ..jit import JIT
+from . import template as _template
+
+__all__ = ["run_block", "kernel_for", "switches_of", "SWITCHES", "EXTRA_SLOTS"]
+
+#: Switches frozen into each compiled kernel, as (template global, parameter slot).
+SWITCHES = (("SW_ENVIRONMENT", L.P_ENVIRONMENT_MODEL), ("SW_STAGE1", L.P_STAGE1),
+            ("SW_STAGE2", L.P_STAGE2), ("SW_FORGETTING", L.P_FORGETTING_LAW),
+            ("SW_PD", L.P_PSEUDO_DERIVATIVE), ("SW_PROFILE", L.P_OPERATOR_PROFILE))
+
+#: Parameter slots of the options beyond the listing; all zero means SW_EXTRAS can be off.
+EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
+               L.P_SLAVE_DITHER_AMPLITUDE, L.P_EXTERNAL_CONTACT, L.P_PENETRATION_REFERENCE,
+               L.P_COUNTERMEASURE, L.P_HAND_DAMPING)
+
+_KERNELS = {}
+
+
+def switches_of(p, tracing=False):
+    """Compile-time switches: (model, stage1, stage2, forgetting law, PD, operator profile,
+    extras)."""
+    extras = tracing or any(p[slot] != 0.0 for slot in EXTRA_SLOTS)
+    return tuple(int(p[slot]) for _, slot in SWITCHES) + (int(extras),)
+
+
+def kernel_for(switches, variant="listing", replace=None):
+    """The closed-loop kernel compiled for one combination of the listing's switches.
+
+    Like the listing's ``#if`` blocks, the environment model, the estimator stages, the
+    forgetting law, the pseudo-derivative, the operator profile and the "options beyond the
+    listing" flag are compile-time constants: each combination is its own numba function (own
+    cache file), so the loop carries no dead branches.
+
+    Parameters
+    ----------
+    switches : tuple of int
+        As returned by :func:`switches_of`.
+    variant : str
+        Name of the variant kernel (part of the compiled function's name, hence of its cache
+        entry); "listing" is the bit-exact kernel.
+    replace : dict, optional
+        Globals of the template replaced at compile time for a variant: a section of
+        :mod:`.sections`, a shared kernel (``contact_force``, ``listing_double_stage``, ...),
+        or ``block_check`` (the per-block state check), each an ``inline="always"`` njit
+        function with the same signature.
+
+    Returns
+    -------
+    numba dispatcher with the signature of :func:`.template.run_block_template`.
+    """
+    key = (switches, variant)
+    kern = _KERNELS.get(key)
+    if kern is None:
+        if variant == "listing" and replace:
+            raise ValueError("the 'listing' kernel is the bit-exact one: name the variant")
+        env, st1, st2, law, pd, prof, extras = switches
+        g = dict(_template.run_block_template.__globals__)
+        g.update(replace or {})
+        g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_FORGETTING=law,
+                 SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
+        fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
+        name = f"run_block_{variant}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}"
+        fn.__qualname__ = fn.__name__ = name
+        fn.__doc__ = _template.run_block_template.__doc__
+        fn.__module__ = _template.__name__
+        kern = _KERNELS[key] = njit(**JIT)(fn)
+    return kern
+
+
+def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
+    """Dispatch to the specialised kernel for ``p`` (see :func:`.template.run_block_template`)."""
+    return kernel_for(switches_of(p, trace.shape[0] > 0))(p, s, i0, n, log, row0, noise, table_t,
+                                                           table_f, trace, env_p, env_s)
