@@ -103,7 +103,7 @@ def test_registries_use_the_shared_codes():
     from palpate.detection import CONTACT_DETECTORS
     from palpate.estimators import ESTIMATORS
     from palpate.models import MODELS
-    from palpate.online import estimator_methods
+    from palpate.options import estimator_methods
     from palpate.scenario import SCHEMA
 
     assert tuple(MODELS) == codes.ENVIRONMENT_MODELS

@@ -177,6 +177,9 @@ class ThresholdContactDetector(_ContactBase):
     """
 
     method = "threshold"
+    #: ``contact.*`` scenario keys -> constructor keywords (in the loop the kernel's own trigger
+    #: runs with them, :func:`palpate.core.detection.threshold.threshold_crossed`).
+    scenario_keys = {"force_threshold": "threshold", "arm_time": "arm_time"}
 
     def __init__(self, threshold=0.1, arm_time=0.3, release=None, release_samples=1, rearm=False):
         from .core import detection as K
@@ -275,6 +278,13 @@ class DitherContactDetector(_ContactBase):
     """
 
     method = "dither"
+    #: ``contact.*`` scenario keys -> constructor keywords.
+    scenario_keys = {"analysis_rate": "analysis_rate", "dither_frequency": "dither_frequency",
+                     "dither_amplitude": "dither_amplitude", "window": "window",
+                     "dither_start": "start_time", "contact_fraction": "contact_fraction",
+                     "contact_windows": "contact_windows", "release_fraction": "release_fraction",
+                     "release_windows": "release_windows", "amplification": "amplification",
+                     "phase_threshold": "phase_threshold"}
 
     def __init__(self, loop_rate=1e4, analysis_rate=200.0, dither_frequency=10.0,
                  dither_amplitude=0.1, window=20, start_time=0.5, skip_windows=1,

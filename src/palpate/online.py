@@ -17,51 +17,15 @@ import numpy as np
 
 from .core import codes as C
 from .core import layout as L
-from .errors import ScenarioError
+from .options import (contact_detector_from_scenario, deformation_detector_from_scenario,
+                      estimator_from_scenario)
 
-__all__ = ["OnlinePipeline", "BLOCK_STEPS", "OPEN_BLOCK_STEPS", "estimator_methods"]
+__all__ = ["OnlinePipeline", "BLOCK_STEPS", "OPEN_BLOCK_STEPS"]
 
 #: Steps per block when a decision is fed back to the loop (10 ms at T = 1e-4 s).
 BLOCK_STEPS = 100
 #: Steps per block when nothing is fed back (estimation and monitoring only).
 OPEN_BLOCK_STEPS = 10_000
-
-
-#: ``estimator.method`` values that are not a library estimator's registry name: the listing's
-#: estimator inside the loop, and the library's double stage under its loop name.
-IN_KERNEL_METHOD = "double-stage"
-LOOP_ALIASES = {"double-stage-rls": "double-stage"}
-
-
-def estimator_methods() -> tuple:
-    """``estimator.method`` values of a scenario: the in-kernel double stage first, then the
-    library estimators of :data:`palpate.estimators.ESTIMATORS` (the double stage as
-    "double-stage-rls")."""
-    from .estimators import ESTIMATORS
-    alias = {v: k for k, v in LOOP_ALIASES.items()}
-    return (IN_KERNEL_METHOD,) + tuple(alias.get(name, name) for name in ESTIMATORS)
-
-
-def estimator_options(sc, cls) -> dict:
-    """Scenario ``estimator.*`` (and the observer of ``controller.*``) as estimator options,
-    restricted to those the class accepts."""
-    est = sc.estimator
-    opts = {
-        "forgetting": est.forgetting, "forgetting_factor": est.forgetting_factor,
-        "alpha1": est.alpha1, "alpha2": est.alpha2, "alpha3": est.alpha3,
-        "initial_stiffness": est.initial_stiffness, "initial_damping": est.initial_damping,
-        "initial_exponent": est.initial_exponent, "initial_covariance": est.initial_covariance,
-        "min_penetration": est.min_penetration, "min_force": est.min_force,
-        "sample_time": sc.simulation.sample_time, "anti_windup": est.anti_windup,
-        "observer_cutoff": sc.controller.dob_cutoff if est.observer_matched else None,
-    }
-    for key in ("process_noise", "measurement_noise"):
-        if getattr(est, key) is not None:
-            opts[key] = getattr(est, key)
-    if est.window is not None:
-        opts["window"] = int(est.window)
-    accepted = getattr(cls, "_defaults", {})
-    return {k: v for k, v in opts.items() if k in accepted}
 
 
 class OnlinePipeline:
@@ -74,14 +38,7 @@ class OnlinePipeline:
         self.count = sc.simulation.log_every
         self.events: list[dict] = []
         self.detected_reference = sc.estimator.penetration_reference == "detected"
-        self.estimator = None
-        if sc.estimator.method != IN_KERNEL_METHOD:
-            from .estimators import ESTIMATORS
-            cls = ESTIMATORS[LOOP_ALIASES.get(sc.estimator.method, sc.estimator.method)]
-            try:
-                self.estimator = cls(**estimator_options(sc, cls))
-            except ValueError as exc:
-                raise ScenarioError(f"estimator.method '{sc.estimator.method}': {exc}") from None
+        self.estimator = estimator_from_scenario(sc)
         self.delay = float(sc.estimator.observer_delay) if sc.estimator.observer_matched else 0.0
         self._inertia = None
         if sc.estimator.observer_matched and sc.estimator.inertia_compensation \
@@ -92,26 +49,12 @@ class OnlinePipeline:
             self._a_last = 0.0
             self._lp_state = np.zeros(1)
         self._hist = [np.zeros(int(self.delay) + 2), np.zeros(int(self.delay) + 2)]
-        self.contact = None
         self._history: list[np.ndarray] = []
         self.contact_refined = None
-        if sc.contact.method == "dither":
-            from .detection import DitherContactDetector
-            c = sc.contact
-            self.contact = DitherContactDetector(
-                loop_rate=1.0 / self.T, analysis_rate=c.analysis_rate,
-                dither_frequency=c.dither_frequency, dither_amplitude=c.dither_amplitude,
-                window=c.window, start_time=c.dither_start,
-                contact_fraction=c.contact_fraction, contact_windows=c.contact_windows,
-                release_fraction=c.release_fraction, release_windows=c.release_windows,
-                amplification=c.amplification, phase_threshold=c.phase_threshold)
-        self.deformation = None
-        if sc.deformation.enabled:
-            from .detection import DeformationDetector
+        self.contact = contact_detector_from_scenario(sc, 1.0 / self.T)
+        self.deformation = deformation_detector_from_scenario(sc, 1.0 / self.T)
+        if self.deformation is not None:
             d = sc.deformation
-            self.deformation = DeformationDetector(
-                sample_rate=1.0 / self.T, settle_time=d.settle_time, tolerance=d.tolerance,
-                drop_fraction=d.drop_fraction, hold_time=d.hold_time)
             p[L.P_COUNTERMEASURE] = C.code(C.COUNTERMEASURES, d.countermeasure)
             p[L.P_COUNTERMEASURE_FORCE] = d.limit_force
         self.countermeasure_time = None

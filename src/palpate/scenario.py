@@ -78,7 +78,7 @@ OPERATOR_PROFILES = _codes.OPERATOR_PROFILES
 
 
 def _estimator_methods() -> tuple:
-    from .online import estimator_methods
+    from .options import estimator_methods
     return estimator_methods()
 
 
@@ -238,9 +238,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "inertia_compensation": Key(True, "bool",
                                     "observer-matched mode: remove the RFOB's "
                                     "pseudo-derivative inertia residual from the force"),
-        "min_penetration": Key(0.0, "float", "no update below this penetration [m]",
-                               check=_non_negative),
-        "min_force": Key(0.0, "float", "no update below this force [N]", check=_non_negative),
+        "min_penetration": Key(None, "float-or-none",
+                               "no update below this penetration [m] (library methods; "
+                               "default: the estimator's)", check=_non_negative),
+        "min_force": Key(None, "float-or-none", "no update below this force [N] (library "
+                         "methods; default: the estimator's)", check=_non_negative),
         "process_noise": Key(None, "float-or-none",
                              "Kalman RLS: random-walk variance per parameter and sample",
                              check=_non_negative),
@@ -248,8 +250,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                  check=_positive),
         "window": Key(None, "float-or-none", "sliding-window LS: window length [samples]",
                       check=_at_least_one),
-        "anti_windup": Key("none", "choice", "covariance anti-windup",
-                           choices=_codes.ANTI_WINDUP),
+        "anti_windup": Key(None, "choice", "covariance anti-windup (library methods; "
+                           "default: the estimator's)", choices=_codes.ANTI_WINDUP),
     },
     "contact": {
         "method": Key("threshold", "choice", "contact detection",
@@ -363,14 +365,31 @@ class Scenario:
     """
 
     def __init__(self, name: str, values: dict[str, dict[str, Any]], description: str = "",
-                 base_dir: Path | None = None, explicit: dict | None = None):
+                 base_dir: Path | None = None, explicit: dict | None = None,
+                 layers: dict | None = None):
         self.name = name
         self._explicit = copy.deepcopy(explicit or {})  # the keys given, for with_overrides
+        # "section.key" -> where it was given: base presets < the file < each override
+        self._layers = dict(layers or {})
         self.description = description
         self.base_dir = base_dir
         self.values = values
         for section, vals in values.items():
             object.__setattr__(self, section, _Section(section, vals))
+
+    def given(self, section: str, since: str | None = None) -> set:
+        """The keys of ``section`` set by the scenario file, its base preset or an override
+        (the others hold their defaults).
+
+        With ``since`` (a key of the section), only the keys given where that key was given or
+        later: a base preset's dither settings are not "given" to the threshold method that an
+        override selects instead.
+        """
+        keys = set(self._explicit.get(section, {}))
+        if since is None or since not in keys:
+            return keys
+        first = self._layers.get(f"{section}.{since}", 0)
+        return {k for k in keys if self._layers.get(f"{section}.{k}", 0) >= first}
 
     def __getitem__(self, dotted: str):
         section, key = dotted.split(".", 1)
@@ -392,8 +411,11 @@ class Scenario:
     def with_overrides(self, **overrides) -> "Scenario":
         """A new scenario with ``section__key=value`` or ``{"section.key": value}`` overrides."""
         raw = copy.deepcopy(self._explicit)
-        _apply_overrides(raw, _normalise_overrides(overrides))
-        return _build(self.name, raw, self.description, self.base_dir)
+        ov = _normalise_overrides(overrides)
+        _apply_overrides(raw, ov)
+        layer = max(self._layers.values(), default=0) + 1
+        layers = dict(self._layers, **{k: layer for k in ov})
+        return _build(self.name, raw, self.description, self.base_dir, layers)
 
     def __repr__(self):
         return f"Scenario({self.name!r})"
@@ -436,7 +458,8 @@ def _apply_overrides(raw: dict, overrides: dict[str, Any]) -> None:
         raw[section][key] = value
 
 
-def _build(name: str, raw: dict, description: str, base_dir: Path | None) -> Scenario:
+def _build(name: str, raw: dict, description: str, base_dir: Path | None,
+           layers: dict | None = None) -> Scenario:
     values: dict[str, dict[str, Any]] = {}
     for section, keys in raw.items():
         if section not in SCHEMA:
@@ -460,7 +483,7 @@ def _build(name: str, raw: dict, description: str, base_dir: Path | None) -> Sce
     if values["operator"]["profile"] == "from-file" and not values["operator"]["file"]:
         raise ScenarioError("key 'operator.file' must name a CSV when operator.profile "
                             "is 'from-file'")
-    return Scenario(name, values, description, base_dir, explicit=raw)
+    return Scenario(name, values, description, base_dir, explicit=raw, layers=layers)
 
 
 def _preset_files() -> dict[str, Any]:
@@ -506,11 +529,12 @@ def load_scenario(path_or_preset: str | Path = "appendix-a", overrides: dict | N
     ScenarioError
         For an unknown preset or key, a wrong type, an out-of-range value or malformed TOML.
     """
-    raw, name, description, base_dir = _load_raw(path_or_preset)
+    raw, name, description, base_dir, layers = _load_raw(path_or_preset)
     ov = _normalise_overrides(overrides or {})
     ov.update(_normalise_overrides(kw_overrides))
     _apply_overrides(raw, ov)
-    return _build(name, raw, description, base_dir)
+    layers.update(dict.fromkeys(ov, 1))
+    return _build(name, raw, description, base_dir, layers)
 
 
 def _load_raw(path_or_preset, _depth=0):
@@ -534,15 +558,17 @@ def _load_raw(path_or_preset, _depth=0):
         raise ScenarioError(f"{origin}: key 'description' must be a string")
     base = doc.pop("base", None)
     raw: dict = {}
+    layers: dict = {}
     if base is not None:
         if not isinstance(base, str) or base not in files or _depth > 4:
             raise ScenarioError(f"{origin}: key 'base' must be a preset name "
                                 f"({', '.join(sorted(files))}), got {base!r}")
-        raw, _, base_description, _ = _load_raw(base, _depth + 1)
+        raw, _, base_description, _, layers = _load_raw(base, _depth + 1)
         description = description or base_description
     for section, keys in doc.items():
         if not isinstance(keys, dict):
             raise ScenarioError(f"{origin}: unknown top-level key '{section}' "
                                 f"(allowed: description, base, [{'], ['.join(SCHEMA)}])")
         raw.setdefault(section, {}).update(keys)
-    return raw, name, description, base_dir
+        layers.update(dict.fromkeys((f"{section}.{k}" for k in keys), -_depth))
+    return raw, name, description, base_dir, layers

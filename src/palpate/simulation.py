@@ -19,6 +19,7 @@ from .core import layout as L
 from .errors import ScenarioError
 from .online import BLOCK_STEPS as ONLINE_BLOCK_STEPS, OPEN_BLOCK_STEPS as ONLINE_OPEN_BLOCK_STEPS
 from .online import OnlinePipeline
+from .options import IN_KERNEL_METHOD
 from .scenario import Scenario, load_scenario
 
 __all__ = ["simulate", "Run", "kernel_parameters", "initial_state"]
@@ -67,16 +68,17 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
     p[L.P_STIFFNESS] = env.stiffness
     p[L.P_DAMPING] = env.damping
     p[L.P_EXPONENT] = env.exponent
-    if est.method == "double-stage" and est.forgetting == "exponential":
-        raise ScenarioError("key 'estimator.forgetting' = 'exponential' is not available in the "
-                            "listing's in-loop estimator (estimator.method 'double-stage'); "
-                            "use 'constant', 'error-dependent', or method 'double-stage-rls'")
     p[L.P_FORGETTING_LAW] = C.code(C.FORGETTING_LAWS, est.forgetting)
     p[L.P_ALPHA1] = est.alpha1
     p[L.P_ALPHA2] = est.alpha2
     p[L.P_ALPHA3] = est.alpha3
     p[L.P_STAGE1] = C.code(C.STAGES, est.stage1)
     p[L.P_STAGE2] = C.code(C.STAGES, est.stage2)
+    if est.method != IN_KERNEL_METHOD:
+        # a library estimator replaces the in-loop one's outputs, which never feed back: one
+        # compiled kernel serves every library configuration
+        p[L.P_FORGETTING_LAW] = C.FF_ERROR
+        p[L.P_STAGE1] = p[L.P_STAGE2] = C.STAGE_STANDARD
     p[L.P_PENETRATION_REFERENCE] = C.code(C.PENETRATION_REFERENCES, est.penetration_reference)
     p[L.P_FORCE_THRESHOLD] = con.force_threshold
     p[L.P_ARM_TIME] = con.arm_time
@@ -125,7 +127,7 @@ class Run:
     ----------
     scenario : Scenario
     signals : dict of str to ndarray
-        The logged columns of design.md section 4 (then extra columns), one row every
+        The logged columns of docs/contracts.md (signals; then extra columns), one row every
         ``simulation.log_every`` steps from step 0; SI units.
     summary : dict
         JSON-ready summary: scenario, steps, contact, estimate, events, tracking, ...
@@ -285,7 +287,7 @@ def _clean(x):
 
 
 def summarize(sc: Scenario, sig: dict, state: np.ndarray) -> dict:
-    """The JSON summary of a run (design.md section 5)."""
+    """The JSON summary of a run (docs/contracts.md, command line)."""
     t = sig["time"]
     triggered = state[L.S_TRIGGER] != 0.0
     env = sc.environment

@@ -1,0 +1,141 @@
+"""Strict options: scenario keys and caller keywords reach the object they configure.
+
+Every estimator, contact detector and deformation detector that a scenario configures is built
+by one function of this module.  A key the chosen method does not take is an error that names
+it (``ScenarioError``); nothing is dropped silently.  Each option's default is declared once:
+library options in their class (:mod:`palpate.estimators`, :mod:`palpate.detection`), the
+listing's constants in the scenario schema (:mod:`palpate.scenario`), which the in-loop
+estimator runs with and passes on to a library estimator.
+"""
+from __future__ import annotations
+
+import inspect
+
+from .errors import ScenarioError
+
+__all__ = ["estimator_from_scenario", "contact_detector_from_scenario",
+           "deformation_detector_from_scenario", "estimator_methods", "IN_KERNEL_METHOD",
+           "IN_KERNEL_ESTIMATOR_KEYS"]
+
+#: ``estimator.method`` of the listing's estimator inside the loop (no library object).
+IN_KERNEL_METHOD = "double-stage"
+#: Loop names of library estimators whose registry name is taken by the in-loop method.
+LOOP_ALIASES = {"double-stage-rls": "double-stage"}
+#: ``estimator.*`` keys the in-loop estimator takes (the listing's constants).
+IN_KERNEL_ESTIMATOR_KEYS = frozenset({
+    "forgetting", "forgetting_factor", "alpha1", "alpha2", "alpha3", "initial_stiffness",
+    "initial_damping", "initial_exponent", "initial_covariance", "exponent_initial_covariance",
+    "stage1", "stage2"})
+#: ``estimator.*`` keys read by the loop itself, for any method / for library methods.
+_LOOP_KEYS = frozenset({"method", "penetration_reference"})
+_LIBRARY_LOOP_KEYS = frozenset({"observer_matched", "observer_delay", "inertia_compensation"})
+
+
+def estimator_methods() -> tuple:
+    """``estimator.method`` values: the in-loop double stage first, then the library estimators
+    of :data:`palpate.estimators.ESTIMATORS` (their double stage as "double-stage-rls")."""
+    from .estimators import ESTIMATORS
+    alias = {v: k for k, v in LOOP_ALIASES.items()}
+    return (IN_KERNEL_METHOD,) + tuple(alias.get(name, name) for name in ESTIMATORS)
+
+
+def _check_given(sc, section: str, takes, label: str, since: str | None = "method") -> None:
+    """ScenarioError naming the first key of ``[section]`` given (where ``section.since`` was
+    given, or later) but not taken."""
+    bad = sorted(sc.given(section, since) - set(takes))
+    if bad:
+        raise ScenarioError(f"key '{section}.{bad[0]}' is not an option of {label} "
+                            f"(it takes: {', '.join(sorted(takes))})")
+
+
+def _build(cls, options: dict, label: str):
+    try:
+        return cls(**options)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{label}: {exc}") from None
+
+
+def estimator_from_scenario(sc):
+    """The library estimator that ``sc`` runs beside the loop, or None for the in-loop method.
+
+    Every ``estimator.*`` key the estimator class takes is passed (keys whose value is None
+    leave the class default); ``sample_time`` comes from ``simulation.sample_time`` and, with
+    ``observer_matched``, ``observer_cutoff`` from ``controller.dob_cutoff``.
+
+    Raises
+    ------
+    ScenarioError
+        Naming a key given in ``[estimator]`` that the chosen method does not take, or a value
+        the estimator refuses.
+    """
+    est = sc.estimator
+    method = est.method
+    if method == IN_KERNEL_METHOD:
+        _check_given(sc, "estimator", IN_KERNEL_ESTIMATOR_KEYS | _LOOP_KEYS,
+                     "the listing's in-loop estimator (estimator.method 'double-stage')")
+        if est.forgetting == "exponential":
+            raise ScenarioError("key 'estimator.forgetting' = 'exponential' is not available in "
+                                "the listing's in-loop estimator (estimator.method "
+                                "'double-stage'); use 'constant', 'error-dependent' or the "
+                                "library's 'double-stage-rls'")
+        return None
+    from .estimators import ESTIMATORS
+    cls = ESTIMATORS[LOOP_ALIASES.get(method, method)]
+    takes = set(cls._defaults)
+    _check_given(sc, "estimator", (takes & set(sc.values["estimator"])) | _LOOP_KEYS
+                 | _LIBRARY_LOOP_KEYS, f"estimator.method '{method}'")
+    opts = {k: v for k, v in sc.values["estimator"].items() if k in takes and v is not None}
+    if "window" in opts:
+        opts["window"] = int(opts["window"])
+    opts["sample_time"] = sc.simulation.sample_time
+    opts["observer_cutoff"] = sc.controller.dob_cutoff if est.observer_matched else None
+    return _build(cls, opts, f"estimator.method '{method}'")
+
+
+def _keyword_options(cls, section: dict, keys: dict) -> dict:
+    """Constructor keywords of ``cls`` from scenario ``keys`` (scenario key -> keyword)."""
+    params = inspect.signature(cls).parameters
+    missing = [kw for kw in keys.values() if kw not in params]
+    if missing:  # a wiring error, not a user's
+        raise TypeError(f"{cls.__name__} has no parameter {missing[0]!r}")
+    return {kw: section[key] for key, kw in keys.items()}
+
+
+def contact_detector_from_scenario(sc, loop_rate: float):
+    """The contact detector that ``sc`` runs beside the loop, or None when the loop's own
+    force-threshold trigger (5.1) decides (``contact.method = "threshold"``).
+
+    ``loop_rate`` (Hz) is the rate of the samples the detector gets.  Raises ScenarioError
+    naming a ``[contact]`` key the chosen method does not take.
+    """
+    from .detection import CONTACT_DETECTORS
+    method = sc.contact.method
+    cls = CONTACT_DETECTORS[method]
+    _check_given(sc, "contact", set(cls.scenario_keys) | {"method"},
+                 f"contact.method '{method}'")
+    if method == "threshold":
+        return None
+    opts = _keyword_options(cls, sc.values["contact"], cls.scenario_keys)
+    return _build(cls, dict(opts, loop_rate=loop_rate), f"contact.method '{method}'")
+
+
+#: ``deformation.*`` keys -> :class:`palpate.detection.DeformationDetector` keywords; the
+#: countermeasure keys act on the loop.
+DEFORMATION_KEYS = {"settle_time": "settle_time", "tolerance": "tolerance",
+                    "drop_fraction": "drop_fraction", "hold_time": "hold_time"}
+_DEFORMATION_LOOP_KEYS = {"enabled", "countermeasure", "limit_force"}
+
+
+def deformation_detector_from_scenario(sc, sample_rate: float):
+    """The deformation detector of ``sc`` (None unless ``deformation.enabled``); ScenarioError
+    naming a ``[deformation]`` key given while the detector is off."""
+    from .detection import DeformationDetector
+    if not sc.deformation.enabled:
+        _check_given(sc, "deformation", {"enabled"}, "a scenario with deformation.enabled false",
+                     since="enabled")
+        return None
+    _check_given(sc, "deformation", set(DEFORMATION_KEYS) | _DEFORMATION_LOOP_KEYS,
+                 "the deformation detector", since=None)
+    opts = _keyword_options(DeformationDetector, sc.values["deformation"], DEFORMATION_KEYS)
+    return _build(DeformationDetector, dict(opts, sample_rate=sample_rate),
+                  "deformation detector")
