@@ -37,11 +37,12 @@ def test_hunt_crossley_no_arg(fs, cls):
     assert p["damping"] == pytest.approx(LAM, rel=5e-2)
 
 
-def test_presets_keep_the_listing_tuning():
+@pytest.mark.parametrize("method", ["kelvin-voigt", "log", "gauss-newton"])
+def test_presets_keep_the_listing_tuning(method):
     """The scenario path passes the listing's values explicitly, whatever the class defaults."""
-    from palpate.online import estimator_options
+    from palpate.options import estimator_from_scenario
     from palpate.scenario import load_scenario
-    sc = load_scenario("appendix-a")
-    opts = estimator_options(sc, HuntCrossleyLog)
-    assert opts["initial_covariance"] == 100.0 and opts["forgetting"] == "error-dependent"
-    assert opts["forgetting_factor"] == 0.99
+    e = estimator_from_scenario(load_scenario("appendix-a", {"estimator.method": method}))
+    assert e.options["initial_covariance"] == 100.0
+    assert e.options["forgetting"] == "error-dependent"
+    assert e.options["forgetting_factor"] == 0.99

@@ -1,6 +1,6 @@
 """Scenarios: every constant of the thesis' Appendix A, and what lies beyond it, as named keys.
 
-A scenario is a set of ``section.key`` values (design.md section 3).  It is read from a TOML
+A scenario is a set of ``section.key`` values (docs/contracts.md, "Scenario keys").  It is read from a TOML
 file or a built-in preset, overridden with ``--set section.key=value`` (or keyword arguments of
 :func:`load_scenario`), and validated against :data:`SCHEMA`: unknown keys, wrong types and
 out-of-range values raise :class:`~palpate.errors.ScenarioError` naming the key and what is
@@ -16,6 +16,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
+from .core import codes as _codes
 from .errors import ScenarioError
 
 __all__ = ["Scenario", "load_scenario", "presets", "SCHEMA"]
@@ -33,8 +34,9 @@ class Key:
         Accepted TOML type.
     doc : str
         One line with the unit.
-    choices : tuple of str, optional
-        Allowed values of a "choice" key.
+    choices : tuple of str or callable, optional
+        Allowed values of a "choice" key; a callable returns them (a registry looked up only
+        when the key is given).
     check : callable, optional
         ``check(value) -> str | None``; returns what is wrong, or None.
     """
@@ -42,7 +44,11 @@ class Key:
     default: Any
     kind: str
     doc: str
-    choices: tuple = ()
+    choices: tuple | Callable[[], tuple] = ()
+
+    def allowed(self) -> tuple:
+        """The allowed values of a "choice" key."""
+        return self.choices() if callable(self.choices) else self.choices
     check: Callable[[Any], str | None] | None = None
 
 
@@ -66,14 +72,22 @@ def _exponent(v):
     return None if v > 0 else "must be > 0"
 
 
-STAGES = ("appendix-basic", "standard", "fixed")
-ENVIRONMENT_MODELS = ("kelvin-voigt", "hunt-crossley", "elasto-plastic")
-OPERATOR_PROFILES = ("appendix-a", "constant", "sine", "ramp", "from-file")
-#: Estimators the simulator can run; "double-stage" is the listing's, inside the loop.
-ESTIMATOR_METHODS = ("double-stage", "kelvin-voigt", "double-stage-rls", "log", "kalman",
-                     "nlms", "sliding-window", "gauss-newton", "unbiased")
+STAGES = _codes.STAGES
+ENVIRONMENT_MODELS = _codes.ENVIRONMENT_MODELS
+OPERATOR_PROFILES = _codes.OPERATOR_PROFILES
 
-#: Model-dependent defaults of ``environment.stiffness/damping/exponent`` (design.md section 3).
+
+def _estimator_methods() -> tuple:
+    from .options import estimator_methods
+    return estimator_methods()
+
+
+def _contact_methods() -> tuple:
+    from .detection import CONTACT_DETECTORS
+    return tuple(CONTACT_DETECTORS)
+
+
+#: Model-dependent defaults of ``environment.stiffness/damping/exponent``.
 ENVIRONMENT_DEFAULTS = {
     "kelvin-voigt": {"stiffness": 1000.0, "damping": 100.0, "exponent": 1.0},
     "hunt-crossley": {"stiffness": 1e5, "damping": 1e4, "exponent": 1.2},
@@ -135,7 +149,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "disturbance_identification": Key("last-sample", "choice",
                                           "capture the DOB at the last standstill sample "
                                           "(listing) or average it (section 7.2)",
-                                          choices=("last-sample", "average")),
+                                          choices=_codes.IDENTIFICATION_MODES),
         "disturbance_average_from": Key(0.05, "float",
                                         "start of the averaging window [s]",
                                         check=_non_negative),
@@ -194,11 +208,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
     },
     "estimator": {
         "method": Key("double-stage", "choice", "estimator run on the slave signals",
-                      choices=ESTIMATOR_METHODS),
+                      choices=_estimator_methods),
         "forgetting_factor": Key(0.99, "float", "BETA, initial/constant forgetting factor",
                                  check=_unit_interval),
         "forgetting": Key("error-dependent", "choice", "UPDATE: forgetting law (4.23)",
-                          choices=("error-dependent", "constant", "exponential")),
+                          choices=_codes.FORGETTING_LAWS),
         "alpha1": Key(0.05, "float", "alpha1 of (4.23)"),
         "alpha2": Key(500.0, "float", "alpha2 of (4.23) [1/N]"),
         "alpha3": Key(2.0, "float", "alpha3 of (4.23) [N]"),
@@ -213,7 +227,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "stage2": Key("standard", "choice", "N_EST", choices=STAGES),
         "penetration_reference": Key("true-position", "choice",
                                      "penetration from the true or the detected position",
-                                     choices=("true-position", "detected")),
+                                     choices=_codes.PENETRATION_REFERENCES),
         "observer_matched": Key(True, "bool",
                                 "filter the regressors through the RFOB's low-pass "
                                 "(library methods)"),
@@ -224,9 +238,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "inertia_compensation": Key(True, "bool",
                                     "observer-matched mode: remove the RFOB's "
                                     "pseudo-derivative inertia residual from the force"),
-        "min_penetration": Key(0.0, "float", "no update below this penetration [m]",
-                               check=_non_negative),
-        "min_force": Key(0.0, "float", "no update below this force [N]", check=_non_negative),
+        "min_penetration": Key(None, "float-or-none",
+                               "no update below this penetration [m] (library methods; "
+                               "default: the estimator's)", check=_non_negative),
+        "min_force": Key(None, "float-or-none", "no update below this force [N] (library "
+                         "methods; default: the estimator's)", check=_non_negative),
         "process_noise": Key(None, "float-or-none",
                              "Kalman RLS: random-walk variance per parameter and sample",
                              check=_non_negative),
@@ -234,12 +250,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                  check=_positive),
         "window": Key(None, "float-or-none", "sliding-window LS: window length [samples]",
                       check=_at_least_one),
-        "anti_windup": Key("none", "choice", "covariance anti-windup",
-                           choices=("none", "trace", "directional")),
+        "anti_windup": Key(None, "choice", "covariance anti-windup (library methods; "
+                           "default: the estimator's)", choices=_codes.ANTI_WINDUP),
     },
     "contact": {
         "method": Key("threshold", "choice", "contact detection",
-                      choices=("threshold", "dither")),
+                      choices=_contact_methods),
         "force_threshold": Key(0.1, "float", "force threshold [N]"),
         "arm_time": Key(0.3, "float", "detection armed after this time [s]",
                         check=_non_negative),
@@ -278,7 +294,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "tolerance": Key(0.05, "float", "stability tolerance of the elastic estimate",
                          check=_unit_interval),
         "countermeasure": Key("none", "choice", "action when deformation is detected",
-                              choices=("none", "hold", "limit", "retract")),
+                              choices=_codes.COUNTERMEASURES),
         "limit_force": Key(1.0, "float", "operator force limit / retract force [N]",
                            check=_non_negative),
     },
@@ -311,9 +327,9 @@ def _coerce(key: str, spec: Key, value: Any) -> Any:
     elif kind in ("str", "path", "choice"):
         if not isinstance(value, str):
             raise ScenarioError(f"key '{key}' must be a string, got {value!r}")
-        if kind == "choice" and value not in spec.choices:
+        if kind == "choice" and value not in spec.allowed():
             raise ScenarioError(
-                f"key '{key}' must be one of {', '.join(spec.choices)}; got {value!r}")
+                f"key '{key}' must be one of {', '.join(spec.allowed())}; got {value!r}")
     if spec.check is not None and value is not None:
         problem = spec.check(value)
         if problem:
@@ -349,14 +365,31 @@ class Scenario:
     """
 
     def __init__(self, name: str, values: dict[str, dict[str, Any]], description: str = "",
-                 base_dir: Path | None = None, explicit: dict | None = None):
+                 base_dir: Path | None = None, explicit: dict | None = None,
+                 layers: dict | None = None):
         self.name = name
         self._explicit = copy.deepcopy(explicit or {})  # the keys given, for with_overrides
+        # "section.key" -> where it was given: base presets < the file < each override
+        self._layers = dict(layers or {})
         self.description = description
         self.base_dir = base_dir
         self.values = values
         for section, vals in values.items():
             object.__setattr__(self, section, _Section(section, vals))
+
+    def given(self, section: str, since: str | None = None) -> set:
+        """The keys of ``section`` set by the scenario file, its base preset or an override
+        (the others hold their defaults).
+
+        With ``since`` (a key of the section), only the keys given where that key was given or
+        later: a base preset's dither settings are not "given" to the threshold method that an
+        override selects instead.
+        """
+        keys = set(self._explicit.get(section, {}))
+        if since is None or since not in keys:
+            return keys
+        first = self._layers.get(f"{section}.{since}", 0)
+        return {k for k in keys if self._layers.get(f"{section}.{k}", 0) >= first}
 
     def __getitem__(self, dotted: str):
         section, key = dotted.split(".", 1)
@@ -378,8 +411,11 @@ class Scenario:
     def with_overrides(self, **overrides) -> "Scenario":
         """A new scenario with ``section__key=value`` or ``{"section.key": value}`` overrides."""
         raw = copy.deepcopy(self._explicit)
-        _apply_overrides(raw, _normalise_overrides(overrides))
-        return _build(self.name, raw, self.description, self.base_dir)
+        ov = _normalise_overrides(overrides)
+        _apply_overrides(raw, ov)
+        layer = max(self._layers.values(), default=0) + 1
+        layers = dict(self._layers, **{k: layer for k in ov})
+        return _build(self.name, raw, self.description, self.base_dir, layers)
 
     def __repr__(self):
         return f"Scenario({self.name!r})"
@@ -422,7 +458,8 @@ def _apply_overrides(raw: dict, overrides: dict[str, Any]) -> None:
         raw[section][key] = value
 
 
-def _build(name: str, raw: dict, description: str, base_dir: Path | None) -> Scenario:
+def _build(name: str, raw: dict, description: str, base_dir: Path | None,
+           layers: dict | None = None) -> Scenario:
     values: dict[str, dict[str, Any]] = {}
     for section, keys in raw.items():
         if section not in SCHEMA:
@@ -446,7 +483,7 @@ def _build(name: str, raw: dict, description: str, base_dir: Path | None) -> Sce
     if values["operator"]["profile"] == "from-file" and not values["operator"]["file"]:
         raise ScenarioError("key 'operator.file' must name a CSV when operator.profile "
                             "is 'from-file'")
-    return Scenario(name, values, description, base_dir, explicit=raw)
+    return Scenario(name, values, description, base_dir, explicit=raw, layers=layers)
 
 
 def _preset_files() -> dict[str, Any]:
@@ -492,11 +529,12 @@ def load_scenario(path_or_preset: str | Path = "appendix-a", overrides: dict | N
     ScenarioError
         For an unknown preset or key, a wrong type, an out-of-range value or malformed TOML.
     """
-    raw, name, description, base_dir = _load_raw(path_or_preset)
+    raw, name, description, base_dir, layers = _load_raw(path_or_preset)
     ov = _normalise_overrides(overrides or {})
     ov.update(_normalise_overrides(kw_overrides))
     _apply_overrides(raw, ov)
-    return _build(name, raw, description, base_dir)
+    layers.update(dict.fromkeys(ov, 1))
+    return _build(name, raw, description, base_dir, layers)
 
 
 def _load_raw(path_or_preset, _depth=0):
@@ -520,15 +558,17 @@ def _load_raw(path_or_preset, _depth=0):
         raise ScenarioError(f"{origin}: key 'description' must be a string")
     base = doc.pop("base", None)
     raw: dict = {}
+    layers: dict = {}
     if base is not None:
         if not isinstance(base, str) or base not in files or _depth > 4:
             raise ScenarioError(f"{origin}: key 'base' must be a preset name "
                                 f"({', '.join(sorted(files))}), got {base!r}")
-        raw, _, base_description, _ = _load_raw(base, _depth + 1)
+        raw, _, base_description, _, layers = _load_raw(base, _depth + 1)
         description = description or base_description
     for section, keys in doc.items():
         if not isinstance(keys, dict):
             raise ScenarioError(f"{origin}: unknown top-level key '{section}' "
                                 f"(allowed: description, base, [{'], ['.join(SCHEMA)}])")
         raw.setdefault(section, {}).update(keys)
-    return raw, name, description, base_dir
+        layers.update(dict.fromkeys((f"{section}.{k}" for k in keys), -_depth))
+    return raw, name, description, base_dir, layers
