@@ -289,7 +289,6 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
 
     # -- online pass(es) ---------------------------------------------------------------------
     est_opts = dict(opts)
-    from .estimators import ESTIMATORS
     probe = make_estimator(model, method, est_opts)
     if "sample_time" in type(probe)._defaults and "sample_time" not in est_opts:
         est_opts["sample_time"] = dt
@@ -304,7 +303,7 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     elastic = False
     cosine = None
     if used.sum() >= 3:
-        d_u, v_u = used_d = (out["_d"][used], out["velocity"][used])
+        d_u, v_u = out["_d"][used], out["velocity"][used]
         n_ref = _exponent_guess(model, d_u, out["force"][used])
         u1 = d_u ** n_ref
         u2 = u1 * v_u

@@ -65,7 +65,10 @@ def write_signals(path: str | Path, signals: dict, metadata: dict | None = None)
             if metadata:
                 table = table.replace_schema_metadata(
                     {"palpate": json.dumps(metadata, default=json_default)})
-            pq.write_table(table, tmp)
+            # dictionary encoding only for integer/flag columns: on 10^6 distinct floats it
+            # is tried and abandoned, which triples the writing time
+            dict_cols = [n for n, v in signals.items() if np.asarray(v).dtype.kind != "f"]
+            pq.write_table(table, tmp, use_dictionary=dict_cols)
         else:
             delim = "," if fmt == "csv" else "\t"
             names = list(signals)

@@ -235,8 +235,8 @@ class _TextTable(RecordingTable):
         pos = 0
         for _ in range(self.first_data_line - 1):  # byte offset of the first data row
             pos = data.index(b"\n", pos) + 1
-        body = data[pos:]
-        if b"#" in body:
+        body = memoryview(data)[pos:]  # no copy unless a regex has to clean it
+        if data.find(b"#", pos) >= 0:
             body = re.sub(rb"(?m)^[ \t]*#[^\n]*(?:\n|$)", b"", body)
         if self.delimiter == " ":
             body = re.sub(rb"(?m)^[ \t]+", b"", body)
@@ -320,16 +320,16 @@ class _TextTable(RecordingTable):
                                   null_values=["", "NaN", "nan", "NA", "N/A", "null"],
                                   strings_can_be_null=False)
         try:
-            table = pacsv.read_csv(io.BytesIO(self._clean), read_options=ro, parse_options=po,
-                                   convert_options=co)
+            table = pacsv.read_csv(pa.BufferReader(pa.py_buffer(self._clean)),
+                                   read_options=ro, parse_options=po, convert_options=co)
         except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
             if not re.search(rb"(?m)^[ \t]+$", self._clean):
                 raise self._diagnose(want, str(exc)) from None
             # whitespace-only lines: blank them (the parser skips empty lines) and retry
             self._clean = re.sub(rb"(?m)^[ \t]+$", b"", self._clean)
             try:
-                table = pacsv.read_csv(io.BytesIO(self._clean), read_options=ro,
-                                       parse_options=po, convert_options=co)
+                table = pacsv.read_csv(pa.BufferReader(pa.py_buffer(self._clean)),
+                                       read_options=ro, parse_options=po, convert_options=co)
             except (pa.ArrowInvalid, pa.ArrowTypeError) as exc2:
                 raise self._diagnose(want, str(exc2)) from None
         for n in want:
@@ -388,7 +388,7 @@ class _TextTable(RecordingTable):
 
         ro = pacsv.ReadOptions(column_names=self.names)
         po = pacsv.ParseOptions(delimiter="," if self.delimiter == " " else self.delimiter)
-        t = pacsv.read_csv(io.BytesIO(self._clean[:1 << 16].rsplit(b"\n", 1)[0]),
+        t = pacsv.read_csv(io.BytesIO(bytes(self._clean[:1 << 16]).rsplit(b"\n", 1)[0]),
                            read_options=ro, parse_options=po)
         import pyarrow.types as pt
         return [n for n in self.names if pt.is_integer(t.schema.field(n).type)
