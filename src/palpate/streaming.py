@@ -293,27 +293,41 @@ class StreamingIdentifier:
         # delay x and f by the pseudo-derivative's delay 1/G where the velocity is derived;
         # the history always keeps the bracket of the next query times (chunking-invariant)
         tau = 1.0 / G
-        T_all = np.concatenate((self._dh[:, 0], t))
-        X_all = np.concatenate((self._dh[:, 1], x))
-        F_all = np.concatenate((self._dh[:, 2], f))
+        if self._dh.shape[0]:
+            T_all = np.concatenate((self._dh[:, 0], t))
+            X_all = np.concatenate((self._dh[:, 1], x))
+            F_all = np.concatenate((self._dh[:, 2], f))
+        else:
+            T_all, X_all, F_all = t, x, f
+        fresh = False  # whether xu, fu, vu are new arrays (else they are the caller's)
         xu, fu, vu = x, f, v
         if need.any():
             tq = t - tau
-            xu = np.where(need, np.interp(tq, T_all, X_all), x)
-            fu = np.where(need, np.interp(tq, T_all, F_all), f)
-            vu = np.where(need, vpd, v)
+            xu = np.interp(tq, T_all, X_all)
+            fu = np.interp(tq, T_all, F_all)
+            vu = vpd
+            if not need.all():
+                given = ~need
+                xu[given], fu[given], vu[given] = x[given], f[given], v[given]
+            fresh = True
         if self._G is not None:
             keep = max(int(np.searchsorted(T_all, T_all[-1] - tau, "right")) - 2, 0)
-            self._dh = np.column_stack((T_all[keep:], X_all[keep:], F_all[keep:]))
         else:
-            self._dh = np.column_stack((T_all, X_all, F_all))
+            keep = 0
+        self._dh = np.column_stack((T_all[keep:], X_all[keep:], F_all[keep:]))
         if self.force_offset != 0.0:
             fu = fu - self.force_offset
-        o = {k: np.full(n, math.nan) for k in OUTPUTS}
+        elif not fresh:
+            fu = fu.copy()
+        if not fresh:
+            xu, vu = xu.copy(), np.array(vu, dtype=float, copy=True)
+        o = {k: np.full(n, math.nan) for k in OUTPUTS
+             if k not in ("time", "position", "velocity", "force", "in_contact", "episode",
+                          "updated", "status", "penetration")}
         o["time"] = t.copy()
-        o["position"] = np.array(xu, dtype=float, copy=True)
-        o["velocity"] = np.array(vu, dtype=float, copy=True)
-        o["force"] = np.array(fu, dtype=float, copy=True)
+        o["position"] = xu
+        o["velocity"] = vu
+        o["force"] = fu
         o["in_contact"] = np.zeros(n, dtype=bool)
         o["episode"] = np.full(n, -1, dtype=np.int64)
         o["updated"] = np.zeros(n, dtype=bool)
