@@ -221,8 +221,8 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     lap("read")
     t, x = rec.t, rec.x
     n = t.shape[0]
-    dt = float(np.median(np.diff(t)))
-    fs = 1.0 / dt
+    fs = float(rec.source.get("sample_rate") or 1.0 / np.median(np.diff(t)))
+    dt = 1.0 / fs
     warnings: list[str] = []
 
     # -- force sign and tare -------------------------------------------------------------
@@ -277,7 +277,7 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     # -- threshold ---------------------------------------------------------------------
     if env_position is None:
         if force_threshold is None:
-            df = np.diff(f)
+            df = np.diff(f)[::max(1, n // 100000)]  # noise: MAD of the steps (subsampled)
             noise = 1.4826 * float(np.median(np.abs(df - np.median(df)))) / math.sqrt(2.0)
             thr = max(0.1, 6.0 * noise, 0.1 * float(np.percentile(f, 99.5)))
         else:

@@ -68,7 +68,7 @@ def write_signals(path: str | Path, signals: dict, metadata: dict | None = None)
             # dictionary encoding only for integer/flag columns: on 10^6 distinct floats it
             # is tried and abandoned, which triples the writing time
             dict_cols = [n for n, v in signals.items() if np.asarray(v).dtype.kind != "f"]
-            pq.write_table(table, tmp, use_dictionary=dict_cols)
+            pq.write_table(table, tmp, use_dictionary=dict_cols, row_group_size=1 << 18)
         else:
             delim = "," if fmt == "csv" else "\t"
             names = list(signals)

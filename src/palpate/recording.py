@@ -312,7 +312,7 @@ class _TextTable(RecordingTable):
         want = [n for n in names if n not in self._cache]
         if not want:
             return
-        ro = pacsv.ReadOptions(column_names=self.names, block_size=1 << 24)
+        ro = pacsv.ReadOptions(column_names=self.names, block_size=1 << 20)
         po = pacsv.ParseOptions(delimiter="," if self.delimiter == " " else self.delimiter,
                                 invalid_row_handler=None)
         co = pacsv.ConvertOptions(include_columns=want,
@@ -812,7 +812,8 @@ def read_recording(path, *, time, position, force, velocity=None, position_scale
     for role, (a, label, unit, loc) in got.items():
         factor, _ = _si_factor(unit, role)
         total = factor * scale[role]
-        cols[role] = a * total if total != 1.0 else np.array(a, dtype=np.float64, copy=True)
+        # the table's arrays are fresh float64 copies (MATLAB arrays: contiguous copies)
+        cols[role] = a * total if total != 1.0 else np.asarray(a, dtype=np.float64)
         units[role] = {"unit": unit, "factor": factor}
         labels[role] = label
         locate[role] = loc

@@ -337,10 +337,10 @@ class StreamingIdentifier:
             self._run_known(o, xu, vu, fu)
         else:
             self._run_threshold(o, t, xu, vu, fu)
-        ep = o["episode"][o["episode"] >= 0]
-        if ep.size:
-            for e, c in zip(*np.unique(ep, return_counts=True)):
-                self.episodes[int(e)]["samples"] += int(c)
+        if self.episodes:
+            counts = np.bincount(o["episode"] + 1, minlength=len(self.episodes) + 1)[1:]
+            for e in np.flatnonzero(counts):
+                self.episodes[int(e)]["samples"] += int(counts[e])
         return o
 
     # ------------------------------------------------------------------- contact modes
