@@ -796,6 +796,12 @@ def read_recording(path, *, time, position, force, velocity=None, position_scale
     """
     ps, fs = _check_scale("position_scale", position_scale), _check_scale("force_scale", force_scale)
     table, data = _open(path)
+    hashing = None
+    if data is not None and len(data) > 1 << 22:  # hash beside the parser (both free the GIL)
+        from concurrent.futures import ThreadPoolExecutor
+        pool = ThreadPoolExecutor(max_workers=1)
+        hashing = pool.submit(lambda: hashlib.sha256(data).hexdigest())
+        pool.shutdown(wait=False)
     specs = {"time": time, "position": position, "force": force}
     if velocity is not None:
         specs["velocity"] = velocity
@@ -826,7 +832,7 @@ def read_recording(path, *, time, position, force, velocity=None, position_scale
                 h.update(chunk)
         digest = h.hexdigest()
     else:
-        digest = hashlib.sha256(data).hexdigest()
+        digest = hashing.result() if hashing is not None else hashlib.sha256(data).hexdigest()
     source = {"path": str(Path(path).resolve()), "sha256": digest, "format": table.format,
               "columns": {r: labels[r] for r in cols}, "scales": {"position": ps, "force": fs},
               "sample_rate": rate, "duration": float(cols["time"][-1] - cols["time"][0]),
