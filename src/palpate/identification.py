@@ -349,12 +349,13 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     offline, fit = None, {"rmse": None, "nrmse": None}
     d_all, v_all, f_all = out["_d"], out["velocity"], out["force"]
     if nused >= 3:
-        offline = _offline(mname, d_all[used], v_all[used], f_all[used], elastic)
+        du, vu, fu = d_all[used], v_all[used], f_all[used]
+        offline = _offline(mname, du, vu, fu, elastic)
         if params["stiffness"] is not None:
-            fit = _fit_metrics(mname, params, d_all[used], v_all[used], f_all[used])
+            fit = _fit_metrics(mname, params, du, vu, fu)
     episodes = []
-    for e in ident.episodes:
-        m = used & (out["_episode"] == e["index"])
+    for e, (a, b) in zip(ident.episodes, out["_ranges"]):
+        m = used[a:b] & (out["_episode"][a:b] == e["index"])
         ep = {"index": e["index"], "onset_time": e["onset_time"],
               "declared_time": e["declared_time"], "end_time": e["end_time"],
               "contact_position": e["contact_position"], "samples": int(m.sum()),
@@ -364,7 +365,8 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
             ep["online"] = {**ep["online"], "damping": None}
         if m.sum() >= 10:
             try:
-                ep["offline"] = _episode_fit(mname, d_all[m], v_all[m], f_all[m], elastic)
+                ep["offline"] = _episode_fit(mname, d_all[a:b][m], v_all[a:b][m],
+                                             f_all[a:b][m], elastic)
             except ValueError:
                 ep["offline"] = None
         else:
@@ -426,9 +428,11 @@ def _used_samples(ident, out, rng_):
     d = np.zeros(n)
     ep = np.full(n, -1)
     t = out["time"]
+    ranges = []
     for e in ident.episodes:
         a = int(np.searchsorted(t, e["onset_time"], "left"))
         b = n if e["end_time"] is None else int(np.searchsorted(t, e["end_time"], "left"))
+        ranges.append((a, b))
         if ident.env_position is not None:
             sel = out["episode"][a:b] == e["index"]
             d[a:b] = np.where(sel, out["penetration"][a:b], d[a:b])
@@ -443,6 +447,7 @@ def _used_samples(ident, out, rng_):
         mask &= (d >= rng_[0]) & (d <= rng_[1])
     out["_d"] = d
     out["_episode"] = ep
+    out["_ranges"] = ranges
     return mask
 
 
