@@ -63,7 +63,10 @@ def test_parquet(tmp_path):
     pq.write_table(pa.table({"time": T, "pos (mm)": X * 1e3, "force": F, "vel": np.gradient(X, T)}), p)
     r = read_recording(p, time="time", position="pos", force="force", velocity="vel")
     np.testing.assert_allclose(r.x, X, rtol=1e-15)
-    np.testing.assert_allclose(r.v, np.gradient(X, T) * 1e-3 / 1e-3, rtol=1e-15)
+    np.testing.assert_allclose(r.v, np.gradient(X, T), rtol=1e-15)
+    d = inspect_file(p)
+    assert [c["unit"] for c in d["columns"]] == [None, "mm", None, None]
+    assert d["columns"][2]["nan"] == 0 and d["time"]["sample_rate"] == pytest.approx(1000.0)
 
 
 def _simulink_scope():
@@ -142,6 +145,10 @@ def test_mat_v73_matlab_layout(tmp_path):
     np.testing.assert_allclose(r.f, F, rtol=1e-15)
     with pytest.raises(RecordingError, match=r"signals\[5\] indexes past the end"):
         read_recording(p, time="scope.time", position="scope.signals[5]:1", force="scope.signals[1]:1")
+    d = inspect_file(p)
+    paths = {v["path"]: v for v in d["variables"]}
+    assert d["format"] == "mat-v7.3" and paths["scope.signals[1].values"]["shape"] == [N, 2]
+    assert d["time"]["samples"] == N and d["time"]["sample_rate"] == pytest.approx(1000.0)
 
 
 def test_real_recordings(data_dir):
