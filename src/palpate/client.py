@@ -194,7 +194,10 @@ class EstimatorClient:
         return newest
 
     def wait(self, sequence: int, timeout: float) -> Reply:
-        """Wait up to ``timeout`` s for the reply to datagram ``sequence``."""
+        """Wait up to ``timeout`` s for the reply to datagram ``sequence`` (returns at once if
+        it is already :attr:`latest`)."""
+        if self.latest is not None and self.latest.sequence == sequence:
+            return self.latest
         deadline = time.monotonic() + timeout
         while True:
             while True:

@@ -22,7 +22,6 @@ import signal
 import socket
 import struct
 import tempfile
-import threading
 import time
 from collections import OrderedDict
 from pathlib import Path
@@ -194,6 +193,16 @@ class StreamPipeline:
 
 # ============================================================================ the log
 
+def _key_address(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sender keys ``(IPv4 << 16) | port`` -> dotted addresses and ports."""
+    keys = keys.astype(np.int64)
+    ip = keys >> 16
+    uniq, inv = np.unique(ip, return_inverse=True)
+    names = np.array([".".join(str(int((u >> s) & 255)) for s in (24, 16, 8, 0))
+                      for u in uniq.tolist()], dtype=object)
+    return names[inv], (keys & 0xFFFF).astype(np.int32)
+
+
 class _Log:
     """Per-sample log rows in a preallocated chunk, flushed as Parquet row groups into a
     temporary file beside ``path``; :meth:`close` renames it onto ``path`` (atomic)."""
@@ -208,9 +217,8 @@ class _Log:
                                    dir=self.path.parent)
         os.close(fd)
         self.tmp = Path(tmp)
-        self.rows = np.zeros((int(chunk_rows), K.LOG_COLS))
         self.capacity = int(chunk_rows)
-        self.names: dict[int, tuple[str, int]] = {}
+        self.rows = np.zeros((self.capacity, K.LOG_COLS))
         self.written = 0
         self.info = pipeline_info
         self._writer = None
@@ -219,14 +227,12 @@ class _Log:
     def _table(self, n):
         import pyarrow as pa
         a = self.rows[:n]
-        ids = a[:, K.L_STREAM].astype(np.int64)
-        uniq, inv = np.unique(ids, return_inverse=True)
-        addr = np.array([self.names[i][0] for i in uniq.tolist()], dtype=object)
-        port = np.array([self.names[i][1] for i in uniq.tolist()], dtype=np.int32)
-        cols = {"stream": ids, "address": pa.array(addr[inv], pa.string()),
-                "port": port[inv], "episode": a[:, K.L_EPISODE].astype(np.int64),
+        address, port = _key_address(a[:, K.L_KEY])
+        cols = {"stream": a[:, K.L_STREAM].astype(np.int64),
+                "address": pa.array(address, pa.string()), "port": port,
+                "episode": a[:, K.L_EPISODE].astype(np.int64),
                 "sequence": a[:, K.L_SEQ].astype(np.int64)}
-        for j in range(K.L_T, K.LOG_COLS):
+        for j in range(K.L_T, K.L_KEY):
             name = K.LOG_NAMES[j]
             if name == "status":
                 cols[name] = a[:, j].astype(np.int8)
@@ -236,7 +242,8 @@ class _Log:
                 cols[name] = a[:, j].copy()
         return pa.table(cols)
 
-    def flush(self, n, active_ids=None):
+    def flush(self, n):
+        """Write the first ``n`` rows of the chunk as one row group."""
         import pyarrow.parquet as pq
         if n == 0 and self._writer is not None:
             return
@@ -252,9 +259,6 @@ class _Log:
         if n:
             self._writer.write_table(table)
         self.written += n
-        if active_ids is not None:  # forget the names of streams that are gone
-            for i in [i for i in self.names if i not in active_ids]:
-                del self.names[i]
 
     def close(self, n):
         self.flush(n)
@@ -269,20 +273,6 @@ class _Log:
             os.unlink(self.tmp)
 
 
-class _Stop(Exception):
-    """Raised by the signal handler to leave a blocking receive."""
-
-
-class _Stream:
-    __slots__ = ("st", "buf", "last", "id")
-
-    def __init__(self, st, buf, last, sid):
-        self.st, self.buf, self.last, self.id = st, buf, last, sid
-
-
-_HIST_BINS = 1200           # log10 bins of 1/100 decade: 1 ns .. 1e12 ns
-
-
 # ============================================================================ the server
 
 class Server:
@@ -292,12 +282,16 @@ class Server:
     :meth:`serve` runs the receive loop until :meth:`stop` (any thread) or, with
     ``handle_signals=True`` in the main thread, SIGINT/SIGTERM; it returns :meth:`statistics`.
 
+    The loop itself is compiled (:func:`palpate.core.serve.serve_loop`, without the GIL):
+    receive, check, look up the stream, process, reply, for every datagram; it comes back to
+    Python at least every 50 ms (signals, stop requests) and when the log chunk is full.
+
     Parameters
     ----------
     pipeline : StreamPipeline
         Estimator, contact and derivative configuration of every stream.
     host, port : str, int
-        Address to bind (port 0: any free port; see :attr:`address`).
+        IPv4 address to bind (port 0: any free port; see :attr:`address`).
     max_streams : int
         Streams kept at once; a new sender beyond this evicts the least recently used one.
     idle_timeout : float
@@ -306,66 +300,97 @@ class Server:
         Parquet log of every accepted sample and the reply sent for it.
     log_chunk_rows : int
         Log rows kept in memory before they are flushed as a Parquet row group.
+    receive_buffer : int
+        Socket receive buffer (bytes; capped by the system's ``net.core.rmem_max``).
     """
 
     def __init__(self, pipeline: StreamPipeline, host: str = DEFAULT_HOST,
                  port: int = DEFAULT_PORT, *, max_streams: int = 64, idle_timeout: float = 60.0,
                  log: str | Path | None = None, log_chunk_rows: int = 32768,
                  receive_buffer: int = 4 << 20):
-        if int(max_streams) != max_streams or max_streams < 1:
-            raise PalpateInputError(f"--max-streams {max_streams!r}: must be a positive integer")
-        if not (idle_timeout > 0):
+        from numba import types
+        from numba.typed import Dict
+        if int(max_streams) != max_streams or not 1 <= max_streams <= 1_000_000:
+            raise PalpateInputError(f"--max-streams {max_streams!r}: must be an integer in "
+                                    "1..1000000")
+        if not (idle_timeout > 0 and math.isfinite(idle_timeout)):
             raise PalpateInputError(f"--idle-timeout {idle_timeout!r}: must be positive (s)")
         if not 0 <= int(port) <= 65535:
             raise PalpateInputError(f"--port {port!r}: must be in 0..65535")
+        if int(log_chunk_rows) < K.MAX_SAMPLES:
+            raise PalpateInputError(f"--log-chunk-rows {log_chunk_rows!r}: must be at least "
+                                    f"{K.MAX_SAMPLES}")
         self.pipeline = pipeline
         self.max_streams = int(max_streams)
         self.idle_timeout = float(idle_timeout)
+        self._log = _Log(log, pipeline.describe(), log_chunk_rows) if log is not None else None
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, int(receive_buffer))
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("ll", 0, 50000))
             sock.bind((host, int(port)))
-        except socket.gaierror as exc:
+        except (socket.gaierror, OSError) as exc:
             sock.close()
-            raise PalpateInputError(f"--host {host!r}: {exc.strerror}") from None
-        except OSError as exc:
-            sock.close()
+            if self._log is not None:
+                self._log.abort()
+            if isinstance(exc, socket.gaierror):
+                raise PalpateInputError(f"--host {host!r}: {exc.strerror}") from None
             if exc.errno == errno.EADDRINUSE:
                 raise PalpateInputError(f"--port {port}: address {host}:{port} is already in "
                                         "use") from None
             raise PalpateInputError(f"cannot listen on {host}:{port}: {exc.strerror}") from None
         self._sock = sock
         self.address = sock.getsockname()[:2]
-        self._log = _Log(log, pipeline.describe(), log_chunk_rows) if log is not None else None
         conf = pipeline.conf.copy()
-        if self._log is not None:
-            conf[K.CF_LOG] = 1.0
+        conf[K.CF_LOG] = 1.0 if self._log is not None else 0.0
         self._conf = conf
-        self._stats = np.zeros(K.STATS_SIZE)
-        self._streams: OrderedDict = OrderedDict()
+        S = self.max_streams
+        nbuf = pipeline._buf_shape[0]
+        self._ctl = np.zeros(K.CTL_SIZE, dtype=np.int64)
+        self._ctl[K.CT_MAX_STREAMS] = S
+        self._ctl[K.CT_IDLE_NS] = int(self.idle_timeout * 1e9)
+        self._ctl[K.CT_TICK_NS] = 50_000_000
+        self._ctl[K.CT_PENDING] = -1
+        self._ctl[K.CT_SWEEP_NS] = int(min(1.0, self.idle_timeout / 4) * 1e9)
+        self._ctl[K.CT_LOG_CAP] = self._log.capacity if self._log is not None else 0
+        self._index = Dict.empty(key_type=types.int64, value_type=types.int64)
+        self._keys = np.zeros(S, dtype=np.int64)
+        self._used = np.zeros(S, dtype=np.int64)
+        self._seen = np.zeros(S, dtype=np.int64)
+        self._active = np.zeros(S, dtype=np.int64)
+        self._states = np.zeros((S, K.STREAM_SIZE))
+        self._bufs = np.zeros((S, nbuf, 4))
+        self._req = np.zeros(65536 // 8)  # larger than any UDP payload: nothing is truncated
+        self._addr = np.zeros(16, dtype=np.uint8)
+        self._alen = np.zeros(1, dtype=np.uint32)
+        self._reply = np.zeros(K.REPLY_SIZE)
+        self._log_rows = self._log.rows if self._log is not None else np.zeros((1, K.LOG_COLS))
+        self._stats = np.zeros(K.SERVER_STATS_SIZE)
+        self._hist = np.zeros(K.HIST_BINS, dtype=np.int64)
+        self._ts = np.zeros(2, dtype=np.int64)
         self._stop = False
-        self._in_recv = False
-        self._closed = False
-        self.counts = dict(datagrams=0, replies=0, length=0, count=0, version=0, sequence=0,
-                           streams=0, evicted=0, expired=0, send_errors=0)
-        self._hist = [0] * _HIST_BINS
         self._started = None
         self._uptime = 0.0
+        self._running = False
         self._warm_up()
 
     # -- public ------------------------------------------------------------------------------
     @property
     def streams(self) -> list[tuple[str, int]]:
-        """Addresses of the live streams, least recently used first."""
-        return list(self._streams)
+        """Addresses ``(host, port)`` of the live streams, least recently used first."""
+        live = np.nonzero(self._active)[0]
+        live = live[np.argsort(self._used[live])]
+        addr, port = _key_address(self._keys[live])
+        return [(str(a), int(p)) for a, p in zip(addr, port)]
 
     def stop(self) -> None:
         """Ask :meth:`serve` to return (safe from any thread and from a signal handler)."""
         self._stop = True
-        with contextlib.suppress(OSError):  # wake the blocking receive
+        self._ctl[K.CT_STOP] = 1
+        with contextlib.suppress(OSError):  # wake the blocking receive at once
             with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-                s.sendto(b"", (self.address[0] if self.address[0] != "0.0.0.0"
-                               else "127.0.0.1", self.address[1]))
+                s.sendto(b"", ("127.0.0.1" if self.address[0] == "0.0.0.0" else
+                               self.address[0], self.address[1]))
 
     def serve(self, handle_signals: bool = False) -> dict:
         """Run the receive loop until stopped; finish the log; return the statistics."""
@@ -373,56 +398,56 @@ class Server:
         if handle_signals:
             def handler(signum, frame):
                 self._stop = True
-                if self._in_recv:
-                    raise _Stop
+                self._ctl[K.CT_STOP] = 1
             for sig in (signal.SIGINT, signal.SIGTERM):
                 old[sig] = signal.signal(sig, handler)
         self._started = time.monotonic()
+        self._running = True
         try:
-            self._loop()
+            self._run()
+            if self._log is not None:
+                self._log.close(int(self._stats[K.G_LOGPOS]))
         except BaseException:
             if self._log is not None:
                 self._log.abort()
             raise
         finally:
+            self._running = False
             self._uptime = time.monotonic() - self._started
             for sig, h in old.items():
                 signal.signal(sig, h)
             self._sock.close()
-            self._closed = True
         if self._log is not None:
-            self._log.close(int(self._stats[K.G_LOGPOS]))
-            self._stats[K.G_LOGPOS] = 0
+            self._stats[K.G_LOGPOS] = 0  # flushed into the file by close
         return self.statistics()
 
     def statistics(self) -> dict:
-        """Counters (see docs/serve.md): datagrams, samples, replies, malformed and rejected
+        """Counters (docs/serve.md): datagrams, samples, replies, malformed and rejected
         (totals and per category), lost, streams, evicted, expired, processing time."""
-        c = self.counts
         s = self._stats
-        mal = {k: c[k] for k in ("length", "count", "version", "sequence")}
+        mal = {"length": int(s[K.G_MAL_LENGTH]), "count": int(s[K.G_MAL_COUNT]),
+               "version": int(s[K.G_MAL_VERSION]), "sequence": int(s[K.G_MAL_SEQUENCE])}
         rej = {"non_finite": int(s[K.G_REJ_NON_FINITE]), "time_order": int(s[K.G_REJ_TIME])}
         return {
             "address": f"{self.address[0]}:{self.address[1]}",
-            "datagrams": c["datagrams"], "samples": int(s[K.G_SAMPLES]),
-            "replies": c["replies"], "accepted": int(s[K.G_ACCEPTED]),
+            "datagrams": int(s[K.G_DATAGRAMS]), "samples": int(s[K.G_SAMPLES]),
+            "replies": int(s[K.G_REPLIES]), "accepted": int(s[K.G_ACCEPTED]),
             "malformed": sum(mal.values()), "malformed_categories": mal,
             "rejected": sum(rej.values()), "rejected_categories": rej,
-            "lost": int(s[K.G_LOST]), "streams": c["streams"],
-            "active_streams": len(self._streams), "evicted": c["evicted"],
-            "expired": c["expired"], "send_errors": c["send_errors"],
+            "lost": int(s[K.G_LOST]), "streams": int(s[K.G_STREAMS]),
+            "active_streams": int(self._active.sum()), "evicted": int(s[K.G_EVICTED]),
+            "expired": int(s[K.G_EXPIRED]), "send_errors": int(s[K.G_SEND_ERRORS]),
             "processing_time_us": self._percentiles(),
-            "uptime_s": self._uptime if self._closed or self._started is None
-            else time.monotonic() - self._started,
+            "uptime_s": (time.monotonic() - self._started) if self._running
+            else self._uptime,
             "log": None if self._log is None else
-            {"path": str(self._log.path), "rows": self._log.written
-             + int(s[K.G_LOGPOS])},
+            {"path": str(self._log.path), "rows": self._log.written + int(s[K.G_LOGPOS])},
             "server": self.pipeline.describe(),
         }
 
     # -- internals ---------------------------------------------------------------------------
     def _percentiles(self) -> dict:
-        h = np.asarray(self._hist, dtype=np.int64)
+        h = self._hist
         n = int(h.sum())
         out = {"count": n}
         if n == 0:
@@ -435,119 +460,30 @@ class Server:
         return out
 
     def _warm_up(self):
-        """Compile (or load from cache) the kernel before the first datagram."""
+        """Compile (or load from the cache) the kernels before the first datagram."""
         st, buf = self.pipeline.new_stream()
         req = np.array([1.0, 0.0, 0.0, 0.0, math.nan, 0.0])
         conf = self._conf.copy()
         conf[K.CF_LOG] = 0.0
         K.process_datagram(conf, st, buf, req, 1, np.zeros(K.REPLY_SIZE),
                            np.zeros((1, K.LOG_COLS)), np.zeros(K.STATS_SIZE))
+        ctl = self._ctl.copy()
+        ctl[K.CT_STOP] = 1
+        ctl[K.CT_PENDING] = 0  # returns at once: no receive
+        self._call(ctl, np.zeros(K.SERVER_STATS_SIZE))
 
-    def _open(self, addr, now):
-        streams = self._streams
-        while len(streams) >= self.max_streams:
-            streams.popitem(last=False)
-            self.counts["evicted"] += 1
-        sid = self.counts["streams"]
-        self.counts["streams"] = sid + 1
-        st, buf = self.pipeline.new_stream(sid)
-        s = _Stream(st, buf, now, sid)
-        streams[addr] = s
-        if self._log is not None:
-            self._log.names[sid] = (str(addr[0]), int(addr[1]))
-        return s
+    def _call(self, ctl, stats):
+        return K.serve_loop(self._sock.fileno(), ctl, self._conf, self.pipeline._template,
+                            self._index, self._keys, self._used, self._seen, self._active,
+                            self._states, self._bufs, self._req, self._addr, self._alen,
+                            self._reply, self._log_rows, stats, self._hist, self._ts)
 
-    def _expire(self, now):
-        streams = self._streams
-        limit = now - int(self.idle_timeout * 1e9)
-        while streams:
-            addr, s = next(iter(streams.items()))
-            if s.last >= limit:
+    def _run(self):
+        ctl, stats = self._ctl, self._stats
+        while not self._stop:
+            code = self._call(ctl, stats)
+            if code == K.RET_LOG_FULL:
+                self._log.flush(int(stats[K.G_LOGPOS]))
+                stats[K.G_LOGPOS] = 0
+            elif code == K.RET_STOP:
                 break
-            del streams[addr]
-            self.counts["expired"] += 1
-
-    def _flush_log(self):
-        n = int(self._stats[K.G_LOGPOS])
-        self._log.flush(n, {s.id for s in self._streams.values()})
-        self._stats[K.G_LOGPOS] = 0
-
-    def _loop(self):
-        sock = self._sock
-        rbuf = bytearray(65536)  # larger than any UDP payload: nothing is truncated
-        req = np.frombuffer(rbuf, dtype="<f8")
-        reply = np.zeros(K.REPLY_SIZE)
-        conf, stats = self._conf, self._stats
-        logging = self._log is not None
-        if logging:
-            log_rows, cap = self._log.rows, self._log.capacity
-        else:
-            log_rows, cap = np.zeros((1, K.LOG_COLS)), 0
-        streams = self._streams
-        get, touch = streams.get, streams.move_to_end
-        recv_into, sendto = sock.recvfrom_into, sock.sendto
-        unpack = struct.Struct("<2d").unpack_from
-        kernel = K.process_datagram
-        clock = time.perf_counter_ns
-        log10 = math.log10
-        hist = self._hist
-        top = _HIST_BINS - 1
-        sweep_every = int(min(1.0, self.idle_timeout / 4) * 1e9)
-        next_sweep = clock() + sweep_every
-        c = self.counts
-        datagrams = replies = n_len = n_count = n_ver = n_seq = 0
-        try:
-            while True:
-                self._in_recv = True
-                if self._stop:
-                    break
-                n, addr = recv_into(rbuf)
-                self._in_recv = False
-                if self._stop:
-                    break
-                t0 = clock()
-                datagrams += 1
-                if n < 16 or (n - 16) & 31:
-                    n_len += 1
-                    continue
-                m = (n - 16) >> 5
-                if m == 0 or m > 256:
-                    n_count += 1
-                    continue
-                ver, seq = unpack(rbuf)
-                if ver != 1.0:
-                    n_ver += 1
-                    continue
-                if not (0.0 <= seq <= 9007199254740992.0) or not seq.is_integer():
-                    n_seq += 1
-                    continue
-                s = get(addr)
-                if s is None:
-                    s = self._open(addr, t0)
-                else:
-                    touch(addr)
-                    s.last = t0
-                if logging and stats[K.G_LOGPOS] + m > cap:
-                    self._flush_log()
-                kernel(conf, s.st, s.buf, req, m, reply, log_rows, stats)
-                try:
-                    sendto(reply, addr)
-                    replies += 1
-                except OSError:
-                    c["send_errors"] += 1
-                if t0 > next_sweep:
-                    self._expire(t0)
-                    next_sweep = t0 + sweep_every
-                dt = clock() - t0
-                b = int(log10(dt) * 100.0) if dt > 0 else 0
-                hist[b if b < top else top] += 1
-        except _Stop:
-            pass
-        finally:
-            self._in_recv = False
-            c["datagrams"] += datagrams
-            c["replies"] += replies
-            c["version"] += n_ver
-            c["sequence"] += n_seq
-            c["count"] += n_count
-            c["length"] += n_len

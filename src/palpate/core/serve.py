@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from . import detection as _d
 from . import rls as _k
@@ -68,6 +68,7 @@ SV_LOST = 9          # datagrams lost on this stream
 SV_SAMPLES = 10      # accepted samples on this stream
 SV_ID = 11           # stream number (log column ``stream``)
 SV_STARTED = 12      # 1 once the episode has a sample
+SV_KEY = 13          # sender key (IPv4 address << 16 | port), log column ``key``
 ST_DET = 16
 ST_EST = ST_DET + 8
 ST_ROW = ST_EST + _k.STATE_SIZE
@@ -86,10 +87,11 @@ STATS_SIZE = 8
 LOG_NAMES = ("stream", "episode", "sequence", "time", "position", "velocity", "force",
              "velocity_used", "penetration", "status", "in_contact", "contact_position",
              "stiffness", "damping", "exponent", "force_estimate", "std_stiffness",
-             "std_damping", "std_exponent", "reply_time")
+             "std_damping", "std_exponent", "reply_time", "key")
 L_STREAM, L_EPISODE, L_SEQ, L_T, L_X, L_V, L_F, L_VU, L_DELTA = range(9)
 L_REPLY = 9          # status .. std_exponent: reply[2] and reply[4:13]
 L_REPLY_T = 19
+L_KEY = 20           # sender key (the log writer turns it into address and port)
 LOG_COLS = len(LOG_NAMES)
 
 NAN = math.nan
@@ -270,6 +272,7 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
         if logging:
             r = pos0 + i
             log[r, L_STREAM] = st[SV_ID]
+            log[r, L_KEY] = st[SV_KEY]
             log[r, L_EPISODE] = st[SV_EPISODE]
             log[r, L_SEQ] = seq
             log[r, L_T] = t
@@ -299,3 +302,165 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             log[r, L_REPLY_T] = reply[3]
         stats[G_LOGPOS] = pos0 + m
     return ACCEPTED
+
+
+# ============================================================================ receive loop
+# libc, resolved by name when the compiled code is loaded (so the cache stays valid);
+# pointers are passed as integers (same calling convention on every 64-bit ABI numba targets).
+_recvfrom = types.ExternalFunction("recvfrom", types.intp(types.int32, types.intp, types.uintp,
+                                                          types.int32, types.intp, types.intp))
+_sendto = types.ExternalFunction("sendto", types.intp(types.int32, types.intp, types.uintp,
+                                                      types.int32, types.intp, types.uint32))
+_clock_gettime = types.ExternalFunction("clock_gettime", types.int32(types.int32, types.intp))
+CLOCK_MONOTONIC = 1
+
+# control slots (int64 ``ctl``), set by Python
+CT_STOP = 0          # 1: return RET_STOP after the current receive
+CT_MAX_STREAMS = 1
+CT_IDLE_NS = 2       # idle timeout (ns)
+CT_TICK_NS = 3       # return to Python at least this often (ns) (signals, log, statistics)
+CT_NEXT_ID = 4       # next stream number
+CT_USE = 5           # LRU clock
+CT_PENDING = 6       # length of a received datagram not yet processed (log was full), or -1
+CT_NEXT_SWEEP = 7    # time of the next idle sweep (ns)
+CT_SWEEP_NS = 8
+CT_LOG_CAP = 9       # log rows (0: no log)
+CTL_SIZE = 12
+
+# server counters (float64 ``stats`` beyond the kernel's G_*)
+G_DATAGRAMS = 8
+G_REPLIES = 9
+G_MAL_LENGTH = 10
+G_MAL_COUNT = 11
+G_MAL_VERSION = 12
+G_MAL_SEQUENCE = 13
+G_STREAMS = 14
+G_EVICTED = 15
+G_EXPIRED = 16
+G_SEND_ERRORS = 17
+SERVER_STATS_SIZE = 20
+
+RET_STOP, RET_TICK, RET_RECV_ERROR, RET_LOG_FULL = 0, 1, 2, 3
+HIST_BINS = 1200     # processing time histogram: bins of 1/100 decade from 1 ns
+_TWO53 = 9007199254740992.0
+
+
+@njit(**_JIT)
+def _now(ts):
+    _clock_gettime(CLOCK_MONOTONIC, ts.ctypes.data)
+    return ts[0] * 1000000000 + ts[1]
+
+
+@njit(**_JIT)
+def _sweep(ctl, index, keys, seen, active, stats, now):
+    """End the streams silent for longer than the idle timeout."""
+    limit = now - ctl[CT_IDLE_NS]
+    for s in range(active.shape[0]):
+        if active[s] != 0 and seen[s] < limit:
+            active[s] = 0
+            del index[keys[s]]
+            stats[G_EXPIRED] += 1.0
+
+
+@njit(**_JIT)
+def _open_stream(ctl, index, keys, used, active, states, bufs, template, stats, key):
+    """A slot for a new stream: a free one, else the least recently used one (evicted)."""
+    slot = -1
+    n_active = 0
+    lru = -1
+    for s in range(active.shape[0]):
+        if active[s] != 0:
+            n_active += 1
+            if lru < 0 or used[s] < used[lru]:
+                lru = s
+        elif slot < 0 and s < ctl[CT_MAX_STREAMS]:
+            slot = s
+    if slot < 0 or n_active >= ctl[CT_MAX_STREAMS]:
+        slot = lru
+        del index[keys[slot]]
+        stats[G_EVICTED] += 1.0
+    st = states[slot]
+    for j in range(st.shape[0]):
+        st[j] = template[j]
+    b = bufs[slot]
+    for i in range(b.shape[0]):
+        for j in range(b.shape[1]):
+            b[i, j] = 0.0
+    st[SV_ID] = ctl[CT_NEXT_ID]
+    st[SV_KEY] = key
+    ctl[CT_NEXT_ID] += 1
+    keys[slot] = key
+    active[slot] = 1
+    index[key] = slot
+    stats[G_STREAMS] += 1.0
+    return slot
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def serve_loop(fd, ctl, conf, template, index, keys, used, seen, active, states, bufs,
+               req, addr, alen, reply, log, stats, hist, ts):
+    """Receive, check, process and answer datagrams until a stop request, a tick (at most
+    ``ctl[CT_TICK_NS]`` after entry), a receive error/timeout, or a full log.
+
+    ``req`` is the float64 receive buffer (its bytes hold the datagram), ``addr``/``alen``
+    the sender's ``sockaddr_in``.  The stream table maps the sender key
+    ``(IPv4 address << 16) | port`` to a slot of ``states``/``bufs``.  Runs without the GIL.
+    """
+    entry = _now(ts)
+    nbytes = req.shape[0] * 8
+    while True:
+        if ctl[CT_PENDING] >= 0:
+            n = ctl[CT_PENDING]
+            ctl[CT_PENDING] = -1
+        else:
+            alen[0] = 16
+            n = _recvfrom(fd, req.ctypes.data, nbytes, 0, addr.ctypes.data, alen.ctypes.data)
+        t0 = _now(ts)
+        if ctl[CT_STOP] != 0:
+            return RET_STOP
+        if n < 0:
+            return RET_RECV_ERROR
+        stats[G_DATAGRAMS] += 1.0
+        if n < 16 or (n - 16) % 32 != 0:
+            stats[G_MAL_LENGTH] += 1.0
+        else:
+            m = (n - 16) // 32
+            seq = req[1]
+            if m == 0 or m > MAX_SAMPLES:
+                stats[G_MAL_COUNT] += 1.0
+            elif req[0] != VERSION:
+                stats[G_MAL_VERSION] += 1.0
+            elif not (seq >= 0.0 and seq <= _TWO53) or seq != math.floor(seq):
+                stats[G_MAL_SEQUENCE] += 1.0
+            else:
+                if ctl[CT_LOG_CAP] > 0 and stats[G_LOGPOS] + m > ctl[CT_LOG_CAP]:
+                    ctl[CT_PENDING] = n
+                    stats[G_DATAGRAMS] -= 1.0
+                    return RET_LOG_FULL
+                port = (np.int64(addr[2]) << 8) | np.int64(addr[3])
+                ip = ((np.int64(addr[4]) << 24) | (np.int64(addr[5]) << 16)
+                      | (np.int64(addr[6]) << 8) | np.int64(addr[7]))
+                key = (ip << 16) | port
+                if key in index:
+                    slot = index[key]
+                else:
+                    slot = _open_stream(ctl, index, keys, used, active, states, bufs,
+                                        template, stats, key)
+                ctl[CT_USE] += 1
+                used[slot] = ctl[CT_USE]
+                seen[slot] = t0
+                process_datagram(conf, states[slot], bufs[slot], req, m, reply, log, stats)
+                if _sendto(fd, reply.ctypes.data, REPLY_SIZE * 8, 0, addr.ctypes.data,
+                           alen[0]) < 0:
+                    stats[G_SEND_ERRORS] += 1.0
+                else:
+                    stats[G_REPLIES] += 1.0
+                t1 = _now(ts)
+                dt = t1 - t0
+                b = int(math.log10(dt) * 100.0) if dt > 0 else 0
+                hist[b if b < HIST_BINS else HIST_BINS - 1] += 1
+        if t0 > ctl[CT_NEXT_SWEEP]:
+            _sweep(ctl, index, keys, seen, active, stats, t0)
+            ctl[CT_NEXT_SWEEP] = t0 + ctl[CT_SWEEP_NS]
+        if t0 - entry > ctl[CT_TICK_NS]:
+            return RET_TICK
