@@ -29,6 +29,7 @@ from palpate.client import EstimatorClient, decode_reply, encode_request
 from palpate.core import serve as K
 from palpate.estimators import ESTIMATORS, make_estimator
 from palpate.serve import Server, StreamPipeline
+from palpate.streaming import StreamingIdentifier
 
 ROOT = Path(__file__).resolve().parents[1]
 HOST = "127.0.0.1"
@@ -78,6 +79,15 @@ def rel(a, b):
     return abs(a - b) / max(abs(b), 1e-300)
 
 
+def offline(x, v, f, env, method="kelvin-voigt", **options):
+    """The estimator run at once on the samples in contact (penetration > 0)."""
+    d = np.maximum(x - env, 0.0)
+    inside = d > 0
+    e = make_estimator(method, **options)
+    e.update_many(d[inside], v[inside], f[inside])
+    return e
+
+
 def stream_blocks(client, t, x, v, f, m):
     last = None
     for i in range(0, t.size, m):
@@ -89,8 +99,7 @@ def stream_blocks(client, t, x, v, f, m):
 def test_pipeline_equals_update_many_known_contact():
     t, x, v, f = kv_recording()
     r = StreamPipeline("kv", env_position=0.01, min_updates=10).run(t, x, v, f)
-    e = make_estimator("kelvin-voigt")
-    e.update_many(np.maximum(x - 0.01, 0.0), v, f)
+    e = offline(x, v, f, 0.01)
     for name, val in e.parameters.items():
         assert rel(getattr(r, name), val) <= 1e-12
     for name, val in e.std.items():
@@ -99,19 +108,24 @@ def test_pipeline_equals_update_many_known_contact():
 
 
 def test_pipeline_threshold_contact_matches_detector():
+    """Force-threshold contact (release at half the threshold, each press its own contact
+    position) equals the ThresholdContactDetector and the estimator fed the pressed samples."""
     from palpate.detection import ThresholdContactDetector
     t, x, v, f = hc_recording()
     p = StreamPipeline("hc", "double-stage", force_threshold=0.5)
     r, log = p.run(t, x, v, f, log=True)
-    det = ThresholdContactDetector(threshold=0.5, arm_time=t[0] - 1.0)
-    det.process(t, x, f)
-    xc = det.contact_position
-    assert r.contact_position == xc
-    i0 = np.argmax(f >= 0.5)
-    delta = np.where(np.arange(t.size) >= i0, np.maximum(x - xc, 0.0), 0.0)
+    det = ThresholdContactDetector(threshold=0.5, arm_time=t[0] - 1.0, release=0.25, rearm=True)
+    flag = det.process(t, x, f).flag
+    presses = [e for e in det.events if e["type"] == "contact"]
+    assert len(presses) >= 2
+    xc = np.full(t.size, np.nan)
+    for e in presses:
+        xc[t >= e["time"]] = e["position"]
+    delta = np.where(flag, np.maximum(x - xc, 0.0), 0.0)
     np.testing.assert_array_equal(log["penetration"], delta)
+    assert r.contact_position == presses[-1]["position"]
     e = make_estimator("double-stage")
-    e.update_many(delta, v, f)
+    e.update_many(delta[flag], v[flag], f[flag])
     for name, val in e.parameters.items():
         assert rel(getattr(r, name), val) <= 1e-12
 
@@ -155,10 +169,13 @@ def test_online_equals_offline(m):
     with running(StreamPipeline("kv", env_position=0.01)) as (server, stats):
         with EstimatorClient(*server.address) as c:
             last = stream_blocks(c, t, x, v, f, m)
-    e = make_estimator("kelvin-voigt")
-    e.update_many(np.maximum(x - 0.01, 0.0), v, f)
+    e = offline(x, v, f, 0.01)
     for name, val in e.parameters.items():
         assert rel(getattr(last, name), val) <= 1e-12
+    # palpate identify's online estimator (palpate.streaming) on the same samples
+    ident = StreamingIdentifier("kv", env_position=0.01).process(t, x, v, f)
+    for name in ("stiffness", "damping", "exponent"):
+        assert rel(getattr(last, name), ident[name][-1]) <= 1e-12
     assert last.status == 0 and last.sequence == (t.size + m - 1) // m - 1
     assert stats["samples"] == t.size and stats["lost"] == 0 and stats["rejected"] == 0
     assert stats["datagrams"] == stats["replies"] == (t.size + m - 1) // m
@@ -175,8 +192,7 @@ def test_online_equals_offline_hc_derived_velocity():
             last = stream_blocks(c, t, x, nan, f, 10)
     ref, log = pipe.run(t, x, nan, f, log=True)
     assert last._replace(sequence=0) == ref
-    e = make_estimator("gauss-newton")
-    e.update_many(np.maximum(x - 0.02, 0.0), log["velocity_used"], f)
+    e = offline(x, log["velocity_used"], f, 0.02, "gauss-newton")
     for name, val in e.parameters.items():
         assert rel(getattr(last, name), val) <= 1e-12
 
@@ -222,8 +238,7 @@ def test_c_client_replays_simulated_run_at_10khz(tmp_path):
     assert final.sequence == seq[-1]
     for name in ("stiffness", "damping", "exponent", "force_estimate", "std_stiffness"):
         assert rel(getattr(final, name), getattr(ref, name)) <= 1e-12
-    e = make_estimator("double-stage")
-    e.update_many(np.maximum(x[seq] - sc.environment.position, 0.0), v[seq], f[seq])
+    e = offline(x[seq], v[seq], f[seq], sc.environment.position, "double-stage")
     assert rel(final.stiffness, e.parameters["stiffness"]) <= 1e-12
     assert final.status == 0 and final.in_contact
 
@@ -244,8 +259,7 @@ def test_loss_is_counted_and_estimates_use_what_arrives():
                     continue
                 c.send_datagram(encode_request(k, t[sl], x[sl], v[sl], f[sl]))
                 last = c.wait(k, 2.0)
-    e = make_estimator("kelvin-voigt")
-    e.update_many(np.maximum(x[keep] - 0.01, 0.0), v[keep], f[keep])
+    e = offline(x[keep], v[keep], f[keep], 0.01)
     for name, val in e.parameters.items():
         assert rel(getattr(last, name), val) <= 1e-12
     assert stats["lost"] == 17 and stats["samples"] == keep.sum()
@@ -303,8 +317,7 @@ def test_many_senders_evict_but_never_a_live_stream():
     assert len({s for s in alive}) == 64 and tuple(live_addr) in alive
     assert stats["streams"] == 1001 and stats["evicted"] == 1001 - 64
     assert stats["active_streams"] == 64
-    e = make_estimator("kelvin-voigt")
-    e.update_many(np.maximum(x[:j] - 0.01, 0.0), v[:j], f[:j])
+    e = offline(x[:j], v[:j], f[:j], 0.01)
     for name, val in e.parameters.items():  # one estimator saw every live sample
         assert rel(getattr(last, name), val) <= 1e-12
 
@@ -501,8 +514,7 @@ def test_malformed_flood_counted_no_crash_bounded_rss(tmp_path):
     assert stats["malformed"] == n_bad
     assert stats["samples"] == j and stats["lost"] == 0
     assert (rss1 - rss0) / 1024 < 20
-    e = make_estimator("kelvin-voigt")
-    e.update_many(np.maximum(x[:j] - 0.01, 0.0), v[:j], f[:j])
+    e = offline(x[:j], v[:j], f[:j], 0.01)
     for name, val in e.parameters.items():
         assert rel(getattr(r, name), val) <= 1e-12
 

@@ -31,50 +31,33 @@ import numpy as np
 from .core import serve as K
 from .errors import PalpateInputError
 
-__all__ = ["StreamPipeline", "Server", "estimator_for", "DEFAULT_HOST", "DEFAULT_PORT",
-           "MODELS"]
+__all__ = ["StreamPipeline", "Server", "estimator_for", "DEFAULT_HOST", "DEFAULT_PORT"]
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 47800
-#: ``--model`` -> default ``--method``.
-MODELS = {"kv": "kelvin-voigt", "hc": "gauss-newton"}
-_KV_METHODS = {"kelvin-voigt"}
-_HC_METHODS = {"double-stage", "log", "gauss-newton", "unbiased"}
-_REGRESSIONS = {"kalman", "nlms", "sliding-window"}
 
 
 def estimator_for(model: str | None, method: str | None, options: dict | None = None):
-    """Build the estimator of ``--model``/``--method``/``--set`` options: ``(model, estimator)``.
-
-    This is the one place where the server turns command-line options into an estimator
-    (``palpate.estimators.make_estimator``); it accepts option names with or without the
-    ``estimator.`` prefix of the scenario keys.
+    """``(model, estimator)`` of ``--model``/``--method``/``--set``, through the same code as
+    ``palpate identify`` (:func:`palpate.streaming.make_estimator`); option names may carry
+    the ``estimator.`` prefix of the scenario keys.  ``model`` is "kv" or "hc".
 
     Raises
     ------
     PalpateInputError
         Naming the model, method or option that is not allowed.
     """
-    from .estimators import ESTIMATORS, make_estimator
-    if model is not None and model not in MODELS:
-        raise PalpateInputError(f"--model {model!r}: allowed: " + ", ".join(MODELS))
-    if method is None:
-        method = MODELS[model or "hc"]
-    if method not in ESTIMATORS:
-        raise PalpateInputError(f"--method {method!r}: allowed: " + ", ".join(ESTIMATORS))
-    if model is None:
-        model = "kv" if method in _KV_METHODS else "hc"
-    if (model == "kv" and method in _HC_METHODS) or (model == "hc" and method in _KV_METHODS):
-        raise PalpateInputError(f"--method {method!r} does not estimate the model {model!r}")
+    from .estimators import ESTIMATORS
+    from .streaming import make_estimator
+    if model is None:  # from the method, else Hunt-Crossley
+        model = "kv" if method == "kelvin-voigt" else "hc"
+    if method is not None and method not in ESTIMATORS:
+        raise PalpateInputError(f"unknown --method {method!r}; allowed: " + ", ".join(ESTIMATORS))
     opts = {}
     for key, value in (options or {}).items():
         opts[key[len("estimator."):] if key.startswith("estimator.") else key] = value
-    if method in _REGRESSIONS and "model" not in opts:
-        opts["model"] = "kelvin-voigt" if model == "kv" else "log"
-    try:
-        return model, make_estimator(method, **opts)
-    except (ValueError, TypeError) as exc:
-        raise PalpateInputError(f"--set: {exc}") from None
+    est = make_estimator(model, method, opts)
+    return ("kv" if model in ("kv", "kelvin-voigt") else "hc"), est
 
 
 class StreamPipeline:
@@ -90,23 +73,27 @@ class StreamPipeline:
     model : {"kv", "hc"} or None
         Environment model (default "hc" unless ``method`` is Kelvin-Voigt).
     method : str or None
-        An estimator of :data:`palpate.estimators.ESTIMATORS` (default :data:`MODELS`).
+        An estimator of :data:`palpate.estimators.ESTIMATORS` that fits the model (default
+        :data:`palpate.streaming.DEFAULT_METHODS`: kelvin-voigt, gauss-newton).
     env_position : float or None
         Known environment position (m); None: detect the contact by ``force_threshold``.
     force_threshold : float
-        Contact force threshold (N), from the first sample of each episode (default 0.1).
+        Contact force threshold (N, default 0.1): a press starts at the first sample with
+        f >= threshold (its position is that press's contact position) and ends at the first
+        sample with f < threshold / 2 (the release threshold of ``palpate identify``).
     derivative_cutoff : float
         Cutoff of the pseudo-derivative for samples sent with v = NaN (rad/s, default 4000,
         the listing's Gpd).
     min_updates : int
-        Estimator updates in the episode before the status becomes 0 (default 100).
+        Estimator updates in the episode before the status becomes 0 (default 20, as
+        :class:`palpate.streaming.StreamingIdentifier`).
     options : dict
         Estimator options (``--set``), e.g. ``{"forgetting_factor": 0.999}``.
     """
 
     def __init__(self, model: str | None = None, method: str | None = None, *,
                  env_position: float | None = None, force_threshold: float = 0.1,
-                 derivative_cutoff: float = 4000.0, min_updates: int = 100,
+                 derivative_cutoff: float = 4000.0, min_updates: int = 20,
                  options: dict | None = None):
         from .core import detection as D
         self.model, self.estimator = estimator_for(model, method, options)
@@ -119,7 +106,8 @@ class StreamPipeline:
             if not (math.isfinite(ft) and ft > 0):
                 raise PalpateInputError(f"--force-threshold {force_threshold!r}: must be a "
                                         "positive force (N)")
-            conf[K.CF_DET:K.CF_DET + D.TH_NPARAMS] = D.threshold_params(ft, -math.inf)
+            conf[K.CF_DET:K.CF_DET + D.TH_NPARAMS] = D.threshold_params(
+                ft, -math.inf, release=0.5 * ft, release_samples=1, rearm=True)
         else:
             x = float(env_position)
             if not math.isfinite(x):

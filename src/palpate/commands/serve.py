@@ -36,8 +36,8 @@ def register(sub) -> None:
     p.add_argument("--port", type=int, default=47800,
                    help="UDP port (default 47800; 0 picks a free one, reported on stderr)")
     add_estimator_options(p)
-    p.add_argument("--min-updates", type=int, default=100, metavar="N",
-                   help="estimator updates in an episode before status 0 (default 100)")
+    p.add_argument("--min-updates", type=int, default=20, metavar="N",
+                   help="estimator updates in an episode before status 0 (default 20)")
     p.add_argument("--max-streams", type=int, default=64, metavar="N",
                    help="streams kept at once; the least recently used is evicted (default 64)")
     p.add_argument("--idle-timeout", type=float, default=60.0, metavar="S",
@@ -56,7 +56,7 @@ def pipeline_from_args(args):
     return StreamPipeline(args.model, args.method, env_position=args.env_position,
                           force_threshold=args.force_threshold,
                           derivative_cutoff=args.derivative_cutoff,
-                          min_updates=getattr(args, "min_updates", 100),
+                          min_updates=getattr(args, "min_updates", 20),
                           options=parse_overrides(args.overrides))
 
 

@@ -161,18 +161,16 @@ def fill_reply(conf, st, seq, status, reply):
     reply[3] = st[SV_TLAST]
     reply[4] = st[SV_INC]
     reply[5] = st[SV_XC] if st[SV_CONTACT] != 0.0 else NAN
-    k, lam, n = _k.physical(est, prm)
-    reply[6] = k
-    reply[7] = lam
-    reply[8] = n
     if est[_k.S_NUPD] > 0.0:
+        k, lam, n = _k.physical(est, prm)
+        reply[6] = k
+        reply[7] = lam
+        reply[8] = n
         reply[9] = est[_k.S_FHAT]
         parameter_std(est, prm, reply[10:13])
-    else:
-        reply[9] = NAN
-        reply[10] = NAN
-        reply[11] = NAN
-        reply[12] = NAN
+    else:  # no update yet in this episode: unknown
+        for j in range(6, REPLY_SIZE):
+            reply[j] = NAN
 
 
 @njit(**_JIT)
@@ -252,22 +250,26 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             xint += (t - st[SV_TLAST]) * (vpd + vn) * 0.5
             vpd = vn
         vu = v if v == v else vpd
-        # contact and penetration
+        # contact and penetration; the estimator sees the samples in contact only (as
+        # palpate.streaming.StreamingIdentifier)
         if threshold:
             _d.threshold_detector_process(det_prm, det, req[b:b + 1], req[b + 1:b + 2],
                                           req[b + 3:b + 4], det_out)
-            if det[_d.TS_TRIGGERED] != 0.0 and st[SV_CONTACT] == 0.0:
+            touching = det[_d.TS_FLAG] != 0.0
+            if touching:
                 st[SV_CONTACT] = 1.0
-                st[SV_XC] = det[_d.TS_POSITION]
-        elif x > conf[CF_ENV]:
-            st[SV_CONTACT] = 1.0
+                st[SV_XC] = det[_d.TS_POSITION]  # this press's contact position
+        else:
+            touching = x > conf[CF_ENV]
+            if touching:
+                st[SV_CONTACT] = 1.0
         delta = 0.0
-        if st[SV_CONTACT] != 0.0:
+        if touching:
             delta = x - st[SV_XC]
             if not delta > 0.0:
                 delta = 0.0
+            _k.update_one(est, prm, buf, delta, vu, f, row)
         st[SV_INC] = 1.0 if delta > 0.0 else 0.0
-        _k.update_one(est, prm, buf, delta, vu, f, row)
         st[SV_TLAST] = t
         if logging:
             r = pos0 + i
@@ -288,7 +290,7 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
     stats[G_ACCEPTED] += 1.0
     # -- status and reply
     status = STATUS_VALID
-    if st[SV_CONTACT] == 0.0 or est[_k.S_NUPD] < conf[CF_MINUPD]:
+    if st[SV_CONTACT] == 0.0 or est[_k.S_NUPD] < max(conf[CF_MINUPD], 1.0):
         status = STATUS_NOT_READY
     fill_reply(conf, st, seq, status, reply)
     if not (abs(reply[6]) < math.inf and abs(reply[7]) < math.inf and abs(reply[8]) < math.inf):
