@@ -550,3 +550,52 @@ def test_conflicting_contact_options_exit_2(capsys):
         cli.main(["serve", "--env-position", "0.01", "--contact", "threshold"])
     err = capsys.readouterr().err
     assert exc.value.code == 2 and err.count("\n") == 1 and "--contact" in err
+
+
+# ----------------------------------------------------------------------------- replay
+def test_replay_recording_into_server(tmp_path, capsys):
+    """palpate replay reads a recording with identify's readers (units in the header), streams
+    it in batches as fast as the server answers and writes the replies."""
+    from palpate.io import read_signals
+    t, x, v, f = kv_recording(n=1500)
+    rec = tmp_path / "rec.csv"
+    np.savetxt(rec, np.column_stack((t, x * 1e3, v, f)), delimiter=",", fmt="%.17g",
+               header="time (s),position (mm),velocity (m/s),force (N)", comments="")
+    out = tmp_path / "replies.csv"
+    with running(StreamPipeline("kv", env_position=0.01)) as (server, stats):
+        rc = cli.main(["replay", str(rec), "--time", "time (s)", "--position", "position (mm)",
+                       "--force", "force (N)", "--velocity", "velocity (m/s)", "--to",
+                       f"{HOST}:{server.address[1]}", "--rate", "0", "--batch", "64", "-o",
+                       str(out), "--json"])
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    summary = json.loads(cap.out)
+    assert summary["datagrams"] == summary["replies"] == 24 and summary["missing"] == 0
+    sig, _ = read_signals(out)
+    assert sig["sequence"].tolist() == list(range(24))
+    e = offline(x, v, f, 0.01)
+    for name, val in e.parameters.items():
+        assert rel(sig[name][-1], val) <= 1e-12
+        assert rel(summary["final"][name], val) <= 1e-12
+    assert stats["samples"] == 1500
+
+
+def test_replay_real_time_and_bad_address(tmp_path, capsys):
+    t, x, v, f = kv_recording(n=300, rate=1000.0)
+    rec = tmp_path / "rec.csv"
+    np.savetxt(rec, np.column_stack((t, x, f)), delimiter=",", fmt="%.17g", header="t,x,f",
+               comments="")
+    with running(StreamPipeline("kv", env_position=0.01)) as (server, stats):
+        t0 = time.monotonic()
+        rc = cli.main(["replay", str(rec), "--time", "t", "--position", "x", "--force", "f",
+                       "--to", f"{HOST}:{server.address[1]}", "--batch", "10", "--json"])
+        elapsed = time.monotonic() - t0
+    cap = capsys.readouterr()
+    assert rc == 0, cap.err
+    summary = json.loads(cap.out)
+    assert summary["velocity"] == "server" and summary["replies"] == 30
+    assert elapsed >= t[-10] - t[0]  # real time: the last datagram leaves at t[290]
+    rc = cli.main(["replay", str(rec), "--time", "t", "--position", "x", "--force", "f",
+                   "--to", "localhost"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "--to" in err
