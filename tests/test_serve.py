@@ -181,20 +181,19 @@ def test_online_equals_offline(m):
     assert stats["datagrams"] == stats["replies"] == (t.size + m - 1) // m
 
 
-def test_online_equals_offline_hc_derived_velocity():
-    """v = NaN (server-derived velocity): any chunking gives the in-process result on all
-    samples at once (the derivative itself is checked against lfilter above)."""
-    t, x, v, f = hc_recording(n=2000, rate=10000.0)
-    pipe = StreamPipeline("hc", "gauss-newton", env_position=0.02)
+@pytest.mark.parametrize("m", [1, 10, 256])
+def test_online_equals_offline_derived_velocity(m):
+    """v = NaN (server-derived velocity, x and f delayed by 1/G): the replies equal palpate
+    identify's online estimator (palpate.streaming) on the same samples."""
+    t, x, v, f = hc_recording(n=2560, rate=10000.0)
     nan = np.full_like(t, np.nan)
-    with running(pipe) as (server, _):
+    with running(StreamPipeline("hc", "gauss-newton", env_position=0.02)) as (server, _):
         with EstimatorClient(*server.address) as c:
-            last = stream_blocks(c, t, x, nan, f, 10)
-    ref, log = pipe.run(t, x, nan, f, log=True)
-    assert last._replace(sequence=0) == ref
-    e = offline(x, log["velocity_used"], f, 0.02, "gauss-newton")
-    for name, val in e.parameters.items():
-        assert rel(getattr(last, name), val) <= 1e-12
+            last = stream_blocks(c, t, x, nan, f, m)
+    ident = StreamingIdentifier("hc", "gauss-newton", env_position=0.02).process(t, x, nan, f)
+    for name in ("stiffness", "damping", "exponent"):
+        assert rel(getattr(last, name), ident[name][-1]) <= 1e-12
+    assert last.status == 0
 
 
 def _gcc(tmp_path, source, name):

@@ -81,9 +81,12 @@ class StreamPipeline:
         Contact force threshold (N, default 0.1): a press starts at the first sample with
         f >= threshold (its position is that press's contact position) and ends at the first
         sample with f < threshold / 2 (the release threshold of ``palpate identify``).
-    derivative_cutoff : float
-        Cutoff of the pseudo-derivative for samples sent with v = NaN (rad/s, default 4000,
-        the listing's Gpd).
+    derivative_cutoff : float or None
+        Cutoff G of the pseudo-derivative for samples sent with v = NaN (rad/s); None (the
+        default, as ``palpate identify``): 2π/(20 dt) from each episode's first step (the
+        listing's 4000 rad/s at 10 kHz is G dt = 0.4).  Where the velocity is derived, x and
+        f are delayed by the derivative's delay 1/G (linear interpolation) so that the
+        regressors stay aligned.
     min_updates : int
         Estimator updates in the episode before the status becomes 0 (default 20, as
         :class:`palpate.streaming.StreamingIdentifier`).
@@ -93,7 +96,7 @@ class StreamPipeline:
 
     def __init__(self, model: str | None = None, method: str | None = None, *,
                  env_position: float | None = None, force_threshold: float = 0.1,
-                 derivative_cutoff: float = 4000.0, min_updates: int = 20,
+                 derivative_cutoff: float | None = None, min_updates: int = 20,
                  options: dict | None = None):
         from .core import detection as D
         self.model, self.estimator = estimator_for(model, method, options)
@@ -114,8 +117,8 @@ class StreamPipeline:
                 raise PalpateInputError(f"--env-position {env_position!r}: must be finite (m)")
             conf[K.CF_MODE] = K.CONTACT_KNOWN
             conf[K.CF_ENV] = x
-        g = float(derivative_cutoff)
-        if not (math.isfinite(g) and g > 0):
+        g = 0.0 if derivative_cutoff is None else float(derivative_cutoff)
+        if derivative_cutoff is not None and not (math.isfinite(g) and g > 0):
             raise PalpateInputError(f"--derivative-cutoff {derivative_cutoff!r}: must be "
                                     "positive (rad/s)")
         conf[K.CF_GPD] = g
@@ -128,7 +131,7 @@ class StreamPipeline:
         self.conf = conf
         self.env_position = env_position
         self.force_threshold = float(force_threshold)
-        self.derivative_cutoff = g
+        self.derivative_cutoff = derivative_cutoff
         self.min_updates = int(min_updates)
         self._buf_shape = buf.shape
         tmpl = np.zeros(K.STREAM_SIZE)
@@ -181,14 +184,13 @@ class StreamPipeline:
 
 # ============================================================================ the log
 
-def _key_address(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Sender keys ``(IPv4 << 16) | port`` -> dotted addresses and ports."""
+def _key_address(keys: np.ndarray) -> tuple[list, np.ndarray, np.ndarray]:
+    """Sender keys ``(IPv4 << 16) | port`` -> (distinct dotted addresses, index of each key
+    into them, ports)."""
     keys = keys.astype(np.int64)
-    ip = keys >> 16
-    uniq, inv = np.unique(ip, return_inverse=True)
-    names = np.array([".".join(str(int((u >> s) & 255)) for s in (24, 16, 8, 0))
-                      for u in uniq.tolist()], dtype=object)
-    return names[inv], (keys & 0xFFFF).astype(np.int32)
+    uniq, inv = np.unique(keys >> 16, return_inverse=True)
+    names = [".".join(str((u >> s) & 255) for s in (24, 16, 8, 0)) for u in uniq.tolist()]
+    return names, inv.astype(np.int32), (keys & 0xFFFF).astype(np.int32)
 
 
 class _Log:
@@ -205,6 +207,10 @@ class _Log:
                                    dir=self.path.parent)
         os.close(fd)
         self.tmp = Path(tmp)
+        # load pyarrow's numpy conversion (it imports pandas, ~0.5 s) now, not at shutdown
+        import pyarrow as pa
+        import pyarrow.parquet  # noqa: F401
+        pa.array(np.zeros(1))
         self.capacity = int(chunk_rows)
         self.rows = np.zeros((self.capacity, K.LOG_COLS))
         self.written = 0
@@ -215,9 +221,11 @@ class _Log:
     def _table(self, n):
         import pyarrow as pa
         a = self.rows[:n]
-        address, port = _key_address(a[:, K.L_KEY])
+        names, index, port = _key_address(a[:, K.L_KEY])
+        address = pa.DictionaryArray.from_arrays(pa.array(index, pa.int32()),
+                                                 pa.array(names, pa.string()))
         cols = {"stream": a[:, K.L_STREAM].astype(np.int64),
-                "address": pa.array(address, pa.string()), "port": port,
+                "address": address, "port": port,
                 "episode": a[:, K.L_EPISODE].astype(np.int64),
                 "sequence": a[:, K.L_SEQ].astype(np.int64)}
         for j in range(K.L_T, K.L_KEY):
@@ -368,8 +376,8 @@ class Server:
         """Addresses ``(host, port)`` of the live streams, least recently used first."""
         live = np.nonzero(self._active)[0]
         live = live[np.argsort(self._used[live])]
-        addr, port = _key_address(self._keys[live])
-        return [(str(a), int(p)) for a, p in zip(addr, port)]
+        names, index, port = _key_address(self._keys[live])
+        return [(names[i], int(p)) for i, p in zip(index.tolist(), port.tolist())]
 
     def stop(self) -> None:
         """Ask :meth:`serve` to return (safe from any thread and from a signal handler)."""

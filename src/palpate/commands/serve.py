@@ -1,6 +1,7 @@
 """``palpate serve``: the UDP estimation service of design.md §10 (docs/serve.md)."""
 from __future__ import annotations
 
+import os
 import sys
 
 from .common import add_set_option, parse_overrides, print_json
@@ -22,9 +23,9 @@ def add_estimator_options(parser) -> None:
                          help="detect the contact by a force threshold (default)")
     parser.add_argument("--force-threshold", type=float, default=0.1, metavar="F",
                         help="contact force threshold (N, default 0.1)")
-    parser.add_argument("--derivative-cutoff", type=float, default=4000.0, metavar="RAD_S",
+    parser.add_argument("--derivative-cutoff", type=float, default=None, metavar="RAD_S",
                         help="pseudo-derivative cutoff for samples sent with v = NaN "
-                             "(rad/s, default 4000)")
+                             "(rad/s; default 2 pi / (20 dt) from the first time step)")
     add_set_option(parser)
 
 
@@ -80,4 +81,9 @@ def run(args) -> int:
         sys.stderr.write(f"palpate serve: {stats['datagrams']} datagrams, {stats['samples']} "
                          f"samples, {stats['replies']} replies, {stats['malformed']} malformed, "
                          f"{stats['rejected']} rejected, {stats['lost']} lost\n")
-    return 0
+    # The log is complete and the statistics are out: end the process now.  Tearing down the
+    # interpreter with the compiled kernels loaded takes 0.5-1 s, and SIGINT/SIGTERM must stop
+    # the service within 1 s.  (The Python API, Server.serve(), never exits the process.)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)

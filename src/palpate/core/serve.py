@@ -47,7 +47,7 @@ ACCEPTED, REJECT_NON_FINITE, REJECT_TIME_ORDER = 0, 1, 2
 CONTACT_KNOWN, CONTACT_THRESHOLD = 0, 1
 CF_MODE = 0          # CONTACT_KNOWN or CONTACT_THRESHOLD
 CF_ENV = 1           # environment position (m), CONTACT_KNOWN
-CF_GPD = 2           # pseudo-derivative cutoff (rad/s)
+CF_GPD = 2           # pseudo-derivative cutoff (rad/s); 0: 2 pi / (20 dt) from the first step
 CF_MINUPD = 3        # estimator updates in the episode before status 0
 CF_LOG = 4           # 1: write log rows
 CF_DET = 8           # threshold detector params (TH_NPARAMS)
@@ -69,10 +69,14 @@ SV_SAMPLES = 10      # accepted samples on this stream
 SV_ID = 11           # stream number (log column ``stream``)
 SV_STARTED = 12      # 1 once the episode has a sample
 SV_KEY = 13          # sender key (IPv4 address << 16 | port), log column ``key``
+SV_G = 14            # pseudo-derivative cutoff of the episode (rad/s), NaN until known
+SV_RPOS = 15         # samples pushed into the delay ring (next write at SV_RPOS % RING)
 ST_DET = 16
 ST_EST = ST_DET + 8
 ST_ROW = ST_EST + _k.STATE_SIZE
-STREAM_SIZE = ST_ROW + _k.TRACE_COLS
+ST_RING = ST_ROW + _k.TRACE_COLS   # delay ring: RING rows of (t, x, f)
+RING = 256
+STREAM_SIZE = ST_RING + 3 * RING
 
 # ----------------------------------------------------------------------------- counters
 G_LOST = 0
@@ -148,6 +152,43 @@ def reset_stream(conf, st, buf):
     st[SV_XC] = conf[CF_ENV] if int(conf[CF_MODE]) == CONTACT_KNOWN else NAN
     st[SV_INC] = 0.0
     st[SV_STARTED] = 0.0
+    st[SV_G] = NAN
+    st[SV_RPOS] = 0.0
+
+
+@njit(**_JIT)
+def _delayed(st, tq):
+    """(x, f) at time ``tq`` by linear interpolation in the stream's delay ring, as
+    ``numpy.interp`` (clamped to the oldest/newest sample held)."""
+    n = int(st[SV_RPOS])
+    held = n if n < RING else RING
+    # newest first: find the newest sample with t <= tq
+    j = n - 1
+    k = 0
+    while k < held:
+        r = ST_RING + 3 * (j % RING)
+        if st[r] <= tq:
+            break
+        j -= 1
+        k += 1
+    if k == held:  # before the oldest sample held
+        r = ST_RING + 3 * ((n - held) % RING)
+        return st[r + 1], st[r + 2]
+    r = ST_RING + 3 * (j % RING)
+    tj, xj, fj = st[r], st[r + 1], st[r + 2]
+    if k == 0 or tq == tj:  # at or after the newest sample, or exactly on a sample
+        return xj, fj
+    r1 = ST_RING + 3 * ((j + 1) % RING)
+    t1, x1, f1 = st[r1], st[r1 + 1], st[r1 + 2]
+    sx = (x1 - xj) / (t1 - tj)
+    sf = (f1 - fj) / (t1 - tj)
+    xq = sx * (tq - tj) + xj
+    if xq != xq:
+        xq = sx * (tq - t1) + x1
+    fq = sf * (tq - tj) + fj
+    if fq != fq:
+        fq = sf * (tq - t1) + f1
+    return xq, fq
 
 
 @njit(**_JIT)
@@ -227,6 +268,7 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
     det_prm = conf[CF_DET:CF_DET + _d.TH_NPARAMS]
     det = st[ST_DET:ST_DET + _d.TH_NSTATE]
     det_out = np.empty((1, _d.C_NCOLS))
+    det_in = np.empty(3)
     threshold = int(conf[CF_MODE]) == CONTACT_THRESHOLD
     gpd = conf[CF_GPD]
     logging = conf[CF_LOG] != 0.0
@@ -239,36 +281,59 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
         x = req[b + 1]
         v = req[b + 2]
         f = req[b + 3]
-        # pseudo-derivative of the position (Appendix A: v = Gpd (x - x_int), trapezoidal
-        # integration of v into x_int), with the samples' own time steps
+        # pseudo-derivative of the position (Appendix A: v = G (x - x_int), trapezoidal
+        # integration of v into x_int), with the samples' own time steps; G defaults to
+        # 2 pi / (20 dt) from the episode's first step (as palpate.streaming)
         if st[SV_STARTED] == 0.0:
             xint = x
             vpd = 0.0
             st[SV_STARTED] = 1.0
+            st[SV_G] = gpd if gpd > 0.0 else NAN
         else:
-            vn = gpd * (x - xint)
-            xint += (t - st[SV_TLAST]) * (vpd + vn) * 0.5
+            dt = t - st[SV_TLAST]
+            if st[SV_G] != st[SV_G]:
+                st[SV_G] = 2.0 * math.pi / (20.0 * dt)
+            vn = st[SV_G] * (x - xint)
+            xint += dt * (vpd + vn) * 0.5
             vpd = vn
-        vu = v if v == v else vpd
+        r = ST_RING + 3 * (int(st[SV_RPOS]) % RING)
+        st[r] = t
+        st[r + 1] = x
+        st[r + 2] = f
+        st[SV_RPOS] += 1.0
+        if v == v:
+            vu = v
+            xu = x
+            fu = f
+        else:  # derived velocity: x and f delayed by the derivative's delay 1/G
+            vu = vpd
+            if st[SV_G] == st[SV_G]:
+                xu, fu = _delayed(st, t - 1.0 / st[SV_G])
+            else:  # first sample: nothing earlier
+                xu = x
+                fu = f
         # contact and penetration; the estimator sees the samples in contact only (as
         # palpate.streaming.StreamingIdentifier)
         if threshold:
-            _d.threshold_detector_process(det_prm, det, req[b:b + 1], req[b + 1:b + 2],
-                                          req[b + 3:b + 4], det_out)
+            det_in[0] = t
+            det_in[1] = xu
+            det_in[2] = fu
+            _d.threshold_detector_process(det_prm, det, det_in[0:1], det_in[1:2],
+                                          det_in[2:3], det_out)
             touching = det[_d.TS_FLAG] != 0.0
             if touching:
                 st[SV_CONTACT] = 1.0
                 st[SV_XC] = det[_d.TS_POSITION]  # this press's contact position
         else:
-            touching = x > conf[CF_ENV]
+            touching = xu > conf[CF_ENV]
             if touching:
                 st[SV_CONTACT] = 1.0
         delta = 0.0
         if touching:
-            delta = x - st[SV_XC]
+            delta = xu - st[SV_XC]
             if not delta > 0.0:
                 delta = 0.0
-            _k.update_one(est, prm, buf, delta, vu, f, row)
+            _k.update_one(est, prm, buf, delta, vu, fu, row)
         st[SV_INC] = 1.0 if delta > 0.0 else 0.0
         st[SV_TLAST] = t
         if logging:
