@@ -409,6 +409,7 @@ def test_sigterm_stops_within_1s_with_complete_log(tmp_path):
         t, x, v, f = kv_recording(n=5000)
         with EstimatorClient(HOST, port, timeout=5.0) as c:
             last = stream_blocks(c, t, x, v, f, 10)
+            port_used = c._sock.getsockname()[1]
         t0 = time.monotonic()
         p.send_signal(signal.SIGTERM)
         out, err = p.communicate(timeout=10)
@@ -419,7 +420,12 @@ def test_sigterm_stops_within_1s_with_complete_log(tmp_path):
     assert p.returncode == 0, err
     assert elapsed < 1.0
     stats = json.loads(out)
+    for key in ("datagrams", "samples", "replies", "malformed", "rejected", "lost", "streams",
+                "evicted", "processing_time_us"):
+        assert key in stats
     assert stats["datagrams"] == stats["replies"] == 500 and stats["samples"] == 5000
+    assert stats["malformed"] == stats["rejected"] == stats["lost"] == stats["evicted"] == 0
+    assert stats["streams"] == 1
     assert stats["processing_time_us"]["count"] == 500 and stats["processing_time_us"]["p50"] > 0
     table = pq.read_table(log)
     assert table.num_rows == 5000 and stats["log"]["rows"] == 5000
@@ -427,7 +433,7 @@ def test_sigterm_stops_within_1s_with_complete_log(tmp_path):
     np.testing.assert_array_equal(d["time"], t)
     np.testing.assert_array_equal(d["force"], f)
     assert d["stiffness"][-1] == last.stiffness and d["status"][-1] == last.status
-    assert set(d["port"]) == {c._sock.getsockname()[1]} if False else len(set(d["port"])) == 1
+    assert set(d["port"]) == {port_used} and set(d["address"]) == {HOST}
     assert not [q for q in tmp_path.iterdir() if q.name.endswith(".tmp")]
 
 
