@@ -3,13 +3,15 @@
 A real-time controller streams its samples ``(t, x, v, f)`` in datagrams of little-endian
 float64 and gets the estimates back, one 13-double reply per well-formed request.  Each sender
 ``(address, port)`` is a *stream* with its own estimator, contact detector and velocity
-derivative; the whole per-datagram work is one call of
-:func:`palpate.core.serve.process_datagram` (no Python loop over samples).
+derivative.  The receive loop is compiled (:func:`palpate.core.serve.serve_loop`): per
+datagram it checks the request, finds the stream and runs
+:func:`palpate.core.serve.process_datagram` once for all its samples, then replies; Python
+only comes in every 50 ms (signals, stop requests) and to flush the log.
 
 * :class:`StreamPipeline` -- the per-stream processing (estimator from the ``identify``
   options, contact, derivative), for the server and for in-process use;
-* :class:`Server` -- the socket loop, the stream table (LRU eviction at ``max_streams``, idle
-  timeout), the counters, the processing-time histogram and the Parquet log.
+* :class:`Server` -- socket, stream table (LRU eviction at ``max_streams``, idle timeout),
+  counters, processing-time histogram and the Parquet log.
 """
 from __future__ import annotations
 
@@ -23,7 +25,6 @@ import socket
 import struct
 import tempfile
 import time
-from collections import OrderedDict
 from pathlib import Path
 
 import numpy as np

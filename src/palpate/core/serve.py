@@ -5,8 +5,10 @@ stream: it validates the samples, resets the stream at sequence 0, counts sequen
 the velocity where the sender gave NaN (the controller's pseudo-derivative, Appendix A), detects
 the contact (known environment position, or the force threshold of §5.1), updates the estimator
 (:mod:`palpate.core.rls`, the same per-sample step as ``Estimator.update_many``), writes the
-13-double reply and, optionally, one log row per sample.  The Python loop never touches the
-samples.
+13-double reply and, optionally, one log row per sample.  :func:`serve_loop` is the whole
+receive loop (libc ``recvfrom``/``sendto``, request checks, the stream table with LRU eviction
+and idle expiry, the processing-time histogram), run without the GIL; Python never touches
+the samples.
 
 Packed arrays (layouts ``CF_*``, ``SV_*``, ``G_*`` below):
 
