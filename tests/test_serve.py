@@ -27,9 +27,9 @@ from scipy.signal import lfilter
 from palpate import cli
 from palpate.client import EstimatorClient, decode_reply, encode_request
 from palpate.core import serve as K
-from palpate.estimators import ESTIMATORS, make_estimator
+from palpate.estimators import make_estimator
 from palpate.serve import Server, StreamPipeline
-from palpate.streaming import StreamingIdentifier
+from palpate.streaming import StreamingIdentifier, methods
 
 ROOT = Path(__file__).resolve().parents[1]
 HOST = "127.0.0.1"
@@ -143,15 +143,18 @@ def test_derived_velocity_is_the_pseudo_derivative():
     assert np.all(np.isnan(log["velocity"]))
 
 
-@pytest.mark.parametrize("method", sorted(set(ESTIMATORS) - {"unbiased"}))
+@pytest.mark.parametrize("method", sorted(set(methods()) - {"unbiased"}))
 def test_parameter_std_twin_of_estimator_std(method):
     t, x, v, f = hc_recording(n=1500)
-    e = make_estimator(method)
+    e = methods()[method]()
     d = np.maximum(x - 0.02, 0.0)
     e.update_many(d, v, f)
     out = np.zeros(3)
-    state, prm, _, _ = e.kernel_arrays
-    K.parameter_std(state, prm, out)
+    if method == "profile":
+        K.profile_std(e._state, e._stats, out)
+    else:
+        state, prm, _, _ = e.kernel_arrays
+        K.parameter_std(state, prm, out)
     for j, name in enumerate(("stiffness", "damping", "exponent")):
         ref = e.std[name]
         if math.isnan(ref):
@@ -181,16 +184,18 @@ def test_online_equals_offline(m):
     assert stats["datagrams"] == stats["replies"] == (t.size + m - 1) // m
 
 
-@pytest.mark.parametrize("m", [1, 10, 256])
-def test_online_equals_offline_derived_velocity(m):
-    """v = NaN (server-derived velocity, x and f delayed by 1/G): the replies equal palpate
-    identify's online estimator (palpate.streaming) on the same samples."""
+@pytest.mark.parametrize("m, method", [(1, "gauss-newton"), (10, "gauss-newton"),
+                                       (256, "gauss-newton"), (10, None), (1, "double-stage")])
+def test_online_equals_offline_derived_velocity(m, method):
+    """v = NaN (server-derived velocity, x and f delayed by 1/G), Hunt-Crossley methods
+    (None: the default, profile least squares): the replies equal palpate identify's online
+    estimator (palpate.streaming) on the same samples."""
     t, x, v, f = hc_recording(n=2560, rate=10000.0)
     nan = np.full_like(t, np.nan)
-    with running(StreamPipeline("hc", "gauss-newton", env_position=0.02)) as (server, _):
+    with running(StreamPipeline("hc", method, env_position=0.02)) as (server, _):
         with EstimatorClient(*server.address) as c:
             last = stream_blocks(c, t, x, nan, f, m)
-    ident = StreamingIdentifier("hc", "gauss-newton", env_position=0.02).process(t, x, nan, f)
+    ident = StreamingIdentifier("hc", method, env_position=0.02).process(t, x, nan, f)
     for name in ("stiffness", "damping", "exponent"):
         assert rel(getattr(last, name), ident[name][-1]) <= 1e-12
     assert last.status == 0

@@ -48,17 +48,25 @@ def estimator_for(model: str | None, method: str | None, options: dict | None = 
     PalpateInputError
         Naming the model, method or option that is not allowed.
     """
-    from .estimators import ESTIMATORS
     from .streaming import make_estimator
     if model is None:  # from the method, else Hunt-Crossley
         model = "kv" if method == "kelvin-voigt" else "hc"
-    if method is not None and method not in ESTIMATORS:
-        raise PalpateInputError(f"unknown --method {method!r}; allowed: " + ", ".join(ESTIMATORS))
     opts = {}
     for key, value in (options or {}).items():
         opts[key[len("estimator."):] if key.startswith("estimator.") else key] = value
     est = make_estimator(model, method, opts)
     return ("kv" if model in ("kv", "kelvin-voigt") else "hc"), est
+
+
+def _kernel_arrays(est):
+    """``(kind, prm, initial state, buffer)`` of a freshly built estimator, for the compiled
+    per-datagram step: the RLS family of :mod:`palpate.estimators` (``kernel_arrays``) or the
+    profile least squares of :mod:`palpate.profile_ls` (its prm, state and statistics)."""
+    from .profile_ls import HuntCrossleyProfileLS
+    if isinstance(est, HuntCrossleyProfileLS):
+        return K.EST_PROFILE, est._prm.copy(), est._state.copy(), est._stats.copy()
+    state, prm, buf, _ = est.kernel_arrays
+    return K.EST_RLS, prm.copy(), state.copy(), buf.copy()
 
 
 class StreamPipeline:
@@ -75,7 +83,7 @@ class StreamPipeline:
         Environment model (default "hc" unless ``method`` is Kelvin-Voigt).
     method : str or None
         An estimator of :data:`palpate.estimators.ESTIMATORS` that fits the model (default
-        :data:`palpate.streaming.DEFAULT_METHODS`: kelvin-voigt, gauss-newton).
+        :data:`palpate.streaming.DEFAULT_METHODS`: kelvin-voigt, profile).
     env_position : float or None
         Known environment position (m); None: detect the contact by ``force_threshold``.
     force_threshold : float
@@ -127,8 +135,10 @@ class StreamPipeline:
             raise PalpateInputError(f"--min-updates {min_updates!r}: must be a non-negative "
                                     "integer")
         conf[K.CF_MINUPD] = float(min_updates)
-        state, prm, buf, _ = self.estimator.kernel_arrays
+        kind, prm, state, buf = _kernel_arrays(self.estimator)
+        conf[K.CF_KIND] = kind
         conf[K.CF_EST:K.CF_EST + prm.size] = prm
+        conf[K.CF_EST0:K.CF_EST0 + state.size] = state  # initial state, restored by a reset
         self.conf = conf
         self.env_position = env_position
         self.force_threshold = float(force_threshold)
@@ -342,7 +352,6 @@ class Server:
         conf[K.CF_LOG] = 1.0 if self._log is not None else 0.0
         self._conf = conf
         S = self.max_streams
-        nbuf = pipeline._buf_shape[0]
         self._ctl = np.zeros(K.CTL_SIZE, dtype=np.int64)
         self._ctl[K.CT_MAX_STREAMS] = S
         self._ctl[K.CT_IDLE_NS] = int(self.idle_timeout * 1e9)
@@ -356,7 +365,7 @@ class Server:
         self._seen = np.zeros(S, dtype=np.int64)
         self._active = np.zeros(S, dtype=np.int64)
         self._states = np.zeros((S, K.STREAM_SIZE))
-        self._bufs = np.zeros((S, nbuf, 4))
+        self._bufs = np.zeros((S,) + tuple(pipeline._buf_shape))
         self._req = np.zeros(65536 // 8)  # larger than any UDP payload: nothing is truncated
         self._addr = np.zeros(16, dtype=np.uint8)
         self._alen = np.zeros(1, dtype=np.uint32)

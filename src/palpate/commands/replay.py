@@ -15,29 +15,15 @@ import numpy as np
 
 from ..errors import PalpateInputError
 from .common import print_json
-
-
-def add_recording_options(parser) -> None:
-    """Column options of ``palpate identify``."""
-    parser.add_argument("recording", help="CSV/TSV/.dat, Parquet or MATLAB .mat recording")
-    parser.add_argument("--time", required=True, metavar="COL", help="time column (s)")
-    parser.add_argument("--position", required=True, metavar="COL",
-                        help="slave position column (m, positive towards the environment)")
-    parser.add_argument("--force", required=True, metavar="COL",
-                        help="contact force column (N, compressive-positive)")
-    parser.add_argument("--velocity", metavar="COL", default=None,
-                        help="velocity column (m/s); without it the server derives it")
-    parser.add_argument("--position-scale", type=float, default=1.0, metavar="S",
-                        help="multiply the position (and velocity) by S, e.g. 0.075 m/rad")
-    parser.add_argument("--force-scale", type=float, default=1.0, metavar="S",
-                        help="multiply the force by S")
+from .identify import add_column_options
 
 
 def register(sub) -> None:
     p = sub.add_parser("replay", help="stream a recording into a palpate serve instance",
                        description="Send a recording's samples to 'palpate serve' over UDP "
                        "and write the replies (docs/serve.md).")
-    add_recording_options(p)
+    p.add_argument("recording", help="CSV/TSV/.dat, Parquet or MATLAB .mat recording")
+    add_column_options(p)
     p.add_argument("--to", required=True, metavar="HOST:PORT", help="the server's address")
     p.add_argument("--rate", type=float, default=None, metavar="HZ",
                    help="samples per second (default: real time, from the recording's time "

@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .common import add_set_option, parse_overrides, print_json
+from .common import parse_overrides, print_json
 
 
 def add_estimator_options(parser) -> None:
@@ -14,8 +14,8 @@ def add_estimator_options(parser) -> None:
                         help="environment model: kv (Kelvin-Voigt) or hc (Hunt-Crossley, "
                              "default)")
     parser.add_argument("--method", default=None, metavar="NAME",
-                        help="estimator (palpate.estimators.ESTIMATORS); default: "
-                             "kelvin-voigt for kv, gauss-newton for hc")
+                        help="online estimator, as palpate identify (default: profile for hc, "
+                             "kelvin-voigt for kv; any of palpate.estimators)")
     contact = parser.add_mutually_exclusive_group()
     contact.add_argument("--env-position", type=float, default=None, metavar="X",
                          help="known environment position (m); penetration = x - X")
@@ -26,7 +26,9 @@ def add_estimator_options(parser) -> None:
     parser.add_argument("--derivative-cutoff", type=float, default=None, metavar="RAD_S",
                         help="pseudo-derivative cutoff for samples sent with v = NaN "
                              "(rad/s; default 2 pi / (20 dt) from the first time step)")
-    add_set_option(parser)
+    parser.add_argument("--set", "--option", dest="overrides", action="append", default=[],
+                        metavar="KEY=VALUE", help="estimator option, as palpate identify's "
+                        "--option, e.g. --set forgetting_factor=0.999 (repeatable)")
 
 
 def register(sub) -> None:

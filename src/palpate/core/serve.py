@@ -18,7 +18,8 @@ Packed arrays (layouts ``CF_*``, ``SV_*``, ``G_*`` below):
 * ``st``    -- one stream's state: sequence/time/derivative/contact slots, then the threshold
   detector's state at :data:`ST_DET`, the estimator's ``state`` at :data:`ST_EST` and a scratch
   trace row at :data:`ST_ROW`;
-* ``buf``   -- the estimator's ring buffer (sliding-window method; ``(1, 4)`` otherwise);
+* ``buf``   -- the estimator's array: the sliding window's ring buffer (``(1, 4)`` for the other
+  RLS methods) or the profile estimator's per-exponent statistics ``(5, m)``;
 * ``stats`` -- server-wide counters (lost datagrams, samples, rejections, log write position).
 """
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 from numba import njit, types
 
 from . import detection as _d
+from . import profile as _p
 from . import rls as _k
 
 # ----------------------------------------------------------------------------- wire format
@@ -52,9 +54,12 @@ CF_ENV = 1           # environment position (m), CONTACT_KNOWN
 CF_GPD = 2           # pseudo-derivative cutoff (rad/s); 0: 2 pi / (20 dt) from the first step
 CF_MINUPD = 3        # estimator updates in the episode before status 0
 CF_LOG = 4           # 1: write log rows
+CF_KIND = 5          # EST_RLS (palpate.core.rls) or EST_PROFILE (palpate.core.profile)
 CF_DET = 8           # threshold detector params (TH_NPARAMS)
-CF_EST = 16          # estimator prm (PARAM_SIZE)
-CONF_SIZE = CF_EST + _k.PARAM_SIZE
+CF_EST = 16          # estimator prm (PARAM_SIZE; the profile estimator's P_SIZE)
+CF_EST0 = CF_EST + _k.PARAM_SIZE   # the estimator's initial state (what a reset restores)
+CONF_SIZE = CF_EST0 + _k.STATE_SIZE
+EST_RLS, EST_PROFILE = 0, 1
 
 # ----------------------------------------------------------------------------- stream layout
 SV_FRESH = 0         # 1 until the stream's first accepted datagram
@@ -141,12 +146,50 @@ def parameter_std(state, prm, out):
 
 
 @njit(**_JIT)
+def profile_std(state, stats, out):
+    """Standard deviations of the profile least-squares estimate into ``out[0:3]``: the
+    compiled twin of ``palpate.profile_ls.HuntCrossleyProfileLS.std`` (σ² S⁻¹ at the best
+    grid exponent, σ² 2/cost''(n) for n; NaN where not identifiable)."""
+    out[0] = NAN
+    out[1] = NAN
+    out[2] = NAN
+    nobs = state[_p.S_COUNT]
+    if nobs <= 3.0:
+        return
+    j = int(state[_p.S_BEST])
+    s2 = state[_p.S_COST] / (nobs - 3.0)
+    s00 = stats[0, j]
+    s01 = stats[1, j]
+    s11 = stats[2, j]
+    det = s00 * s11 - s01 * s01
+    if s11 == 0.0 or not det > 1e-12 * s00 * s11:
+        if s00 > 0.0:
+            out[0] = math.sqrt(abs(s2 / s00))
+    else:
+        out[0] = math.sqrt(abs(s2 * s11 / det))
+        out[1] = math.sqrt(abs(s2 * s00 / det))
+    curv = state[_p.S_CURV]
+    if curv > 0.0:
+        out[2] = math.sqrt(abs(2.0 * s2 / curv))
+
+
+@njit(**_JIT)
+def _updates(conf, est):
+    """Estimator updates since the episode start."""
+    if int(conf[CF_KIND]) == EST_PROFILE:
+        return est[_p.S_COUNT]
+    return est[_k.S_NUPD]
+
+
+@njit(**_JIT)
 def reset_stream(conf, st, buf):
     """Restore a stream's estimator, detector and derivative to their start (keeps the
     stream number, its counters and sequence tracking)."""
     for j in range(_d.TH_NSTATE):
         st[ST_DET + j] = 0.0
-    _k.init_state(conf[CF_EST:CF_EST + _k.PARAM_SIZE], st[ST_EST:ST_EST + _k.STATE_SIZE], buf)
+    for j in range(_k.STATE_SIZE):
+        st[ST_EST + j] = conf[CF_EST0 + j]
+    buf[:, :] = 0.0
     st[SV_TLAST] = NAN
     st[SV_XINT] = 0.0
     st[SV_VPD] = 0.0
@@ -194,7 +237,7 @@ def _delayed(st, tq):
 
 
 @njit(**_JIT)
-def fill_reply(conf, st, seq, status, reply):
+def fill_reply(conf, st, buf, seq, status, reply):
     """The 13-double reply of §10 from the stream's current state."""
     est = st[ST_EST:ST_EST + _k.STATE_SIZE]
     prm = conf[CF_EST:CF_EST + _k.PARAM_SIZE]
@@ -204,13 +247,20 @@ def fill_reply(conf, st, seq, status, reply):
     reply[3] = st[SV_TLAST]
     reply[4] = st[SV_INC]
     reply[5] = st[SV_XC] if st[SV_CONTACT] != 0.0 else NAN
-    if est[_k.S_NUPD] > 0.0:
-        k, lam, n = _k.physical(est, prm)
-        reply[6] = k
-        reply[7] = lam
-        reply[8] = n
-        reply[9] = est[_k.S_FHAT]
-        parameter_std(est, prm, reply[10:13])
+    if _updates(conf, est) > 0.0:
+        if int(conf[CF_KIND]) == EST_PROFILE:
+            reply[6] = est[_p.S_K]
+            reply[7] = est[_p.S_LAM]
+            reply[8] = est[_p.S_N]
+            reply[9] = est[_p.S_FHAT]
+            profile_std(est, buf, reply[10:13])
+        else:
+            k, lam, n = _k.physical(est, prm)
+            reply[6] = k
+            reply[7] = lam
+            reply[8] = n
+            reply[9] = est[_k.S_FHAT]
+            parameter_std(est, prm, reply[10:13])
     else:  # no update yet in this episode: unknown
         for j in range(6, REPLY_SIZE):
             reply[j] = NAN
@@ -255,7 +305,7 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             st[SV_EXPECT] = seq + 1.0
     if code != ACCEPTED:
         stats[G_REJ_NON_FINITE if code == REJECT_NON_FINITE else G_REJ_TIME] += 1.0
-        fill_reply(conf, st, seq, STATUS_REJECTED, reply)
+        fill_reply(conf, st, buf, seq, STATUS_REJECTED, reply)
         return code
     if new_episode:
         if st[SV_FRESH] == 0.0:
@@ -271,6 +321,10 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
     det = st[ST_DET:ST_DET + _d.TH_NSTATE]
     det_out = np.empty((1, _d.C_NCOLS))
     det_in = np.empty(3)
+    profile = int(conf[CF_KIND]) == EST_PROFILE
+    one = np.empty(3)
+    th1 = np.empty((1, 3))
+    tr1 = np.empty((1, _p.T_COLS))
     threshold = int(conf[CF_MODE]) == CONTACT_THRESHOLD
     gpd = conf[CF_GPD]
     logging = conf[CF_LOG] != 0.0
@@ -335,7 +389,13 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             delta = xu - st[SV_XC]
             if not delta > 0.0:
                 delta = 0.0
-            _k.update_one(est, prm, buf, delta, vu, fu, row)
+            if profile:
+                one[0] = delta
+                one[1] = vu
+                one[2] = fu
+                _p.update_block(prm, buf, est, one[0:1], one[1:2], one[2:3], th1, tr1, False)
+            else:
+                _k.update_one(est, prm, buf, delta, vu, fu, row)
         st[SV_INC] = 1.0 if delta > 0.0 else 0.0
         st[SV_TLAST] = t
         if logging:
@@ -357,9 +417,9 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
     stats[G_ACCEPTED] += 1.0
     # -- status and reply
     status = STATUS_VALID
-    if st[SV_CONTACT] == 0.0 or est[_k.S_NUPD] < max(conf[CF_MINUPD], 1.0):
+    if st[SV_CONTACT] == 0.0 or _updates(conf, est) < max(conf[CF_MINUPD], 1.0):
         status = STATUS_NOT_READY
-    fill_reply(conf, st, seq, status, reply)
+    fill_reply(conf, st, buf, seq, status, reply)
     if not (abs(reply[6]) < math.inf and abs(reply[7]) < math.inf and abs(reply[8]) < math.inf):
         reply[2] = STATUS_NOT_READY
     if logging:
