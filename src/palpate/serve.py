@@ -69,6 +69,13 @@ def _kernel_arrays(est):
     return K.EST_RLS, prm.copy(), state.copy(), buf.copy()
 
 
+def _log_parameterised(est) -> bool:
+    """Whether an RLS-family estimator's theta is [ln k, λ/k, n] (so its std uses the delta
+    method): the log and Gauss-Newton methods, and the regressions with ``model="log"``."""
+    return est.method in ("log", "gauss-newton", "unbiased") or (
+        est.method != "double-stage" and est.options.get("model") == "log")
+
+
 class StreamPipeline:
     """What the server does with one stream's samples, as one compiled call per block.
 
@@ -137,6 +144,7 @@ class StreamPipeline:
         conf[K.CF_MINUPD] = float(min_updates)
         kind, prm, state, buf = _kernel_arrays(self.estimator)
         conf[K.CF_KIND] = kind
+        conf[K.CF_LOGPAR] = 1.0 if _log_parameterised(self.estimator) else 0.0
         conf[K.CF_EST:K.CF_EST + prm.size] = prm
         conf[K.CF_EST0:K.CF_EST0 + state.size] = state  # initial state, restored by a reset
         self.conf = conf

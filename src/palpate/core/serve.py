@@ -55,6 +55,7 @@ CF_GPD = 2           # pseudo-derivative cutoff (rad/s); 0: 2 pi / (20 dt) from 
 CF_MINUPD = 3        # estimator updates in the episode before status 0
 CF_LOG = 4           # 1: write log rows
 CF_KIND = 5          # EST_RLS (palpate.core.rls) or EST_PROFILE (palpate.core.profile)
+CF_LOGPAR = 6        # 1: the estimator's theta is [ln k, lambda/k, n] (log, gauss-newton)
 CF_DET = 8           # threshold detector params (TH_NPARAMS)
 CF_EST = 16          # estimator prm (PARAM_SIZE; the profile estimator's P_SIZE)
 CF_EST0 = CF_EST + _k.PARAM_SIZE   # the estimator's initial state (what a reset restores)
@@ -79,7 +80,7 @@ SV_KEY = 13          # sender key (IPv4 address << 16 | port), log column ``key`
 SV_G = 14            # pseudo-derivative cutoff of the episode (rad/s), NaN until known
 SV_RPOS = 15         # samples pushed into the delay ring (next write at SV_RPOS % RING)
 ST_DET = 16
-ST_EST = ST_DET + 8
+ST_EST = ST_DET + 8                # (threshold detector state: TH_NSTATE <= 8 slots)
 ST_ROW = ST_EST + _k.STATE_SIZE
 ST_RING = ST_ROW + _k.TRACE_COLS   # delay ring: RING rows of (t, x, f)
 RING = 256
@@ -110,13 +111,13 @@ _JIT = dict(cache=True, fastmath=False)
 
 
 @njit(**_JIT)
-def parameter_std(state, prm, out):
+def parameter_std(state, prm, log_par, out):
     """Standard deviations of (stiffness, damping, exponent) into ``out[0:3]``.
 
     The compiled twin of ``palpate.estimators.Estimator.std``: σ²·P (the Kalman filter's P is
     the covariance itself; the double stage uses its stage-2 residual variance for the
-    exponent; the logarithmic parameterisations use the delta method).  NaN for the
-    normalised gradient, which has no covariance.
+    exponent; the logarithmic parameterisations θ = [ln k, λ/k, n] -- ``log_par`` true -- use
+    the delta method).  NaN for the normalised gradient, which has no covariance.
     """
     method = int(prm[_k.M_METHOD])
     if method == _k.NLMS:
@@ -133,7 +134,6 @@ def parameter_std(state, prm, out):
     if method == _k.DS:
         c22 = state[_k.S_S2N] * state[_k.S_P + 8]
     k, lam, n = _k.physical(state, prm)
-    log_par = method == _k.GN or (method != _k.DS and int(prm[_k.M_MODEL]) == _k.MODEL_LOG)
     if log_par:
         out[0] = abs(k) * math.sqrt(max(c00, 0.0))
         vl = lam * lam * c00 + 2.0 * lam * k * c01 + k * k * c11
@@ -185,7 +185,7 @@ def _updates(conf, est):
 def reset_stream(conf, st, buf):
     """Restore a stream's estimator, detector and derivative to their start (keeps the
     stream number, its counters and sequence tracking)."""
-    for j in range(_d.TH_NSTATE):
+    for j in range(ST_EST - ST_DET):
         st[ST_DET + j] = 0.0
     for j in range(_k.STATE_SIZE):
         st[ST_EST + j] = conf[CF_EST0 + j]
@@ -260,7 +260,7 @@ def fill_reply(conf, st, buf, seq, status, reply):
             reply[7] = lam
             reply[8] = n
             reply[9] = est[_k.S_FHAT]
-            parameter_std(est, prm, reply[10:13])
+            parameter_std(est, prm, conf[CF_LOGPAR] != 0.0, reply[10:13])
     else:  # no update yet in this episode: unknown
         for j in range(6, REPLY_SIZE):
             reply[j] = NAN
@@ -376,10 +376,10 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             det_in[2] = fu
             _d.threshold_detector_process(det_prm, det, det_in[0:1], det_in[1:2],
                                           det_in[2:3], det_out)
-            touching = det[_d.TS_FLAG] != 0.0
-            if touching:
+            touching = det_out[0, _d.C_FLAG] != 0.0
+            if det_out[0, _d.C_EVENT] == _d.EVENT_CONTACT:
                 st[SV_CONTACT] = 1.0
-                st[SV_XC] = det[_d.TS_POSITION]  # this press's contact position
+                st[SV_XC] = det_out[0, _d.C_EVENT_POSITION]  # this press's contact position
         else:
             touching = xu > conf[CF_ENV]
             if touching:
