@@ -5,13 +5,16 @@ every request with a 13-double reply and does nothing else), measured with the s
 (``examples/udp_client.c``) in the same run, interleaved with palpate.
 
 * Latency: single-sample datagrams paced at 10 kHz for ``--duration`` s (default 10 s, 1e5
-  datagrams) against each server; round-trip p50/p99/p99.9 and their ratios
-  (targets: p50 <= 3x, p99 <= 5x the echo server's).
+  datagrams) against each server, in ``--segments`` interleaved segments (echo, palpate,
+  palpate, echo, ...) so that a burst of load on the machine hits both alike; round-trip
+  p50/p99/p99.9 as the median over the segments (robust to a load burst in one segment) and
+  pooled over all datagrams, and the ratios of the medians (targets: p50 <= 3x, p99 <= 5x
+  the echo server's).
 * Loss: replies missing at 10 kHz (target 0).
 * Throughput: unpaced, 256 samples per datagram, at most ``--window`` datagrams in flight;
   samples per second (target >= 5e6).
 
-Run:  PYTHONPATH=src python benchmarks/bench_serve.py [--duration 10] [--rounds 1] [--json]
+Run:  PYTHONPATH=src python benchmarks/bench_serve.py [--duration 10] [--segments 10] [--json]
 """
 from __future__ import annotations
 
@@ -69,9 +72,10 @@ def start_palpate(extra):
             return p, int(line.split("listening on ")[1].split()[0].rsplit(":", 1)[1])
 
 
-def run_client(exe, port, path, rate, m, timeout_us, window=4):
+def run_client(exe, port, path, rate, m, timeout_us, window=4, rtt=None):
+    extra = ["-R", str(rtt)] if rtt is not None else []
     out = subprocess.run([str(exe), "-p", str(port), "-r", str(rate), "-m", str(m),
-                          "-t", str(timeout_us), "-w", str(window), str(path)],
+                          "-t", str(timeout_us), "-w", str(window), *extra, str(path)],
                          capture_output=True, text=True, check=True)
     return json.loads(out.stdout)
 
@@ -80,7 +84,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--duration", type=float, default=10.0, help="s per latency run")
     ap.add_argument("--rate", type=float, default=10000.0, help="datagrams per second")
-    ap.add_argument("--rounds", type=int, default=1, help="interleaved rounds")
+    ap.add_argument("--segments", type=int, default=10,
+                    help="interleaved latency segments per server (default 10)")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved throughput rounds")
     ap.add_argument("--throughput-datagrams", type=int, default=20000)
     ap.add_argument("--window", type=int, default=4)
     ap.add_argument("--method", default=None, help="palpate serve --method (default: its own)")
@@ -89,7 +95,8 @@ def main(argv=None):
     tmp = Path(tempfile.mkdtemp(prefix="bench_serve."))
     client, echo_exe = build(tmp)
     n_lat = int(args.duration * args.rate)
-    lat_file = samples_file(tmp / "latency.bin", n_lat, args.rate)
+    n_seg = n_lat // args.segments
+    lat_file = samples_file(tmp / "latency.bin", n_seg, args.rate)
     thr_file = samples_file(tmp / "throughput.bin", 256 * args.throughput_datagrams, 10000.0)
     extra = ["--model", "kv", "--env-position", "0.01"]
     if args.method:
@@ -98,11 +105,15 @@ def main(argv=None):
     pal, pal_port = start_palpate(extra)
     timeout_us = 1e6 / args.rate  # one period: the client loop never waits longer
     res = {"echo": [], "palpate": [], "thr_echo": [], "thr_palpate": []}
+    rtts = {"echo": [], "palpate": []}
+    order = (("echo", echo_port), ("palpate", pal_port))
     try:
+        for k in range(args.segments):
+            for name, port in (order if k % 2 == 0 else order[::-1]):
+                res[name].append(run_client(client, port, lat_file, args.rate, 1, timeout_us,
+                                            rtt=tmp / "rtt.bin"))
+                rtts[name].append(np.fromfile(tmp / "rtt.bin", dtype=np.float64))
         for r in range(args.rounds):
-            order = (("echo", echo_port), ("palpate", pal_port))
-            for name, port in (order if r % 2 == 0 else order[::-1]):
-                res[name].append(run_client(client, port, lat_file, args.rate, 1, timeout_us))
             for name, port in (order if r % 2 == 0 else order[::-1]):
                 res["thr_" + name].append(run_client(client, port, thr_file, 0, 256, 100000,
                                                      args.window))
@@ -113,16 +124,20 @@ def main(argv=None):
         out, _ = pal.communicate(timeout=10)
     server_stats = json.loads(out)
 
-    def med(name, key):
-        return statistics.median(x["rtt_us"][key] for x in res[name])
-
-    report = {"rate_hz": args.rate, "duration_s": args.duration, "rounds": args.rounds,
+    report = {"rate_hz": args.rate, "duration_s": args.duration, "segments": args.segments,
               "method": server_stats["server"]["method"], "latency_us": {}, "ratio": {},
               "missing": {}, "throughput_samples_per_s": {},
               "server_processing_time_us": server_stats["processing_time_us"]}
+    qs = (("p50", 50), ("p99", 99), ("p99.9", 99.9))
+    report["pooled_latency_us"] = {}
     for name in ("echo", "palpate"):
-        report["latency_us"][name] = {k: med(name, k) for k in ("p50", "p99", "p99.9")}
-        report["missing"][name] = sum(x["missing"] for x in res[name])
+        segs = [a[~np.isnan(a)] for a in rtts[name]]
+        report["latency_us"][name] = {k: float(np.median([np.percentile(g, q) for g in segs]))
+                                      for k, q in qs}
+        pooled = np.concatenate(segs)
+        report["pooled_latency_us"][name] = {k: float(np.percentile(pooled, q)) for k, q in qs}
+        report["latency_us"][name]["datagrams"] = int(sum(a.size for a in rtts[name]))
+        report["missing"][name] = int(sum(np.isnan(a).sum() for a in rtts[name]))
         report["throughput_samples_per_s"][name] = statistics.median(
             x["samples_per_s"] for x in res["thr_" + name])
     for k in ("p50", "p99", "p99.9"):
@@ -136,17 +151,23 @@ def main(argv=None):
         print(json.dumps(report, indent=2))
     else:
         lat = report["latency_us"]
-        print(f"round trip at {args.rate:.0f} Hz, {n_lat} datagrams x {args.rounds} round(s), "
-              f"method {report['method']}")
+        print(f"round trip at {args.rate:.0f} Hz, {n_seg * args.segments} datagrams per server "
+              f"in {args.segments} interleaved segments, method {report['method']}")
         print(f"{'':10s}{'p50 us':>10s}{'p99 us':>10s}{'p99.9 us':>10s}{'missing':>9s}")
         for name in ("echo", "palpate"):
             print(f"{name:10s}{lat[name]['p50']:10.1f}{lat[name]['p99']:10.1f}"
                   f"{lat[name]['p99.9']:10.1f}{report['missing'][name]:9d}")
         r = report["ratio"]
-        print(f"{'ratio':10s}{r['p50']:10.2f}{r['p99']:10.2f}{r['p99.9']:10.2f}")
+        print(f"{'ratio':10s}{r['p50']:10.2f}{r['p99']:10.2f}{r['p99.9']:10.2f}"
+              "   (medians over the segments)")
+        pl = report["pooled_latency_us"]
+        print("pooled over all datagrams:")
+        for name in ("echo", "palpate"):
+            print(f"{name:10s}{pl[name]['p50']:10.1f}{pl[name]['p99']:10.1f}"
+                  f"{pl[name]['p99.9']:10.1f}")
         tp = report["throughput_samples_per_s"]
-        print(f"throughput m=256 unpaced: palpate {tp['palpate']:.3g} samples/s, echo "
-              f"{tp['echo']:.3g} samples/s")
+        print(f"throughput m=256 unpaced (median of {args.rounds}): palpate "
+              f"{tp['palpate']:.3g} samples/s, echo {tp['echo']:.3g} samples/s")
         print("targets:", ", ".join(f"{k} {'yes' if v else 'NO'}"
                                     for k, v in report["targets_met"].items()))
     return report

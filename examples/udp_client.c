@@ -5,7 +5,7 @@
  *
  * Build:  gcc -std=c99 -O2 -Wall -o udp_client examples/udp_client.c -lm
  * Run:    ./udp_client [-h HOST] [-p PORT] [-r RATE] [-m M] [-t TIMEOUT_US] [-w WINDOW]
- *                      [-o REPLIES.bin] SAMPLES.bin
+ *                      [-o REPLIES.bin] [-R RTT.bin] SAMPLES.bin
  *
  *   SAMPLES.bin  rows of 4 little-endian float64: t (s), x (m), v (m/s, NaN: server derives
  *                it), f (N); e.g. numpy: np.column_stack((t, x, v, f)).astype("<f8").tofile()
@@ -14,6 +14,7 @@
  *   -m M         samples per datagram, 1..256 (default 1)
  *   -t US        reply timeout in microseconds (paced: at most one period; default 1000)
  *   -o FILE      write every reply (13 float64 each, in arrival order)
+ *   -R FILE      write the round trip of every datagram (float64 us, NaN: no reply)
  *
  * Prints one JSON object on stdout: datagrams, samples, replies, missing, late, the
  * round-trip percentiles (microseconds), the elapsed time and samples per second.
@@ -134,13 +135,13 @@ static int drain(struct client *c, long want)
 static void usage(void)
 {
     fprintf(stderr, "usage: udp_client [-h HOST] [-p PORT] [-r RATE] [-m M] [-t TIMEOUT_US] "
-                    "[-w WINDOW] [-o REPLIES.bin] SAMPLES.bin\n");
+                    "[-w WINDOW] [-o REPLIES.bin] [-R RTT.bin] SAMPLES.bin\n");
     exit(2);
 }
 
 int main(int argc, char **argv)
 {
-    const char *host = "127.0.0.1", *in_path = NULL, *out_path = NULL;
+    const char *host = "127.0.0.1", *in_path = NULL, *out_path = NULL, *rtt_path = NULL;
     int port = 47800, m = 1, window = 4;
     double rate = 10000.0, timeout_us = 1000.0;
     for (int i = 1; i < argc; i++) {
@@ -155,6 +156,7 @@ int main(int argc, char **argv)
             case 't': timeout_us = atof(v); break;
             case 'w': window = atoi(v); break;
             case 'o': out_path = v; break;
+            case 'R': rtt_path = v; break;
             default: usage();
             }
         } else if (!in_path) {
@@ -269,6 +271,14 @@ int main(int argc, char **argv)
     }
     double elapsed = (double)(now_ns() - start) / 1e9;
     if (c.out) fclose(c.out);
+    if (rtt_path) {
+        FILE *rf = fopen(rtt_path, "wb");
+        if (!rf || fwrite(c.rtt_us, sizeof *c.rtt_us, (size_t)c.ndgram, rf) != (size_t)c.ndgram) {
+            fprintf(stderr, "udp_client: %s: %s\n", rtt_path, strerror(errno));
+            return 2;
+        }
+        fclose(rf);
+    }
 
     /* statistics */
     double *r = malloc((size_t)c.ndgram * sizeof *r);
