@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 from scipy.signal import lfilter
 
+import palpate
 from palpate import cli
 from palpate.client import EstimatorClient, decode_reply, encode_request
 from palpate.core import serve as K
@@ -176,10 +177,11 @@ def test_online_equals_offline(m):
     e = offline(x, v, f, 0.01)
     for name, val in e.parameters.items():
         assert rel(getattr(last, name), val) <= 1e-12
-    # palpate identify's online estimator (palpate.streaming) on the same samples
-    ident = StreamingIdentifier("kv", env_position=0.01).process(t, x, v, f)
+    # palpate identify with the same options on the same samples (its online estimate)
+    ident = palpate.identify((t, x, f, v), model="kv", env_position=0.01, force_sign="keep",
+                             tare="none").summary["parameters"]
     for name in ("stiffness", "damping", "exponent"):
-        assert rel(getattr(last, name), ident[name][-1]) <= 1e-12
+        assert rel(getattr(last, name), ident[name]) <= 1e-12
     assert last.status == 0 and last.sequence == (t.size + m - 1) // m - 1
     assert stats["samples"] == t.size and stats["lost"] == 0 and stats["rejected"] == 0
     assert stats["datagrams"] == stats["replies"] == (t.size + m - 1) // m
@@ -200,6 +202,11 @@ def test_online_equals_offline_derived_velocity(m, method):
     for name in ("stiffness", "damping", "exponent"):
         assert rel(getattr(last, name), ident[name][-1]) <= 1e-12
     assert last.status == 0
+    if method is None:  # and palpate identify itself, deriving the velocity
+        summary = palpate.identify((t, x, f), model="hc", env_position=0.02, force_sign="keep",
+                                   tare="none").summary
+        for name in ("stiffness", "exponent"):
+            assert rel(getattr(last, name), summary["parameters"][name]) <= 1e-12
 
 
 def _gcc(tmp_path, source, name):
