@@ -215,7 +215,10 @@ int main(int argc, char **argv)
     for (long k = 0; k < c.ndgram; k++) c.rtt_us[k] = NAN;
     if (out_path) {
         c.out = fopen(out_path, "wb");
-        if (!c.out) { fprintf(stderr, "udp_client: %s: %s\n", out_path, strerror(errno)); return 2; }
+        if (!c.out) {
+            fprintf(stderr, "udp_client: %s: %s\n", out_path, strerror(errno));
+            return 2;
+        }
     }
 
     unsigned char dgram[8 * (2 + 4 * MAX_M)];
