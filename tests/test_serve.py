@@ -255,6 +255,24 @@ def test_c_client_replays_simulated_run_at_10khz(tmp_path):
     assert final.status == 0 and final.in_contact
 
 
+def test_c_client_never_blocks_its_loop_longer_than_a_period(tmp_path):
+    """Against a server that never answers, the paced C client keeps its 10 kHz schedule
+    (a 1 ms reply timeout never stalls it) and reports every reply missing."""
+    exe = _gcc(tmp_path, ROOT / "examples" / "udp_client.c", "udp_client")
+    n = 3000
+    t = np.arange(n) * 1e-4
+    np.column_stack((t, t, t, t)).astype("<f8").tofile(tmp_path / "s.bin")
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as silent:
+        silent.bind((HOST, 0))
+        res = subprocess.run([str(exe), "-p", str(silent.getsockname()[1]), "-r", "10000",
+                              "-t", "1000", str(tmp_path / "s.bin")], capture_output=True,
+                             text=True, timeout=30)
+    summary = json.loads(res.stdout)
+    assert summary["replies"] == 0 and summary["missing"] == n
+    # n periods of 100 us plus the final wait of max(timeout, 10 ms); n timeouts would be 3 s
+    assert (n - 1) * 1e-4 <= summary["elapsed_s"] < n * 1e-4 + 0.25
+
+
 def test_loss_is_counted_and_estimates_use_what_arrives():
     rng = np.random.default_rng(3)
     t, x, v, f = kv_recording(n=2000)
