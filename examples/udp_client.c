@@ -254,8 +254,9 @@ int main(int argc, char **argv)
             return 1;
         }
         if (period > 0) {
-            /* wait for this reply at most the timeout, and never past the next period */
-            int64_t limit = c.sent_ns[k] + (c.timeout_ns < period ? c.timeout_ns : period);
+            /* wait for this reply at most the timeout, and never past the next send time */
+            int64_t limit = c.sent_ns[k] + c.timeout_ns;
+            if (limit > deadline + period) limit = deadline + period;
             for (;;) {
                 int64_t t = now_ns();
                 if (t >= limit) break;
