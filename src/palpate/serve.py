@@ -76,6 +76,12 @@ def _log_parameterised(est) -> bool:
         est.method != "double-stage" and est.options.get("model") == "log")
 
 
+def _std_mode(est) -> int:
+    """How :func:`palpate.core.serve.parameter_std` reads an estimator's covariance."""
+    return {"kalman": K.STD_KALMAN, "double-stage": K.STD_DOUBLE_STAGE,
+            "nlms": K.STD_NONE}.get(est.method, K.STD_GENERIC)
+
+
 class StreamPipeline:
     """What the server does with one stream's samples, as one compiled call per block.
 
@@ -145,6 +151,7 @@ class StreamPipeline:
         kind, prm, state, buf = _kernel_arrays(self.estimator)
         conf[K.CF_KIND] = kind
         conf[K.CF_LOGPAR] = 1.0 if _log_parameterised(self.estimator) else 0.0
+        conf[K.CF_STDMODE] = _std_mode(self.estimator)
         conf[K.CF_EST:K.CF_EST + prm.size] = prm
         conf[K.CF_EST0:K.CF_EST0 + state.size] = state  # initial state, restored by a reset
         self.conf = conf

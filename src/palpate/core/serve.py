@@ -56,6 +56,7 @@ CF_MINUPD = 3        # estimator updates in the episode before status 0
 CF_LOG = 4           # 1: write log rows
 CF_KIND = 5          # EST_RLS (palpate.core.rls) or EST_PROFILE (palpate.core.profile)
 CF_LOGPAR = 6        # 1: the estimator's theta is [ln k, lambda/k, n] (log, gauss-newton)
+CF_STDMODE = 7       # STD_* of parameter_std
 CF_DET = 8           # threshold detector params (TH_NPARAMS)
 CF_EST = 16          # estimator prm (PARAM_SIZE; the profile estimator's P_SIZE)
 CF_EST0 = CF_EST + _k.PARAM_SIZE   # the estimator's initial state (what a reset restores)
@@ -110,28 +111,31 @@ NAN = math.nan
 _JIT = dict(cache=True, fastmath=False)
 
 
+STD_GENERIC, STD_KALMAN, STD_DOUBLE_STAGE, STD_NONE = 0, 1, 2, 3
+
+
 @njit(**_JIT)
-def parameter_std(state, prm, log_par, out):
+def parameter_std(state, prm, mode, log_par, out):
     """Standard deviations of (stiffness, damping, exponent) into ``out[0:3]``.
 
-    The compiled twin of ``palpate.estimators.Estimator.std``: σ²·P (the Kalman filter's P is
-    the covariance itself; the double stage uses its stage-2 residual variance for the
-    exponent; the logarithmic parameterisations θ = [ln k, λ/k, n] -- ``log_par`` true -- use
-    the delta method).  NaN for the normalised gradient, which has no covariance.
+    The compiled twin of ``palpate.estimators.Estimator.std``: σ²·P, where ``mode`` says how
+    the covariance is read (:data:`STD_KALMAN`: the Kalman filter's P is the covariance
+    itself; :data:`STD_DOUBLE_STAGE`: the stage-2 residual variance scales the exponent's;
+    :data:`STD_NONE`: the normalised gradient has no covariance, NaN) and ``log_par`` that
+    theta is [ln k, λ/k, n] (delta method).
     """
-    method = int(prm[_k.M_METHOD])
-    if method == _k.NLMS:
+    if mode == STD_NONE:
         out[0] = NAN
         out[1] = NAN
         out[2] = NAN
         return
     p = int(prm[_k.M_P])
-    s2 = 1.0 if method == _k.KALMAN else state[_k.S_S2]
+    s2 = 1.0 if mode == STD_KALMAN else state[_k.S_S2]
     c00 = s2 * state[_k.S_P]
     c01 = s2 * state[_k.S_P + 1]
     c11 = s2 * state[_k.S_P + 4]
     c22 = s2 * state[_k.S_P + 8]
-    if method == _k.DS:
+    if mode == STD_DOUBLE_STAGE:
         c22 = state[_k.S_S2N] * state[_k.S_P + 8]
     k, lam, n = _k.physical(state, prm)
     if log_par:
@@ -260,7 +264,8 @@ def fill_reply(conf, st, buf, seq, status, reply):
             reply[7] = lam
             reply[8] = n
             reply[9] = est[_k.S_FHAT]
-            parameter_std(est, prm, conf[CF_LOGPAR] != 0.0, reply[10:13])
+            parameter_std(est, prm, int(conf[CF_STDMODE]), conf[CF_LOGPAR] != 0.0,
+                          reply[10:13])
     else:  # no update yet in this episode: unknown
         for j in range(6, REPLY_SIZE):
             reply[j] = NAN
