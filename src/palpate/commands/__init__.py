@@ -11,4 +11,6 @@ COMMANDS = (
     "scenarios",
     "identify",
     "inspect",
+    "serve",
+    "replay",
 )
