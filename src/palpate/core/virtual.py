@@ -1,0 +1,266 @@
+"""Master-only kernel: the operator's motor against a virtual environment (figures 1.2c, 1.4).
+
+The closed loop of :mod:`palpate.core.simulator` with the slave replaced by a rendering of a
+stored environment model.  The master keeps its plant (trapezoidal integration), its
+pseudo-derivative, its DOB and its RFOB (figure 2.6), the operator profile and the
+force-threshold trigger (5.1).  The bilateral controller (2.7, 2.8) sees a virtual slave that
+sits exactly at the master's position (so the differential mode is zero) and whose reaction
+force is the model's force at the master's penetration past the stored contact position::
+
+    delta = x_master - x_contact,   F_v = K delta + D delta_dot          (KV, 3.5)
+                                    F_v = (k + lambda delta_dot) delta^n  (HC, 3.8)
+
+clipped at zero (a passive surface cannot pull).  The acceleration reference of the master is
+then the closed loop's (2.7, 2.8) with ``ddx_dif_ref = 0``::
+
+    ddxm_ref = -Kf (F_v - F_M_rfob) / (2 Mn)
+
+The parameters are the closed loop's packed array (``palpate.simulation.kernel_parameters``,
+slots of :mod:`palpate.core.layout`), so every scenario key of the master side means the same
+here.  The arithmetic of each section is written in the listing's order of operations.
+"""
+import math
+
+from numba import njit
+
+from . import layout as L
+from .simulator import PI, _operator_force, _quantize, _sign
+
+#: Virtual environment (``env`` array): model code (0 KV, 1 HC), K or k, D or lambda, n,
+#: contact position [m].
+(VE_MODEL, VE_STIFFNESS, VE_DAMPING, VE_EXPONENT, VE_POSITION, VE_OBSERVED) = range(6)
+N_VIRTUAL_ENV = 6
+
+#: Logged columns of a reproduction (names of ``design.md`` section 4 where they exist).
+VIRTUAL_LOG_NAMES = ("time", "x_master", "v_master", "v_master_pd", "f_operator",
+                     "f_master_dob", "f_master_rfob", "f_virtual", "penetration", "contact",
+                     "x_contact", "f_master_disturbance", "f_dither")
+(VL_TIME, VL_X_MASTER, VL_V_MASTER, VL_V_MASTER_PD, VL_F_OPERATOR, VL_F_MASTER_DOB,
+ VL_F_MASTER_RFOB, VL_F_VIRTUAL, VL_PENETRATION, VL_CONTACT, VL_X_CONTACT,
+ VL_F_MASTER_DISTURBANCE, VL_F_DITHER) = range(13)
+N_VIRTUAL_LOG = 13
+
+#: Loop-carried state (``state`` array), zeros at step 0 except ``counter`` = log_every.
+(VS_DDX_COM_RES, VS_DDXM_RES, VS_DXM_RES, VS_XM_RES, VS_XM_INT, VS_DXM_INT, VS_DDXM_PD,
+ VS_DDDXM_PD, VS_FM_INT, VS_FM_INTR, VS_EFM_DOB, VS_EFM_DIS, VS_DIS_SUM, VS_DIS_COUNT,
+ VS_FM_RES, VS_FD, VS_TRIGGER, VS_TIME_C, VS_COUNTER, VS_FV_OBS) = range(20)
+N_VIRTUAL_STATE = 20
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def virtual_force(env, delta, delta_dot):
+    """Force of the rendered model (3.5 / 3.8) at penetration ``delta`` [m], rate [m/s]; N, >= 0."""
+    if delta <= 0.0:
+        return 0.0
+    if env[VE_MODEL] == 0:
+        f = env[VE_STIFFNESS] * delta + env[VE_DAMPING] * delta_dot
+    else:
+        xn = math.pow(delta, env[VE_EXPONENT])
+        f = env[VE_STIFFNESS] * xn + env[VE_DAMPING] * xn * delta_dot
+    return f if f > 0.0 else 0.0
+
+
+@njit(cache=True, fastmath=False)
+def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
+    """Advance the master against the virtual environment by ``n`` steps from step ``i0``.
+
+    Parameters
+    ----------
+    p : float64[N_PARAMS]
+        The closed loop's packed parameters (``core.layout.PARAM_NAMES``); SI units.
+    env : float64[N_VIRTUAL_ENV]
+        The rendered model and its contact position (``VE_*`` slots).
+    s : float64[N_VIRTUAL_STATE]
+        Loop-carried state, updated in place.
+    i0, n : int
+        First global step and number of steps.
+    log : float64[rows, N_VIRTUAL_LOG]
+        Logged rows (every ``log_every`` steps from step 0, as the listing's counter).
+    row0 : int
+        Next free row of ``log``.
+    noise : float64[n, 1] or float64[0, 1]
+        Master current noise [A].
+    table_t, table_f : float64[:]
+        Operator force table of the "from-file" profile.
+
+    Returns
+    -------
+    int
+        Next free row of ``log``.
+    """
+    T = p[L.P_SAMPLE_TIME]
+    Mn = p[L.P_MASS]
+    M = p[L.P_ACTUAL_MASS]
+    kt_ratio = p[L.P_FORCE_CONSTANT_RATIO]
+    Kt = p[L.P_ACTUAL_FORCE_CONSTANT]
+    FMDIS = p[L.P_MASTER_DISTURBANCE]
+    Kf = p[L.P_FORCE_GAIN]
+    Gobs = p[L.P_DOB_CUTOFF]
+    PD = p[L.P_PSEUDO_DERIVATIVE] != 0.0
+    Gpd = p[L.P_DERIVATIVE_CUTOFF]
+    t_id = p[L.P_IDENTIFICATION_TIME]
+    id_average = p[L.P_IDENTIFICATION_MODE] != 0.0
+    t_id_from = p[L.P_IDENTIFICATION_FROM]
+    profile = int(p[L.P_OPERATOR_PROFILE])
+    F_CMD = p[L.P_OPERATOR_FORCE]
+    FSIN = p[L.P_OPERATOR_FREQUENCY]
+    t_op = p[L.P_OPERATOR_START_TIME]
+    ramp_time = p[L.P_OPERATOR_RAMP_TIME]
+    approach = p[L.P_APPROACH_FORCE_RATIO]
+    dither_amp = p[L.P_DITHER_AMPLITUDE]
+    fd = p[L.P_DITHER_FREQUENCY]
+    f_th = p[L.P_FORCE_THRESHOLD]
+    t_arm = p[L.P_ARM_TIME]
+    Fc = p[L.P_COULOMB_FRICTION]
+    Bv = p[L.P_VISCOUS_FRICTION]
+    ripple_amp = p[L.P_RIPPLE_AMPLITUDE]
+    ripple_f = p[L.P_RIPPLE_FREQUENCY]
+    q_enc = p[L.P_ENCODER_RESOLUTION]
+    nonideal = p[L.P_NONIDEAL_PLANT] != 0.0
+    hand_b = p[L.P_HAND_DAMPING]
+    COUNT = int(p[L.P_LOG_EVERY])
+    noisy = noise.shape[0] > 0
+    x_c = env[VE_POSITION]
+    observed = env[VE_OBSERVED] != 0.0
+
+    ddx_com_res = s[VS_DDX_COM_RES]
+    ddxm_res = s[VS_DDXM_RES]
+    dxm_res = s[VS_DXM_RES]
+    xm_res = s[VS_XM_RES]
+    xm_int = s[VS_XM_INT]
+    dxm_int = s[VS_DXM_INT]
+    Ddxm_res = s[VS_DDXM_PD]
+    Dddxm_res = s[VS_DDDXM_PD]
+    Fm_int = s[VS_FM_INT]
+    Fm_intr = s[VS_FM_INTR]
+    eFm_dob = s[VS_EFM_DOB]
+    eFm_dis = s[VS_EFM_DIS]
+    dis_sum = s[VS_DIS_SUM]
+    dis_count = s[VS_DIS_COUNT]
+    Fm_res = s[VS_FM_RES]
+    Fd = s[VS_FD]
+    trigger = s[VS_TRIGGER] != 0.0
+    time_c = s[VS_TIME_C]
+    counter = int(s[VS_COUNTER])
+    Fv_obs = s[VS_FV_OBS]
+    Fo = 0.0
+    Ddxm_temp = 0.0
+    Dddxm_temp = 0.0
+    Fm = 0.0
+    Fv = 0.0
+    delta = 0.0
+    row = row0
+    for k in range(n):
+        time = (i0 + k) * T
+        # --- controller (2.7, 2.8) with the virtual slave on the master: ddx_dif_ref = 0 --
+        ddx_com_ref = -1 * (Kf * ddx_com_res)
+        Fm_ref = Mn * (ddx_com_ref / 2) + eFm_dob
+        # --- operator force (profiles of the closed loop) ---------------------------------
+        if profile == 0:
+            if time > t_op:
+                if trigger:
+                    Fm = F_CMD * (0.5 * math.cos(2 * PI * FSIN * (time - time_c) - PI) + 0.6)
+                else:
+                    Fm = approach * F_CMD
+                    Fd = dither_amp * math.sin(2 * PI * fd * time)
+            else:
+                Fm = 0.0
+                Fd = 0.0
+        else:
+            Fm = _operator_force(profile, time, t_op, F_CMD, FSIN, ramp_time, table_t, table_f)
+        if hand_b != 0.0:
+            Fm -= hand_b * dxm_res
+        # --- plant: the master motor, trapezoidal integration -----------------------------
+        Fm_tot = Fm_ref * kt_ratio + (Fm + FMDIS) + Fd
+        if nonideal:
+            Fm_tot += Kt * ripple_amp * math.sin(2 * PI * ripple_f * time) \
+                - (Fc * _sign(dxm_res) + Bv * dxm_res)
+        if noisy:
+            Fm_tot += Kt * noise[k, 0]
+        ddxm_temp = Fm_tot / M
+        dxm_temp = dxm_res + (ddxm_temp + ddxm_res) * T * 0.5
+        xm_temp = xm_res + (dxm_temp + dxm_res) * T * 0.5
+        xm_meas = _quantize(xm_temp, q_enc) if q_enc > 0.0 else xm_temp
+        # --- pseudo-derivative ------------------------------------------------------------
+        if PD:
+            Ddxm_temp = Gpd * (xm_meas - xm_int)
+            xm_int += T * (Ddxm_res + Ddxm_temp) * 0.5
+            Dddxm_temp = Gpd * (Ddxm_temp - dxm_int)
+            dxm_int += T * (Dddxm_res + Dddxm_temp) * 0.5
+        # (without PD the listing's observers see Ddxm_temp = 0, as in core.simulator)
+        # --- DOB and RFOB (figure 2.6) ----------------------------------------------------
+        eFm_dob = Fm_int - Ddxm_temp * Mn * Gobs
+        Fm_int += ((Fm_ref + Ddxm_temp * Mn * Gobs) - Fm_int) * Gobs * T
+        if time < t_id:
+            eFm_dis = eFm_dob
+            if id_average and time >= t_id_from:
+                dis_sum += eFm_dob
+                dis_count += 1.0
+        elif id_average and dis_count > 0.0:
+            eFm_dis = dis_sum / dis_count
+            dis_count = -dis_count
+        eFm_ext = -(Fm_intr - Ddxm_temp * Mn * Gobs)
+        Fm_intr += ((Fm_ref + Ddxm_temp * Mn * Gobs) - Fm_intr - eFm_dis) * Gobs * T
+        # --- virtual environment at the master's penetration, threshold trigger (5.1) -----
+        delta = xm_meas - x_c
+        Fv = virtual_force(env, delta, Ddxm_temp)
+        if observed:
+            Fo = Fv_obs
+            Fv_obs += (Fv - Fv_obs) * Gobs * T
+        else:
+            Fo = Fv
+        if not trigger and time > t_arm and Fo >= f_th:
+            trigger = True
+            time_c = time
+        # --- shift registers and feedback -------------------------------------------------
+        ddxm_res = ddxm_temp
+        dxm_res = dxm_temp
+        xm_res = xm_temp
+        Fm_res = eFm_ext
+        if PD:
+            Ddxm_res = Ddxm_temp
+            Dddxm_res = Dddxm_temp
+        ddx_com_res = -Fm_res / Mn + Fo / Mn
+        # --- logging (every COUNT steps from step 0) --------------------------------------
+        if counter < COUNT:
+            counter += 1
+        else:
+            if row < log.shape[0]:
+                lg = log[row]
+                lg[VL_TIME] = time
+                lg[VL_X_MASTER] = xm_res
+                lg[VL_V_MASTER] = dxm_res
+                lg[VL_V_MASTER_PD] = Ddxm_res
+                lg[VL_F_OPERATOR] = Fm
+                lg[VL_F_MASTER_DOB] = eFm_dob
+                lg[VL_F_MASTER_RFOB] = Fm_res
+                lg[VL_F_VIRTUAL] = Fv
+                lg[VL_PENETRATION] = delta if delta > 0.0 else 0.0
+                lg[VL_CONTACT] = 1.0 if delta > 0.0 else 0.0
+                lg[VL_X_CONTACT] = x_c
+                lg[VL_F_MASTER_DISTURBANCE] = eFm_dis
+                lg[VL_F_DITHER] = Fd
+            row += 1
+            counter = 1
+
+    s[VS_DDX_COM_RES] = ddx_com_res
+    s[VS_DDXM_RES] = ddxm_res
+    s[VS_DXM_RES] = dxm_res
+    s[VS_XM_RES] = xm_res
+    s[VS_XM_INT] = xm_int
+    s[VS_DXM_INT] = dxm_int
+    s[VS_DDXM_PD] = Ddxm_res
+    s[VS_DDDXM_PD] = Dddxm_res
+    s[VS_FM_INT] = Fm_int
+    s[VS_FM_INTR] = Fm_intr
+    s[VS_EFM_DOB] = eFm_dob
+    s[VS_EFM_DIS] = eFm_dis
+    s[VS_DIS_SUM] = dis_sum
+    s[VS_DIS_COUNT] = dis_count
+    s[VS_FM_RES] = Fm_res
+    s[VS_FD] = Fd
+    s[VS_TRIGGER] = 1.0 if trigger else 0.0
+    s[VS_TIME_C] = time_c
+    s[VS_COUNTER] = counter
+    s[VS_FV_OBS] = Fv_obs
+    return row
