@@ -5,6 +5,7 @@ from pathlib import Path
 
 from ..errors import PalpateInputError
 from .common import add_set_option, parse_overrides, print_json
+from .db import add_store_options, open_store, store_result
 
 
 def register(sub) -> None:
@@ -16,6 +17,7 @@ def register(sub) -> None:
     sim.add_argument("--figures", metavar="DIR", help="write figures (PNG) into DIR")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     sim.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    add_store_options(sim)
     sim.set_defaults(func=run)
 
 
@@ -30,7 +32,11 @@ def run(args) -> int:
         _format_of(out)
         if not out.parent.exists():
             raise PalpateInputError(f"{out}: directory {out.parent} does not exist")
+    db = open_store(args)
     result = simulate(scenario, progress=False if args.no_progress else None)
+    stored = store_result(db, args, result)
+    if stored is not None:
+        result.summary["stored"] = stored
     if out is not None:
         from ..io import write_signals
         write_signals(out, result.signals,

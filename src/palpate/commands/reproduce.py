@@ -1,0 +1,72 @@
+"""``palpate reproduce DB ENTRY``: render a stored environment to the master alone.
+
+The master (same plant, DOB, RFOB and acceleration-based control as the closed loop, same
+scenario keys) pushes against the stored model, rendered at its penetration past the stored
+contact position.  With a simulated source run, ``--json`` reports the fidelity.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..errors import PalpateInputError
+from .common import add_set_option, parse_overrides, print_json
+
+
+def register(sub) -> None:
+    rp = sub.add_parser("reproduce", help="reproduce a stored environment to the operator "
+                        "(master alone against the stored model)")
+    rp.add_argument("db", metavar="DB", help="a SQLite file or postgresql://...")
+    rp.add_argument("entry", metavar="ENTRY", help="entry id or name")
+    rp.add_argument("--operator", metavar="PROFILE", help="operator profile: appendix-a, "
+                    "constant, sine, ramp, from-file (default: the source run's)")
+    add_set_option(rp)
+    rp.add_argument("-o", "--output", metavar="RUN", help="write the signals to RUN.parquet, "
+                    "RUN.csv or RUN.tsv")
+    rp.add_argument("--figures", metavar="DIR", help="write reproduction.png into DIR")
+    rp.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    rp.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..database import open_database
+    from ..reproduction import reproduce
+    out = Path(args.output) if args.output else None
+    if out is not None:
+        from ..io import _format_of
+        _format_of(out)
+        if not out.parent.exists():
+            raise PalpateInputError(f"{out}: directory {out.parent} does not exist")
+    if args.figures and not Path(args.figures).parent.exists():
+        raise PalpateInputError(f"{args.figures}: directory {Path(args.figures).parent} does "
+                                "not exist")
+    with open_database(args.db, create=False) as db:
+        entry = db.get(args.entry)
+        source = db.source_signals(entry)
+    rep = reproduce(entry, source, operator=args.operator,
+                    overrides=parse_overrides(args.overrides))
+    if out is not None:
+        from ..io import write_signals
+        write_signals(out, rep.signals, metadata={"scenario": rep.scenario.to_dict(),
+                                                  "summary": rep.summary})
+    if args.figures:
+        fig_dir = Path(args.figures)
+        fig_dir.mkdir(exist_ok=True)
+        from ..io import atomic_path
+        fig = rep.plot()
+        with atomic_path(fig_dir / "reproduction.png") as tmp:
+            fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight")
+        rep.summary["figures"] = [str(fig_dir / "reproduction.png")]
+    if args.json:
+        print_json(rep.summary)
+    else:
+        s = rep.summary
+        fid = s["fidelity"]
+        line = (f"entry {entry.id} ({entry.name}) reproduced: max penetration "
+                f"{s['max_penetration']:.6g} m, max force {s['max_force']:.6g} N")
+        if fid:
+            line += (f"; fidelity: force nrmse {fid['force_nrmse']:.3%}, penetration error "
+                     f"{fid['penetration_error']:.3%}")
+        print(line)
+        for w in s["warnings"]:
+            print(f"warning: {w}")
+    return 0

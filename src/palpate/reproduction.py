@@ -1,0 +1,225 @@
+"""Virtual reproduction of a stored environment to an operator (thesis figures 1.2c and 1.4).
+
+``reproduce(entry)`` simulates the master alone: the same plant, DOB, RFOB and
+acceleration-based bilateral control as the closed loop (same scenario keys), with the slave
+replaced by the stored model rendered at the master's penetration past the stored contact
+position (:mod:`palpate.core.virtual`).  When the entry's source is a simulated run, the
+reproduction is compared with it (:attr:`Reproduction.fidelity`).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+
+import numpy as np
+
+from .errors import PalpateInputError
+
+__all__ = ["reproduce", "Reproduction", "fidelity"]
+
+_PROFILES = ("appendix-a", "constant", "sine", "ramp", "from-file")
+
+
+@dataclasses.dataclass
+class Reproduction:
+    """Result of :func:`reproduce`.
+
+    Attributes
+    ----------
+    entry : Entry
+    scenario : Scenario
+        The master-side scenario that was run.
+    signals : dict of str to ndarray
+        ``core.virtual.VIRTUAL_LOG_NAMES``: time [s], x_master [m], v_master, v_master_pd
+        [m/s], f_operator, f_master_dob, f_master_rfob (the force the operator feels),
+        f_virtual (rendered model force) [N], penetration [m], contact, x_contact [m], ...
+    summary : dict
+        JSON-ready: entry, rendered model, scenario, steps, contact, fidelity, warnings.
+    source_signals : dict or None
+        The source run's signals (simulated sources).
+    """
+
+    entry: object
+    scenario: object
+    signals: dict
+    summary: dict
+    source_signals: dict | None = None
+    elapsed: float = 0.0
+
+    def plot(self, ax=None):
+        """The force the operator feels, reproduction and source run, in one figure."""
+        return plot_reproduction(self, ax=ax)
+
+
+def _source_scenario(entry, overrides: dict):
+    from .scenario import _build, load_scenario
+    sc = entry.source.get("scenario") if entry.source.get("kind") == "simulation" else None
+    if sc:
+        base = _build(entry.source.get("path") or entry.name, sc, "", None)
+        return base.with_overrides(**overrides) if overrides else base
+    return load_scenario("appendix-a", overrides)
+
+
+def _rendered(entry, warnings: list) -> tuple[np.ndarray, dict]:
+    from .core import virtual as V
+    p = dict(entry.parameters)
+    ident = entry.identifiable or {}
+    for key in ("stiffness", "damping", "exponent"):
+        if key == "exponent" and entry.model == "kelvin-voigt":
+            continue
+        if not ident.get(key, True):
+            warnings.append(f"{key} was not identifiable (std {entry.std.get(key)!r}): "
+                            f"reproduced with the identified value {p[key]:.6g}")
+    if not (math.isfinite(p["damping"]) and p["damping"] >= 0.0):
+        warnings.append(f"damping {p['damping']:.6g} is not physical (negative or not "
+                        "finite): reproduced with damping 0")
+        p["damping"] = 0.0
+    pos = entry.contact.get("position")
+    if pos is None or not math.isfinite(pos):
+        raise PalpateInputError(f"entry {entry.id} ({entry.name}): no contact position "
+                                "stored; cannot render it")
+    env = np.zeros(V.N_VIRTUAL_ENV)
+    env[V.VE_MODEL] = 0 if entry.model == "kelvin-voigt" else 1
+    env[V.VE_STIFFNESS] = p["stiffness"]
+    env[V.VE_DAMPING] = p["damping"]
+    env[V.VE_EXPONENT] = 1.0 if entry.model == "kelvin-voigt" else p["exponent"]
+    env[V.VE_POSITION] = pos
+    return env, {"model": entry.model, "parameters": p, "contact_position": pos}
+
+
+def reproduce(entry, source_signals: dict | None = None, *, operator: str | None = None,
+              overrides: dict | None = None) -> Reproduction:
+    """Reproduce a stored environment to the master.
+
+    Parameters
+    ----------
+    entry : palpate.database.Entry
+    source_signals : dict, optional
+        The source run's signals, for the fidelity (``Database.source_signals(entry)``).
+    operator : str, optional
+        Operator profile ("appendix-a", "constant", "sine", "ramp", "from-file"); default:
+        the source run's (appendix-a when the source is a recording).
+    overrides : dict, optional
+        ``{"section.key": value}`` scenario overrides of the master side (e.g.
+        ``operator.force``, ``simulation.steps``).
+
+    Returns
+    -------
+    Reproduction
+    """
+    from .core import virtual as V
+    from .simulation import _operator_table, kernel_parameters
+    ov = dict(overrides or {})
+    if operator is not None:
+        if operator not in _PROFILES:
+            raise PalpateInputError(f"--operator {operator!r}: unknown profile; allowed: "
+                                    + ", ".join(_PROFILES))
+        ov["operator.profile"] = operator
+    sc = _source_scenario(entry, ov)
+    warnings: list[str] = []
+    env, rendered = _rendered(entry, warnings)
+    p = kernel_parameters(sc)
+    s = np.zeros(V.N_VIRTUAL_STATE)
+    s[V.VS_COUNTER] = sc.simulation.log_every
+    steps, count = sc.simulation.steps, sc.simulation.log_every
+    log = np.empty(((steps - 1) // count + 1, V.N_VIRTUAL_LOG))
+    table_t, table_f = _operator_table(sc)
+    if sc.plant.current_noise > 0:
+        noise = np.random.default_rng(sc.simulation.seed).standard_normal((steps, 1))
+        noise *= sc.plant.current_noise
+    else:
+        noise = np.empty((0, 1))
+    t0 = _time.perf_counter()
+    rows = V.run_virtual_block(p, env, s, 0, steps, log, 0, noise, table_t, table_f)
+    elapsed = _time.perf_counter() - t0
+    sig = {n: log[:rows, j] for j, n in enumerate(V.VIRTUAL_LOG_NAMES)}
+    if not all(np.isfinite(v).all() for v in sig.values()):
+        warnings.append("the reproduction diverged (non-finite master state)")
+    triggered = s[V.VS_TRIGGER] != 0.0
+    summary = {
+        "entry": {"id": entry.id, "name": entry.name, "model": entry.model,
+                  "parameters": dict(entry.parameters)},
+        "rendered": rendered,
+        "scenario": sc.name, "operator": sc.operator.profile, "steps": steps,
+        "sample_time": sc.simulation.sample_time,
+        "contact": {"time": float(s[V.VS_TIME_C]) if triggered else None,
+                    "position": rendered["contact_position"]},
+        "max_penetration": _clean(np.max(sig["penetration"])) if rows else None,
+        "max_force": _clean(np.max(sig["f_master_rfob"])) if rows else None,
+        "fidelity": None,
+        "warnings": warnings,
+    }
+    rep = Reproduction(entry=entry, scenario=sc, signals=sig, summary=summary,
+                       source_signals=source_signals, elapsed=elapsed)
+    if source_signals is not None:
+        summary["fidelity"] = fidelity(rep, source_signals)
+    return rep
+
+
+def fidelity(rep: Reproduction, source: dict) -> dict | None:
+    """Compare a reproduction with its source run, over the source's contact.
+
+    ``force_nrmse``: RMS difference of the master's RFOB force (the force the operator feels)
+    over the logged rows where the source run's slave penetrates, divided by the range of the
+    source's force there.  ``penetration_error``: relative difference of the master's largest
+    penetration past the contact position, ``|max δ_rep - max δ_src| / max δ_src``.
+    ``penetration_nrmse``: RMS difference of the master's penetration over the same rows,
+    divided by the source's largest penetration.
+    """
+    need = ("time", "x_master", "f_master_rfob", "penetration")
+    if any(k not in source for k in need):
+        return None
+    n = min(len(source["time"]), len(rep.signals["time"]))
+    if n == 0 or not np.allclose(source["time"][:n], rep.signals["time"][:n], rtol=0,
+                                 atol=1e-9):
+        return None
+    xc = rep.summary["rendered"]["contact_position"]
+    contact = np.asarray(source["penetration"][:n]) > 0
+    if contact.sum() < 2:
+        return None
+    f_src = np.asarray(source["f_master_rfob"][:n])[contact]
+    f_rep = rep.signals["f_master_rfob"][:n][contact]
+    d_src = np.maximum(np.asarray(source["x_master"][:n]) - xc, 0.0)
+    d_rep = np.maximum(rep.signals["x_master"][:n] - xc, 0.0)
+    peak = float(d_src[contact].max())
+    rng = float(np.ptp(f_src))
+    return {
+        "force_nrmse": _clean(np.sqrt(np.mean((f_rep - f_src) ** 2)) / rng) if rng > 0 else None,
+        "penetration_error": _clean(abs(d_rep[contact].max() - peak) / peak) if peak > 0
+        else None,
+        "penetration_nrmse": _clean(np.sqrt(np.mean((d_rep[contact] - d_src[contact]) ** 2))
+                                    / peak) if peak > 0 else None,
+        "samples": int(contact.sum()),
+        "max_penetration": {"source": peak, "reproduction": float(d_rep[contact].max())},
+    }
+
+
+def _clean(x):
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def plot_reproduction(rep: Reproduction, ax=None):
+    """The master's force in the reproduction and in the source run (when known), one axis.
+
+    Returns the Figure; time in s, force in N.
+    """
+    import matplotlib
+    if ax is None:
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(8, 3.2))
+    else:
+        fig = ax.figure
+    s = rep.signals
+    if rep.source_signals is not None and "f_master_rfob" in rep.source_signals:
+        src = rep.source_signals
+        ax.plot(src["time"], src["f_master_rfob"], label="source run: master force")
+    ax.plot(s["time"], s["f_master_rfob"], "--", label="reproduction: master force")
+    ax.plot(s["time"], s["f_virtual"], color="0.5", lw=0.8, label="rendered model force")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("force [N]")
+    ax.set_title(f"reproduction of entry {rep.entry.id} ({rep.entry.name})")
+    ax.legend(loc="best", fontsize=8)
+    return fig
