@@ -1,0 +1,153 @@
+"""Crash safety and concurrent writers of the SQLite store (real processes, SIGKILL)."""
+import hashlib
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from palpate import simulate
+from palpate.database import open_database
+
+TAGS = ("one", "two", "three")
+
+# A child that stores one entry and SIGKILLs itself at a chosen point of the store.
+_CHILD = textwrap.dedent("""
+    import os, signal, sys
+    from palpate import simulate
+    from palpate.database import store as S, open_database
+
+    db_path, point = sys.argv[1], sys.argv[2]
+    run = simulate("kv-7.4.1", simulation__steps=20000)
+
+    def die():
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    def after(cls, name, when):
+        orig = getattr(cls, name)
+        def wrapper(self, *a, **k):
+            out = orig(self, *a, **k)
+            if when(a):
+                die()
+            return out
+        setattr(cls, name, wrapper)
+
+    def before(cls, name):
+        orig = getattr(cls, name)
+        def wrapper(self, *a, **k):
+            die()
+        setattr(cls, name, wrapper)
+
+    db = open_database(db_path)  # patched only once open: the store alone is interrupted
+    if point == "staged":
+        after(S.SignalStore, "stage", lambda a: True)
+    elif point == "renamed":
+        after(S.SignalStore, "commit", lambda a: True)
+    elif point == "source-row":
+        after(S._Cursor, "one", lambda a: a[0].startswith("INSERT INTO sources"))
+    elif point == "entry-row":
+        after(S._Cursor, "one", lambda a: a[0].startswith("INSERT INTO entries"))
+    elif point == "tag-row":
+        after(S._Cursor, "execute", lambda a: a[0].startswith("INSERT INTO tags"))
+    elif point == "before-commit":
+        before(S._SQLite, "commit")
+    elif point == "after-commit":
+        after(S._SQLite, "commit", lambda a: True)
+    db.store(run, name="victim", tags=%r)
+    sys.exit(0)
+""" % (TAGS,))
+
+# A child that stores entries in a loop until it is killed (or has stored `count`).
+_LOOP = textwrap.dedent("""
+    import os, sys, time
+    from palpate import simulate
+    from palpate.database import open_database
+    db_path, count, name = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+    run = simulate("kv-7.4.1", simulation__steps=20000)
+    print("ready", flush=True)
+    if len(sys.argv) > 4:  # start together
+        while not os.path.exists(sys.argv[4]):
+            time.sleep(0.005)
+    with open_database(db_path) as db:
+        for i in range(count):
+            db.store(run, name=f"{name}-{i}", tags=%r)
+""" % (TAGS,))
+
+
+def _check_whole(path, expect_names=None):
+    """integrity_check ok; every entry whole (source, all tags, signal file with its hash)."""
+    con = sqlite3.connect(path)
+    assert con.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+    assert con.execute("PRAGMA foreign_key_check").fetchall() == []
+    con.close()
+    with open_database(path) as db:
+        entries = db.entries()
+        for e in entries:
+            assert e.source["id"] is not None
+            assert set(e.tags) == set(TAGS)
+            for sha in (e.signals_sha256, e.source["signals_sha256"]):
+                p = db.signals_store.path(sha)
+                assert p.is_file(), f"entry {e.id} references a missing file {p}"
+                assert hashlib.sha256(p.read_bytes()).hexdigest() == sha
+        if expect_names is not None:
+            assert [e.name for e in entries] == expect_names
+        return entries
+
+
+@pytest.fixture()
+def base_db(tmp_path):
+    path = tmp_path / "crash.db"
+    with open_database(path) as db:
+        db.store(simulate("kv-7.4.1", simulation__steps=20000), name="first", tags=TAGS)
+    return path
+
+
+@pytest.mark.parametrize("point,survives", [
+    ("staged", False), ("renamed", False), ("source-row", False), ("entry-row", False),
+    ("tag-row", False), ("before-commit", False), ("after-commit", True)])
+def test_sigkill_at_each_point_of_a_store(base_db, point, survives):
+    r = subprocess.run([sys.executable, "-c", _CHILD, str(base_db), point],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == -signal.SIGKILL, r.stderr
+    names = ["first", "victim"] if survives else ["first"]
+    _check_whole(base_db, names)
+    with open_database(base_db) as db:
+        db.collect_garbage()  # what a kill between rename and commit leaves, goes
+        used = {e.signals_sha256 for e in db.entries()}
+        assert {p.stem for p in db.signals_store.files()} == used
+        db.store(simulate("kv-7.4.1", simulation__steps=20000), name="after", tags=TAGS)
+    _check_whole(base_db, names + ["after"])
+
+
+def test_sigkill_at_random_moments_of_a_storing_loop(base_db):
+    delays = (0.05, 0.2, 0.45)
+    for i, delay in enumerate(delays):
+        p = subprocess.Popen([sys.executable, "-c", _LOOP, str(base_db), "1000", f"loop{i}"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        assert p.stdout.readline().strip() == "ready"
+        time.sleep(delay)
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=60)
+        p.stdout.close()
+        p.stderr.close()
+        entries = _check_whole(base_db)
+        assert entries[0].name == "first"
+
+
+def test_two_concurrent_writers_both_succeed(tmp_path):
+    path = tmp_path / "shared.db"
+    go = tmp_path / "go"
+    procs = [subprocess.Popen([sys.executable, "-c", _LOOP, str(path), "10", name, str(go)],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for name in ("a", "b")]
+    for p in procs:
+        assert p.stdout.readline().strip() == "ready"
+    go.touch()
+    outs = [p.communicate(timeout=300) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [o[1] for o in outs]
+    entries = _check_whole(path)
+    assert sorted(e.name for e in entries) == sorted(f"{n}-{i}" for n in "ab" for i in range(10))
