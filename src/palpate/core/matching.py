@@ -1,21 +1,31 @@
-"""Force-space distance between one identified environment and many stored ones (numba).
+r"""Force-space distance between one identified environment and many stored ones (numba).
 
 For a query model q and a stored model e (KV 3.5 or HC 3.8, parameters θ = (k, λ, n) with
-covariances Σ), on the query's penetration range [δ0, δ1] and velocity range [v0, v1]::
+covariances Σ), on the query's penetration range [δ0, δ1] cut into G cells of width h::
 
-    δ_j   = δ0 + (j + 1/2) (δ1 - δ0) / G,  j = 0..G-1   (midpoints), kept where e has data
-    v     ∈ {a, (a+b)/2, b}, Simpson weights 1/6, 4/6, 1/6, [a, b] = shared velocity range
-    ΔF    = F_q(δ_j, v) - F_e(δ_j, v)
-    σ²    = J_q Σ_q J_qᵀ + J_e Σ_e J_eᵀ + (ε S)²       (J = ∂F/∂θ: predicted-force variance)
-    d     = sqrt(Σ w ΔF² / Σ w) / S,   w = 1/σ²
-    z     = sqrt(Σ ω ΔF²/σ² / Σ ω)                       (ω: the quadrature weights)
+    δ_j  = δ0 + (j + 1/2) h                 cell midpoints; φ_j = the fraction of cell j that
+                                             lies in e's penetration range (0..1)
+    <.>  = mean over v uniform on [a, b]     the velocity range the two share (the query's
+                                             when they share none)
+    ΔF   = F_q(δ_j, v) - F_e(δ_j, v)         linear in v, so <ΔF²> is exact in closed form
+    σ²_j = <J_q Σ_q J_qᵀ> + <J_e Σ_e J_eᵀ>   mean predicted-force variance (J = ∂F/∂θ), exact
+    w_j  = φ_j / (σ²_j + (ε S)²)
+    d    = sqrt(Σ w_j <ΔF²>_j / Σ w_j) / S
+    z    = sqrt(Σ φ_j <ΔF²>_j / (σ²_j + (ε S)²) / Σ φ_j)
 
-S is the RMS of F_q over the query's whole grid.  F is linear in v and σ² quadratic, so
-Simpson's rule is exact in v.  When the two ranges share no penetration, the whole query grid
-is used and the overlap is reported as 0.
+S is the RMS of F_q over the query's own range.  ``d`` is the weighted RMS force difference
+relative to the query's force scale; ``z`` is the same difference in units of the predicted
+force's standard deviation.  When the penetration ranges do not overlap, every cell counts
+(φ = 1) and the overlap is reported as 0.
+
+Both models are linear in v at fixed δ: F = A + B v with (A, B) = (K δ, D) for KV and
+(k δⁿ, λ δⁿ) for HC, and J = u + v w.  With m1 = <v> and m2 = <v²>::
+
+    <(A + B v)²> = A² + 2 A B m1 + B² m2,   <J Σ Jᵀ> = uΣuᵀ + 2 m1 uΣwᵀ + m2 wΣwᵀ
 """
 import math
 
+import numpy as np
 from numba import njit
 
 #: Query/entry layout: model code (0 KV, 1 HC), k, λ, n, δ0, δ1, v0, v1.
@@ -25,23 +35,16 @@ N_MATCH = 8
 (OUT_DISTANCE, OUT_SIGMA, OUT_OVERLAP) = range(3)
 
 
-@njit(cache=True, fastmath=False, inline="always")
-def _force_and_jacobian(model, k, lam, n, d, lnd, xn, v):
-    """F (N) and ∂F/∂(k, λ, n) of KV (xn = δ) or HC (xn = δⁿ) at (δ, v)."""
-    if model == 0:
-        return k * d + lam * v, d, v, 0.0
-    f = xn * (k + lam * v)
-    return f, xn, xn * v, f * lnd
+@njit(cache=True, fastmath=True, inline="always")
+def _mean_variance(c, u0, u2, w1, w2, m1, m2):
+    """<J Σ Jᵀ> over v for J = (u0, 0, u2) + v (0, w1, w2); Σ packed (s00 s01 s02 s11 s12 s22)."""
+    uu = c[0] * u0 * u0 + 2.0 * c[2] * u0 * u2 + c[5] * u2 * u2
+    uw = c[1] * u0 * w1 + c[2] * u0 * w2 + c[4] * u2 * w1 + c[5] * u2 * w2
+    ww = c[3] * w1 * w1 + 2.0 * c[4] * w1 * w2 + c[5] * w2 * w2
+    return uu + 2.0 * m1 * uw + m2 * ww
 
 
-@njit(cache=True, fastmath=False, inline="always")
-def _variance(c, j0, j1, j2):
-    """J Σ Jᵀ with Σ packed as (s00, s01, s02, s11, s12, s22)."""
-    return (c[0] * j0 * j0 + c[3] * j1 * j1 + c[5] * j2 * j2
-            + 2.0 * (c[1] * j0 * j1 + c[2] * j0 * j2 + c[4] * j1 * j2))
-
-
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=True)
 def match_distances(q, qcov, models, cov, grid, eps, out):
     """Distances of the query ``q`` to every row of ``models``.
 
@@ -54,27 +57,43 @@ def match_distances(q, qcov, models, cov, grid, eps, out):
     models : float64[E, N_MATCH]
     cov : float64[E, 6]
     grid : int
-        Penetration midpoints G.
+        Penetration cells G.
     eps : float
         Relative force floor ε of the weights.
     out : float64[E, 3]
-        Distance d (-), separation z (predicted-force standard deviations), overlap (0..1).
+        Distance d (-), separation z (standard deviations of the predicted force), overlap
+        (the fraction of the query's penetration range that e covers).
     """
     E = models.shape[0]
     mq, kq, lq, nq = int(q[M_MODEL]), q[M_K], q[M_L], q[M_N]
     d0, d1, qv0, qv1 = q[M_D0], q[M_D1], q[M_V0], q[M_V1]
     h = (d1 - d0) / grid
-    sw = (1.0 / 6.0, 4.0 / 6.0, 1.0 / 6.0)
-    # query force scale S (RMS over its own grid)
+    # per cell: the query's terms (independent of the entry)
+    dj = np.empty(grid)
+    lj = np.empty(grid)
+    qa = np.empty(grid)
+    qb = np.empty(grid)
+    qvu = np.empty(grid)
+    qvw = np.empty(grid)
+    qvv = np.empty(grid)
+    phi_j = np.empty(grid)
+    m1 = 0.5 * (qv0 + qv1)
+    m2 = (qv0 * qv0 + qv0 * qv1 + qv1 * qv1) / 3.0
     acc = 0.0
     for j in range(grid):
         d = d0 + (j + 0.5) * h
         lnd = math.log(d) if d > 0.0 else -745.0
-        xq = math.exp(nq * lnd) if mq == 1 else d
-        for m in range(3):
-            v = qv0 + 0.5 * m * (qv1 - qv0)
-            f = _force_and_jacobian(mq, kq, lq, nq, d, lnd, xq, v)[0]
-            acc += sw[m] * f * f
+        if mq == 1:  # HC: u = (δⁿ, 0, k δⁿ ln δ), w = (0, δⁿ, λ δⁿ ln δ)
+            xq = math.exp(nq * lnd)
+            A, B, u0, u2, w1, w2 = kq * xq, lq * xq, xq, kq * xq * lnd, xq, lq * xq * lnd
+        else:  # KV: u = (δ, 0, 0), w = (0, 1, 0)
+            A, B, u0, u2, w1, w2 = kq * d, lq, d, 0.0, 1.0, 0.0
+        dj[j], lj[j], qa[j], qb[j] = d, lnd, A, B
+        # the three quadratic forms of the query's variance, combined per entry's (m1, m2)
+        qvu[j] = _mean_variance(qcov, u0, u2, w1, w2, 0.0, 0.0)
+        qvw[j] = 0.5 * (_mean_variance(qcov, u0, u2, w1, w2, 1.0, 0.0) - qvu[j])
+        qvv[j] = _mean_variance(qcov, u0, u2, w1, w2, 0.0, 1.0) - qvu[j]
+        acc += A * A + 2.0 * A * B * m1 + B * B * m2
     S = math.sqrt(acc / grid)
     if not S > 0.0:
         S = 1.0
@@ -83,38 +102,53 @@ def match_distances(q, qcov, models, cov, grid, eps, out):
         me = int(models[e, M_MODEL])
         ke, le, ne = models[e, M_K], models[e, M_L], models[e, M_N]
         ed0, ed1 = models[e, M_D0], models[e, M_D1]
+        c = cov[e]
         a = max(qv0, models[e, M_V0])
         b = min(qv1, models[e, M_V1])
         if a > b:
             a, b = qv0, qv1
-        kept = 0
+        e1 = 0.5 * (a + b)
+        e2 = (a * a + a * b + b * b) / 3.0
+        # overlap φ of each cell [d - h/2, d + h/2] with [ed0, ed1]
+        covered = 0.0
         for j in range(grid):
-            d = d0 + (j + 0.5) * h
-            if ed0 <= d <= ed1:
-                kept += 1
-        use_all = kept == 0
-        sw_num = 0.0
-        sw_den = 0.0
-        z_num = 0.0
-        z_den = 0.0
-        for j in range(grid):
-            d = d0 + (j + 0.5) * h
-            if not use_all and not (ed0 <= d <= ed1):
-                continue
-            lnd = math.log(d) if d > 0.0 else -745.0
-            xq = math.exp(nq * lnd) if mq == 1 else d
-            xe = math.exp(ne * lnd) if me == 1 else d
-            for m in range(3):
-                v = a + 0.5 * m * (b - a)
-                fq, q0, q1, q2 = _force_and_jacobian(mq, kq, lq, nq, d, lnd, xq, v)
-                fe, e0, e1, e2 = _force_and_jacobian(me, ke, le, ne, d, lnd, xe, v)
-                var = _variance(qcov, q0, q1, q2) + _variance(cov[e], e0, e1, e2) + floor
-                df2 = (fq - fe) * (fq - fe)
-                w = sw[m] / var
-                sw_num += w * df2
-                sw_den += w
-                z_num += sw[m] * df2 / var
-                z_den += sw[m]
-        out[e, OUT_DISTANCE] = math.sqrt(sw_num / sw_den) / S
-        out[e, OUT_SIGMA] = math.sqrt(z_num / z_den)
-        out[e, OUT_OVERLAP] = kept / grid
+            phi_j[j] = max(min(dj[j] + 0.5 * h, ed1) - max(dj[j] - 0.5 * h, ed0), 0.0) / h
+            covered += phi_j[j]
+        if covered <= 0.0:
+            for j in range(grid):
+                phi_j[j] = 1.0
+        num = 0.0
+        den = 0.0
+        znum = 0.0
+        zden = 0.0
+        vq = e1 * 2.0
+        if me == 1:  # Hunt-Crossley: one exp per cell
+            for j in range(grid):
+                xe = math.exp(ne * lj[j])
+                u2 = ke * xe * lj[j]
+                w2 = le * xe * lj[j]
+                dA = qa[j] - ke * xe
+                dB = qb[j] - le * xe
+                var = (qvu[j] + vq * qvw[j] + e2 * qvv[j] + floor
+                       + _mean_variance(c, xe, u2, xe, w2, e1, e2))
+                df2 = dA * dA + vq * dA * dB + dB * dB * e2
+                w = phi_j[j] / var
+                num += w * df2
+                den += w
+                znum += phi_j[j] * df2 / var
+                zden += phi_j[j]
+        else:  # Kelvin-Voigt
+            for j in range(grid):
+                dA = qa[j] - ke * dj[j]
+                dB = qb[j] - le
+                var = (qvu[j] + vq * qvw[j] + e2 * qvv[j] + floor
+                       + _mean_variance(c, dj[j], 0.0, 1.0, 0.0, e1, e2))
+                df2 = dA * dA + vq * dA * dB + dB * dB * e2
+                w = phi_j[j] / var
+                num += w * df2
+                den += w
+                znum += phi_j[j] * df2 / var
+                zden += phi_j[j]
+        out[e, OUT_DISTANCE] = math.sqrt(num / den) / S
+        out[e, OUT_SIGMA] = math.sqrt(znum / zden)
+        out[e, OUT_OVERLAP] = covered / grid

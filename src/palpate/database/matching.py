@@ -19,10 +19,11 @@ from .entries import PARAMETERS, Entry
 
 __all__ = ["Matcher", "distance", "query_of"]
 
-#: Penetration midpoints of the quadrature.
+#: Penetration cells of the quadrature.
 GRID = 12
-#: Relative force floor ε of the weights (1 % of the query's force scale).
-EPS = 0.01
+#: Relative force floor ε of the weights: below 5 % of the query's force scale, a predicted
+#: force's uncertainty does not change a point's weight.
+EPS = 0.05
 _CODES = {"kelvin-voigt": 0, "hunt-crossley": 1}
 
 
@@ -67,7 +68,7 @@ class Matcher:
     ----------
     entries : list of Entry
     grid : int
-        Penetration points of the quadrature.
+        Penetration cells of the quadrature.
     eps : float
         Relative force floor of the weights.
     """
