@@ -61,7 +61,7 @@ def _source_scenario(entry, overrides: dict):
     return load_scenario("appendix-a", overrides)
 
 
-def _rendered(entry, warnings: list) -> tuple[np.ndarray, dict]:
+def _rendered(entry, warnings: list, surface: float) -> tuple[np.ndarray, dict]:
     from .core import virtual as V
     p = dict(entry.parameters)
     ident = entry.identifiable or {}
@@ -75,10 +75,17 @@ def _rendered(entry, warnings: list) -> tuple[np.ndarray, dict]:
         warnings.append(f"damping {p['damping']:.6g} is not physical (negative or not "
                         "finite): reproduced with damping 0")
         p["damping"] = 0.0
-    pos = entry.contact.get("position")
-    if pos is None or not math.isfinite(pos):
-        raise PalpateInputError(f"entry {entry.id} ({entry.name}): no contact position "
-                                "stored; cannot render it")
+    if entry.source.get("kind") == "simulation":
+        pos = entry.contact.get("position")
+        if pos is None or not math.isfinite(pos):
+            raise PalpateInputError(f"entry {entry.id} ({entry.name}): no contact position "
+                                    "stored; cannot render it")
+    else:
+        # a recording's positions are in its own frame (a lever, a test machine): the surface
+        # is placed where the scenario puts the environment, ahead of the master
+        pos = float(surface)
+        warnings.append(f"the source is a recording: its surface is rendered at the "
+                        f"scenario's environment.position = {pos:g} m")
     env = np.zeros(V.N_VIRTUAL_ENV)
     env[V.VE_MODEL] = 0 if entry.model == "kelvin-voigt" else 1
     env[V.VE_STIFFNESS] = p["stiffness"]
@@ -118,7 +125,7 @@ def reproduce(entry, source_signals: dict | None = None, *, operator: str | None
         ov["operator.profile"] = operator
     sc = _source_scenario(entry, ov)
     warnings: list[str] = []
-    env, rendered = _rendered(entry, warnings)
+    env, rendered = _rendered(entry, warnings, sc.environment.position)
     p = kernel_parameters(sc)
     s = np.zeros(V.N_VIRTUAL_STATE)
     s[V.VS_COUNTER] = sc.simulation.log_every

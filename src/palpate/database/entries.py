@@ -167,7 +167,7 @@ def _covariance(model, std, cov=None) -> np.ndarray:
         cov = np.asarray(cov, dtype=float)
         k = cov.shape[0]
         if cov.ndim == 2 and cov.shape == (k, k) and k in (2, 3):
-            c[:k, :k] = cov
+            c[:k, :k] = cov  # (stiffness, damping[, exponent]) as the fits order them
     if not np.isfinite(c).all() or not c.any():
         c = np.diag([_num(std.get(p), 0.0) ** 2 for p in PARAMETERS])
     c = np.where(np.isfinite(c), c, 0.0)
@@ -230,25 +230,39 @@ def _finalise(entry: Entry, signals: dict) -> Entry:
         raise PalpateInputError("--name: a name must not be empty")
     if not entry.identifiable.get("damping", True):
         entry.warnings = list(entry.warnings) + [
-            "damping not identifiable: stored as identified "
-            f"({p['damping']:.6g} ± {_num(entry.std.get('damping')):.3g})"]
+            f"damping not identifiable: stored as {p['damping']:.6g} (the elastic part is what "
+            "was identified)"]
     return entry
 
 
 def entry_from_identification(ident, name: str | None = None, tags=()) -> tuple[Entry, dict]:
-    """An entry from a :class:`palpate.identify.Identification` (``.summary``, ``.signals``,
-    ``.source``, ``.options``); returns ``(entry, signals)``."""
+    """An entry from a :class:`palpate.identification.Identification` (``.summary``,
+    ``.signals``, ``.source``, ``.options``, ``.offline``); returns ``(entry, signals)``.
+
+    The parameters are the identification's; a damping that was not identifiable (``None``:
+    the elastic part was fitted alone) is stored as 0 and flagged.  The covariance is the
+    offline least-squares covariance σ² (JᵀJ)⁻¹ on the same samples when there is one (it
+    keeps the strong k-n correlation of a power law), else the diagonal of the std.
+    """
     s = dict(ident.summary)
     model = _model_name(s.get("model"))
-    par = {k: _num((s.get("parameters") or {}).get(k)) for k in PARAMETERS}
+    raw = s.get("parameters") or {}
+    par = {k: _num(raw.get(k)) for k in PARAMETERS}
+    warnings = list(s.get("warnings") or [])
+    flags = dict(s.get("identifiable") or {})
     if model == "kelvin-voigt":
         par["exponent"] = 1.0
+    if raw.get("damping") is None and math.isfinite(par["stiffness"]):
+        par["damping"] = 0.0
+        flags["damping"] = False
     std = {k: _num((s.get("std") or {}).get(k)) for k in PARAMETERS}
     if model == "kelvin-voigt":
         std["exponent"] = 0.0
-    cov = getattr(ident, "covariance", None)
-    if cov is None:
-        cov = s.get("covariance")
+    cov = _fit_covariance(getattr(ident, "offline", None))
+    if cov is not None:
+        for i, k in enumerate(PARAMETERS):
+            if not math.isfinite(std[k]) and cov[i, i] > 0:
+                std[k] = math.sqrt(cov[i, i])
     signals = {k: np.asarray(v) for k, v in dict(ident.signals).items()}
     src = dict(getattr(ident, "source", None) or {})
     source = {"kind": "recording", "sha256": src.get("sha256"), "path": _str(src.get("path")),
@@ -265,38 +279,47 @@ def entry_from_identification(ident, name: str | None = None, tags=()) -> tuple[
     delta = _pick(signals, ("penetration", "delta"))
     vel = _pick(signals, ("velocity", "penetration_rate", "delta_dot", "v"))
     force = _pick(signals, ("force", "f", "f_contact"))
-    used = None
-    if delta is not None:
-        used = delta > 0
-        for key in ("contact", "used", "in_contact"):
-            if key in signals:
-                used = used & (np.asarray(signals[key]) != 0)
-                break
-    prange = _summary_range(s, "penetration")
-    vrange = _summary_range(s, "velocity")
-    if prange is None:
-        prange = (0.0, float(np.max(delta[used]))) if used is not None and used.any() else None
-    if vrange is None:
-        vrange = _range(vel[used]) if vel is not None and used is not None and used.any() \
-            else (0.0, 0.0)
-    if prange is None:
-        raise PalpateInputError("identification has no penetration signal or range: cannot "
-                                "store it")
-    fmax = float(np.nanmax(force[used])) if force is not None and used is not None \
-        and used.any() else None
+    if delta is None:
+        raise PalpateInputError("identification has no penetration signal: cannot store it")
+    used = np.isfinite(delta) & (delta > 0)
+    for key in ("in_contact", "contact", "used"):
+        if key in signals:
+            used &= np.asarray(signals[key]) != 0
+            break
+    lim = s.get("range")
+    if isinstance(lim, (list, tuple)) and len(lim) == 2:
+        used &= (delta >= _num(lim[0], -math.inf)) & (delta <= _num(lim[1], math.inf))
+    if not used.any():
+        raise PalpateInputError("identification used no sample in contact: nothing to store")
+    prange = (0.0, float(np.max(delta[used])))
+    vrange = _range(vel[used]) if vel is not None else (0.0, 0.0)
+    fmax = float(np.nanmax(force[used])) if force is not None else None
     contact = s.get("contact") or {}
     fit = s.get("fit") or {}
     entry = Entry(
         name=name or _default_name(source), model=model, method=str(s.get("method")),
         parameters=par, std=std, covariance=_covariance(model, std, cov),
-        penetration_range=tuple(prange), velocity_range=tuple(vrange), force_max=fmax,
+        penetration_range=prange, velocity_range=tuple(vrange), force_max=fmax,
         contact={"time": _opt(contact.get("time")), "position": _opt(contact.get("position"))},
         fit={"rmse": _opt(fit.get("rmse")), "nrmse": _opt(fit.get("nrmse"))},
         samples=s.get("samples"), options=dict(getattr(ident, "options", None) or {}),
-        offline=s.get("offline"),
-        identifiable=_identifiable(par, std, s.get("identifiable"), model),
-        warnings=list(s.get("warnings") or []), summary=s, source=source, tags=tuple(tags))
+        offline=s.get("offline"), identifiable=_identifiable(par, std, flags, model),
+        warnings=warnings, summary=s, source=source, tags=tuple(tags))
     return _finalise(entry, signals), signals
+
+
+def _fit_covariance(fit):
+    """A FitResult's covariance mapped onto PARAMETERS (its first names are the fitted ones)."""
+    if fit is None or getattr(fit, "covariance", None) is None:
+        return None
+    c = np.asarray(fit.covariance, dtype=float)
+    names = list(fit.parameters)[:c.shape[0]]
+    if c.ndim != 2 or not np.isfinite(c).all() or any(n not in PARAMETERS for n in names):
+        return None
+    out = np.zeros((3, 3))
+    idx = [PARAMETERS.index(n) for n in names]
+    out[np.ix_(idx, idx)] = c
+    return out
 
 
 def _summary_range(s, key):
@@ -405,7 +428,7 @@ def entry_from_run(run, name: str | None = None, tags=(), run_sha256: str | None
     std = dict(fit.std)
     if model == "kelvin-voigt":
         par["exponent"], std["exponent"] = 1.0, 0.0
-    cov = fit.covariance
+    cov = _fit_covariance(fit)
     delta = np.asarray(s["penetration"])[used]
     vel = np.asarray(s["v_slave_pd"])[used]
     dt = sc.simulation.log_every * sc.simulation.sample_time
