@@ -628,10 +628,30 @@ class Database:
         sha = e.source.get("signals_sha256")
         return None if not sha else self.signals_store.read(sha)
 
-    def matcher(self, **options):
-        """A :class:`~palpate.database.matching.Matcher` over every entry."""
-        from .matching import Matcher
-        return Matcher(self.entries(), **options)
+    def matcher(self, tag: str | None = None, **options):
+        """A :class:`~palpate.database.matching.Matcher` over every entry (or those tagged).
+
+        Reads only the columns the distance needs, straight into the packed arrays.
+        """
+        from ..core import matching as K
+        from .matching import Matcher, _CODES, _pack_cov
+        sql = ("SELECT e.id, e.name, e.model, e.stiffness, e.damping, e.exponent, "
+               "e.covariance, e.penetration_min, e.penetration_max, e.velocity_min, "
+               "e.velocity_max FROM entries e")
+        params = ()
+        if tag is not None:
+            sql += " JOIN tags t ON t.entry_id = e.id WHERE t.tag = ?"
+            params = (tag,)
+        with self._transaction(write=False) as cur:
+            rows = cur.all(sql + " ORDER BY e.id", params)
+        models = np.empty((len(rows), K.N_MATCH))
+        cov = np.empty((len(rows), 6))
+        for i, r in enumerate(rows):
+            models[i] = (_CODES[r[2]], r[3], r[4], 1.0 if r[2] == "kelvin-voigt" else r[5],
+                         r[7], r[8], min(r[9], r[10]), max(r[9], r[10]))
+            cov[i] = _pack_cov(json.loads(r[6]))
+        return Matcher.from_arrays(models, cov, [int(r[0]) for r in rows],
+                                   [r[1] for r in rows], **options)
 
     # -- exchange -------------------------------------------------------------------------------
     def export(self, refs, path: str | Path) -> Path:
