@@ -9,6 +9,8 @@ from __future__ import annotations
 COMMANDS = (
     "simulate",
     "scenarios",
+    "identify",
+    "inspect",
     "db",
     "reproduce",
 )
