@@ -24,15 +24,20 @@ def test_reproduction_fidelity_against_the_source_run(tmp_path, preset, model):
     path = tmp_path / f"{preset}.parquet"
     write_signals(path, run.signals, metadata={"scenario": run.scenario.to_dict(),
                                                "summary": run.summary})
-    # identify the environment from the run's own logged signals
-    ident = identify(path, time="time", position="x_slave", force="f_contact",
-                     velocity="v_slave_pd", model=model,
-                     env_position=run.scenario.environment.position)
+    # identify the environment from the run's own logged signals, and store it
     db = tmp_path / "h.db"
+    r = _cli("identify", path, "--time", "time", "--position", "x_slave", "--force",
+             "f_contact", "--velocity", "v_slave_pd", "--model", model, "--env-position",
+             run.scenario.environment.position, "--store", db, "--name", preset, "--tag",
+             "fidelity", "--json")
+    assert r.returncode == 0, r.stderr
     with open_database(db) as d:
-        entry = d.store(ident, name=preset, tags=["fidelity"])
+        entry = d.get(json.loads(r.stdout)["stored"]["id"])
         assert entry.source["kind"] == "simulation"
         assert entry.source["scenario"]["operator"]["profile"] == "appendix-a"
+        # the source run's own signals are kept, by hash
+        np.testing.assert_array_equal(d.source_signals(entry)["x_master"],
+                                      run.signals["x_master"])
     figs = tmp_path / "figs"
     out = tmp_path / "rep.parquet"
     r = _cli("reproduce", db, preset, "--json", "--figures", figs, "-o", out)

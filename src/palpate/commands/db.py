@@ -131,3 +131,35 @@ def store_result(db, args, obj) -> dict | None:
     with db:
         e = db.store(obj, name=args.name, tags=args.tags)
     return {"id": e.id, "name": e.name, "db": db.name, "signals_sha256": e.signals_sha256}
+
+
+def add_match_options(parser) -> None:
+    """``--match DB [--top K]``."""
+    parser.add_argument("--match", metavar="DB", help="rank the entries of the haptic database "
+                        "DB by their force-space distance to this estimate (docs/database.md)")
+    parser.add_argument("--top", type=int, metavar="K", help="only the K nearest entries")
+
+
+def open_match(args):
+    """Open the ``--match`` database (it must exist) before the work starts."""
+    if not getattr(args, "match", None):
+        return None
+    if args.top is not None and args.top < 1:
+        from ..errors import PalpateInputError
+        raise PalpateInputError(f"--top {args.top}: must be at least 1")
+    from ..database import open_database
+    return open_database(args.match, create=False)
+
+
+def match_result(db, args, obj, summary: dict) -> None:
+    """Add ``"match"`` (nearest first) and ``"match_gap"`` to ``summary``."""
+    if db is None:
+        return
+    from ..database import gap
+    from ..database.entries import entry_from_identification
+    with db:
+        matcher = db.matcher()
+    query, _ = entry_from_identification(obj, name="query")
+    ranking = matcher.rank(query, top=args.top)
+    summary["match"] = ranking
+    summary["match_gap"] = gap(ranking)

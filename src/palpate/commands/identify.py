@@ -9,6 +9,8 @@ from pathlib import Path
 
 from ..errors import PalpateInputError
 from .common import print_json
+from .db import add_match_options, add_store_options, match_result, open_match, open_store, \
+    store_result
 
 
 def add_column_options(p) -> None:
@@ -71,6 +73,8 @@ def register(sub) -> None:
                    help="write per-sample estimates and std (.csv, .tsv or .parquet)")
     p.add_argument("--figures", metavar="DIR", help="write figures (PNG) into DIR")
     p.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
+    add_store_options(p)
+    add_match_options(p)
     p.set_defaults(func=run)
 
 
@@ -114,7 +118,12 @@ def identify_args(args) -> dict:
 def run(args) -> int:
     from ..identification import identify
     out = check_output(args.output)
+    store, match = open_store(args), open_match(args)
     result = identify(args.recording, **identify_args(args))
+    match_result(match, args, result, result.summary)  # before storing into the same DB
+    stored = store_result(store, args, result)
+    if stored is not None:
+        result.summary["stored"] = stored
     if out is not None:
         result.write(out)
     if args.figures:
@@ -143,5 +152,9 @@ def print_text(s) -> None:
         o = s["offline"]["parameters"]
         print(f"offline least squares: stiffness={g(o['stiffness'])} damping={g(o['damping'])} "
               f"exponent={g(o['exponent'])}; nrmse={g(s['offline']['nrmse'])}")
+    for i, m in enumerate(s.get("match") or [], start=1):
+        print(f"match {i}: entry {m['id']} ({m['name']}) distance {g(m['distance'])}")
+    if s.get("stored"):
+        print(f"stored as entry {s['stored']['id']} ({s['stored']['name']})")
     for w in s["warnings"]:
         sys.stderr.write(f"palpate: warning: {w}\n")
