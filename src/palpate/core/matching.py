@@ -28,11 +28,27 @@ import math
 import numpy as np
 from numba import njit
 
-#: Query/entry layout: model code (0 KV, 1 HC), k, λ, n, δ0, δ1, v0, v1.
-(M_MODEL, M_K, M_L, M_N, M_D0, M_D1, M_V0, M_V1) = range(8)
+#: Query/entry row: model code (codes.MODELS: 0 KV, 1 HC), k, λ, n, δ0, δ1 [m], v0, v1 [m/s].
+MATCH_NAMES = ("model", "k", "l", "n", "d0", "d1", "v0", "v1")
+# --- generated: slots MATCH_NAMES MT_ N_MATCH ---
+MT_MODEL = 0
+MT_K = 1
+MT_L = 2
+MT_N = 3
+MT_D0 = 4
+MT_D1 = 5
+MT_V0 = 6
+MT_V1 = 7
 N_MATCH = 8
-#: Output columns.
-(OUT_DISTANCE, OUT_SIGMA, OUT_OVERLAP) = range(3)
+# --- end generated ---
+#: Output columns: distance d, separation z, overlap.
+OUT_NAMES = ("distance", "sigma", "overlap")
+# --- generated: slots OUT_NAMES MO_ N_MATCH_OUT ---
+MO_DISTANCE = 0
+MO_SIGMA = 1
+MO_OVERLAP = 2
+N_MATCH_OUT = 3
+# --- end generated ---
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -51,7 +67,7 @@ def match_distances(q, qcov, models, cov, grid, eps, out):
     Parameters
     ----------
     q : float64[N_MATCH]
-        The query (``M_*`` slots).
+        The query (``MT_*`` slots).
     qcov : float64[6]
         Its packed covariance (s00, s01, s02, s11, s12, s22) over (k, λ, n).
     models : float64[E, N_MATCH]
@@ -60,13 +76,13 @@ def match_distances(q, qcov, models, cov, grid, eps, out):
         Penetration cells G.
     eps : float
         Relative force floor ε of the weights.
-    out : float64[E, 3]
+    out : float64[E, N_MATCH_OUT]
         Distance d (-), separation z (standard deviations of the predicted force), overlap
         (the fraction of the query's penetration range that e covers).
     """
     E = models.shape[0]
-    mq, kq, lq, nq = int(q[M_MODEL]), q[M_K], q[M_L], q[M_N]
-    d0, d1, qv0, qv1 = q[M_D0], q[M_D1], q[M_V0], q[M_V1]
+    mq, kq, lq, nq = int(q[MT_MODEL]), q[MT_K], q[MT_L], q[MT_N]
+    d0, d1, qv0, qv1 = q[MT_D0], q[MT_D1], q[MT_V0], q[MT_V1]
     h = (d1 - d0) / grid
     # per cell: the query's terms (independent of the entry)
     dj = np.empty(grid)
@@ -99,12 +115,12 @@ def match_distances(q, qcov, models, cov, grid, eps, out):
         S = 1.0
     floor = (eps * S) ** 2
     for e in range(E):
-        me = int(models[e, M_MODEL])
-        ke, le, ne = models[e, M_K], models[e, M_L], models[e, M_N]
-        ed0, ed1 = models[e, M_D0], models[e, M_D1]
+        me = int(models[e, MT_MODEL])
+        ke, le, ne = models[e, MT_K], models[e, MT_L], models[e, MT_N]
+        ed0, ed1 = models[e, MT_D0], models[e, MT_D1]
         c = cov[e]
-        a = max(qv0, models[e, M_V0])
-        b = min(qv1, models[e, M_V1])
+        a = max(qv0, models[e, MT_V0])
+        b = min(qv1, models[e, MT_V1])
         if a > b:
             a, b = qv0, qv1
         e1 = 0.5 * (a + b)
@@ -149,6 +165,6 @@ def match_distances(q, qcov, models, cov, grid, eps, out):
                 den += w
                 znum += phi_j[j] * df2 / var
                 zden += phi_j[j]
-        out[e, OUT_DISTANCE] = math.sqrt(num / den) / S
-        out[e, OUT_SIGMA] = math.sqrt(znum / zden)
-        out[e, OUT_OVERLAP] = covered / grid
+        out[e, MO_DISTANCE] = math.sqrt(num / den) / S
+        out[e, MO_SIGMA] = math.sqrt(znum / zden)
+        out[e, MO_OVERLAP] = covered / grid

@@ -17,50 +17,96 @@ then the closed loop's (2.7, 2.8) with ``ddx_dif_ref = 0``::
 
 The parameters are the closed loop's packed array (``palpate.simulation.kernel_parameters``,
 slots of :mod:`palpate.core.layout`), so every scenario key of the master side means the same
-here.  The arithmetic of each section is written in the listing's order of operations.
+here, and every section is the closed loop's own (:mod:`palpate.core.simulator.sections`,
+:func:`palpate.core.environment.contact_force`, :func:`palpate.core.detection.threshold.
+threshold_crossed`), so the two cannot drift apart.
 """
 import math
 
 from numba import njit
 
 from . import layout as L
-from .simulator import PI, _operator_force, _quantize, _sign
+from .codes import PROFILE_APPENDIX_A
+from .detection.threshold import threshold_crossed
+from .environment import contact_force
+from .jit import INLINE, JIT, PI
+from .simulator.sections import (controller, dob, friction, listing_operator, motor,
+                                 operator_force, pseudo_derivative, quantize, rfob)
 
-#: Virtual environment (``env`` array): model code (0 KV, 1 HC), K or k, D or lambda, n,
-#: contact position [m].
-(VE_MODEL, VE_STIFFNESS, VE_DAMPING, VE_EXPONENT, VE_POSITION, VE_OBSERVED) = range(6)
-N_VIRTUAL_ENV = 6
+#: Virtual environment (``env`` array): model code (codes.MODELS: 0 KV, 1 HC), K or k [N/m^n],
+#: D or lambda [N s/m^(n+1)], n [-], contact position [m].
+ENV_NAMES = ("model", "stiffness", "damping", "exponent", "position")
+# --- generated: slots ENV_NAMES VE_ N_VIRTUAL_ENV ---
+VE_MODEL = 0
+VE_STIFFNESS = 1
+VE_DAMPING = 2
+VE_EXPONENT = 3
+VE_POSITION = 4
+N_VIRTUAL_ENV = 5
+# --- end generated ---
 
-#: Logged columns of a reproduction (names of ``design.md`` section 4 where they exist).
+#: Logged columns of a reproduction (names of design.md section 4 where they exist).
 VIRTUAL_LOG_NAMES = ("time", "x_master", "v_master", "v_master_pd", "f_operator",
                      "f_master_dob", "f_master_rfob", "f_virtual", "penetration", "contact",
                      "x_contact", "f_master_disturbance", "f_dither")
-(VL_TIME, VL_X_MASTER, VL_V_MASTER, VL_V_MASTER_PD, VL_F_OPERATOR, VL_F_MASTER_DOB,
- VL_F_MASTER_RFOB, VL_F_VIRTUAL, VL_PENETRATION, VL_CONTACT, VL_X_CONTACT,
- VL_F_MASTER_DISTURBANCE, VL_F_DITHER) = range(13)
+# --- generated: slots VIRTUAL_LOG_NAMES VL_ N_VIRTUAL_LOG ---
+VL_TIME = 0
+VL_X_MASTER = 1
+VL_V_MASTER = 2
+VL_V_MASTER_PD = 3
+VL_F_OPERATOR = 4
+VL_F_MASTER_DOB = 5
+VL_F_MASTER_RFOB = 6
+VL_F_VIRTUAL = 7
+VL_PENETRATION = 8
+VL_CONTACT = 9
+VL_X_CONTACT = 10
+VL_F_MASTER_DISTURBANCE = 11
+VL_F_DITHER = 12
 N_VIRTUAL_LOG = 13
+# --- end generated ---
 
-#: Loop-carried state (``state`` array), zeros at step 0 except ``counter`` = log_every.
-(VS_DDX_COM_RES, VS_DDXM_RES, VS_DXM_RES, VS_XM_RES, VS_XM_INT, VS_DXM_INT, VS_DDXM_PD,
- VS_DDDXM_PD, VS_FM_INT, VS_FM_INTR, VS_EFM_DOB, VS_EFM_DIS, VS_DIS_SUM, VS_DIS_COUNT,
- VS_FM_RES, VS_FD, VS_TRIGGER, VS_TIME_C, VS_COUNTER, VS_FV_OBS) = range(20)
-N_VIRTUAL_STATE = 20
+#: Loop-carried state (``state`` array): zeros at step 0 except ``counter`` = log_every.
+STATE_NAMES = ("ddx_com_res", "ddxm_res", "dxm_res", "xm_res", "xm_int", "dxm_int",
+               "Ddxm_res=DDXM_PD", "Dddxm_res=DDDXM_PD", "Fm_int", "Fm_intr", "eFm_dob",
+               "eFm_dis", "dis_sum", "dis_count", "Fm_res", "Fd", "trigger", "time_c",
+               "counter")
+STATE_KINDS = {"trigger": "bool", "counter": "int"}
+# --- generated: slots STATE_NAMES VS_ N_VIRTUAL_STATE ---
+VS_DDX_COM_RES = 0
+VS_DDXM_RES = 1
+VS_DXM_RES = 2
+VS_XM_RES = 3
+VS_XM_INT = 4
+VS_DXM_INT = 5
+VS_DDXM_PD = 6
+VS_DDDXM_PD = 7
+VS_FM_INT = 8
+VS_FM_INTR = 9
+VS_EFM_DOB = 10
+VS_EFM_DIS = 11
+VS_DIS_SUM = 12
+VS_DIS_COUNT = 13
+VS_FM_RES = 14
+VS_FD = 15
+VS_TRIGGER = 16
+VS_TIME_C = 17
+VS_COUNTER = 18
+N_VIRTUAL_STATE = 19
+# --- end generated ---
 
 
-@njit(cache=True, fastmath=False, inline="always")
+@njit(**INLINE)
 def virtual_force(env, delta, delta_dot):
     """Force of the rendered model (3.5 / 3.8) at penetration ``delta`` [m], rate [m/s]; N, >= 0."""
     if delta <= 0.0:
         return 0.0
-    if env[VE_MODEL] == 0:
-        f = env[VE_STIFFNESS] * delta + env[VE_DAMPING] * delta_dot
-    else:
-        xn = math.pow(delta, env[VE_EXPONENT])
-        f = env[VE_STIFFNESS] * xn + env[VE_DAMPING] * xn * delta_dot
+    f = contact_force(int(env[VE_MODEL]), env[VE_STIFFNESS], env[VE_DAMPING], env[VE_EXPONENT],
+                      delta, delta_dot, env, env)
     return f if f > 0.0 else 0.0
 
 
-@njit(cache=True, fastmath=False)
+@njit(**JIT)
 def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
     """Advance the master against the virtual environment by ``n`` steps from step ``i0``.
 
@@ -121,8 +167,8 @@ def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
     COUNT = int(p[L.P_LOG_EVERY])
     noisy = noise.shape[0] > 0
     x_c = env[VE_POSITION]
-    observed = env[VE_OBSERVED] != 0.0
 
+    # --- generated: load STATE_NAMES s VS_ STATE_KINDS ---
     ddx_com_res = s[VS_DDX_COM_RES]
     ddxm_res = s[VS_DDXM_RES]
     dxm_res = s[VS_DXM_RES]
@@ -142,8 +188,7 @@ def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
     trigger = s[VS_TRIGGER] != 0.0
     time_c = s[VS_TIME_C]
     counter = int(s[VS_COUNTER])
-    Fv_obs = s[VS_FV_OBS]
-    Fo = 0.0
+    # --- end generated ---
     Ddxm_temp = 0.0
     Dddxm_temp = 0.0
     Fm = 0.0
@@ -152,45 +197,31 @@ def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
     row = row0
     for k in range(n):
         time = (i0 + k) * T
-        # --- controller (2.7, 2.8) with the virtual slave on the master: ddx_dif_ref = 0 --
-        ddx_com_ref = -1 * (Kf * ddx_com_res)
-        Fm_ref = Mn * (ddx_com_ref / 2) + eFm_dob
+        # --- controller (2.7, 2.8); the virtual slave sits on the master: no differential mode
+        Fm_ref = controller(Kf, 0.0, 0.0, 0.0, Mn, ddx_com_res, 0.0, 0.0, 0.0, eFm_dob, 0.0)[0]
         # --- operator force (profiles of the closed loop) ---------------------------------
-        if profile == 0:
-            if time > t_op:
-                if trigger:
-                    Fm = F_CMD * (0.5 * math.cos(2 * PI * FSIN * (time - time_c) - PI) + 0.6)
-                else:
-                    Fm = approach * F_CMD
-                    Fd = dither_amp * math.sin(2 * PI * fd * time)
-            else:
-                Fm = 0.0
-                Fd = 0.0
+        if profile == PROFILE_APPENDIX_A:
+            Fm, Fd = listing_operator(time, t_op, trigger, time_c, F_CMD, FSIN, approach,
+                                      dither_amp, fd, Fd)
         else:
-            Fm = _operator_force(profile, time, t_op, F_CMD, FSIN, ramp_time, table_t, table_f)
+            Fm = operator_force(profile, time, t_op, F_CMD, FSIN, ramp_time, table_t, table_f)
         if hand_b != 0.0:
             Fm -= hand_b * dxm_res
-        # --- plant: the master motor, trapezoidal integration -----------------------------
+        # --- plant: the master motor ------------------------------------------------------
         Fm_tot = Fm_ref * kt_ratio + (Fm + FMDIS) + Fd
         if nonideal:
             Fm_tot += Kt * ripple_amp * math.sin(2 * PI * ripple_f * time) \
-                - (Fc * _sign(dxm_res) + Bv * dxm_res)
+                - friction(Fc, Bv, dxm_res)
         if noisy:
             Fm_tot += Kt * noise[k, 0]
-        ddxm_temp = Fm_tot / M
-        dxm_temp = dxm_res + (ddxm_temp + ddxm_res) * T * 0.5
-        xm_temp = xm_res + (dxm_temp + dxm_res) * T * 0.5
-        xm_meas = _quantize(xm_temp, q_enc) if q_enc > 0.0 else xm_temp
-        # --- pseudo-derivative ------------------------------------------------------------
+        ddxm_temp, dxm_temp, xm_temp = motor(Fm_tot, M, T, ddxm_res, dxm_res, xm_res)
+        xm_meas = quantize(xm_temp, q_enc) if q_enc > 0.0 else xm_temp
+        # --- pseudo-derivative (without PD the observers see 0, as in the closed loop) ----
         if PD:
-            Ddxm_temp = Gpd * (xm_meas - xm_int)
-            xm_int += T * (Ddxm_res + Ddxm_temp) * 0.5
-            Dddxm_temp = Gpd * (Ddxm_temp - dxm_int)
-            dxm_int += T * (Dddxm_res + Dddxm_temp) * 0.5
-        # (without PD the listing's observers see Ddxm_temp = 0, as in core.simulator)
+            Ddxm_temp, Dddxm_temp, xm_int, dxm_int = pseudo_derivative(
+                Gpd, T, xm_meas, xm_int, dxm_int, Ddxm_res, Dddxm_res)
         # --- DOB and RFOB (figure 2.6) ----------------------------------------------------
-        eFm_dob = Fm_int - Ddxm_temp * Mn * Gobs
-        Fm_int += ((Fm_ref + Ddxm_temp * Mn * Gobs) - Fm_int) * Gobs * T
+        eFm_dob, Fm_int = dob(Fm_int, Fm_ref, Ddxm_temp, Mn, Gobs, T)
         if time < t_id:
             eFm_dis = eFm_dob
             if id_average and time >= t_id_from:
@@ -199,17 +230,12 @@ def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
         elif id_average and dis_count > 0.0:
             eFm_dis = dis_sum / dis_count
             dis_count = -dis_count
-        eFm_ext = -(Fm_intr - Ddxm_temp * Mn * Gobs)
-        Fm_intr += ((Fm_ref + Ddxm_temp * Mn * Gobs) - Fm_intr - eFm_dis) * Gobs * T
+        eFm_ext, Fm_intr = rfob(Fm_intr, Fm_ref, Ddxm_temp, Mn, Gobs, T, eFm_dis)
+        eFm_ext = -eFm_ext
         # --- virtual environment at the master's penetration, threshold trigger (5.1) -----
         delta = xm_meas - x_c
         Fv = virtual_force(env, delta, Ddxm_temp)
-        if observed:
-            Fo = Fv_obs
-            Fv_obs += (Fv - Fv_obs) * Gobs * T
-        else:
-            Fo = Fv
-        if not trigger and time > t_arm and Fo >= f_th:
+        if not trigger and threshold_crossed(time, Fv, t_arm, f_th):
             trigger = True
             time_c = time
         # --- shift registers and feedback -------------------------------------------------
@@ -220,7 +246,7 @@ def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
         if PD:
             Ddxm_res = Ddxm_temp
             Dddxm_res = Dddxm_temp
-        ddx_com_res = -Fm_res / Mn + Fo / Mn
+        ddx_com_res = -Fm_res / Mn + Fv / Mn
         # --- logging (every COUNT steps from step 0) --------------------------------------
         if counter < COUNT:
             counter += 1
@@ -243,6 +269,7 @@ def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
             row += 1
             counter = 1
 
+    # --- generated: store STATE_NAMES s VS_ STATE_KINDS ---
     s[VS_DDX_COM_RES] = ddx_com_res
     s[VS_DDXM_RES] = ddxm_res
     s[VS_DXM_RES] = dxm_res
@@ -262,5 +289,5 @@ def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
     s[VS_TRIGGER] = 1.0 if trigger else 0.0
     s[VS_TIME_C] = time_c
     s[VS_COUNTER] = counter
-    s[VS_FV_OBS] = Fv_obs
+    # --- end generated ---
     return row

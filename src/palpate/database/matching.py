@@ -35,12 +35,12 @@ def _pack_cov(c) -> np.ndarray:
 
 def _row(model, parameters, prange, vrange) -> np.ndarray:
     r = np.zeros(K.N_MATCH)
-    r[K.M_MODEL] = _CODES[model]
-    r[K.M_K], r[K.M_L], r[K.M_N] = (float(parameters[p]) for p in PARAMETERS)
+    r[K.MT_MODEL] = _CODES[model]
+    r[K.MT_K], r[K.MT_L], r[K.MT_N] = (float(parameters[p]) for p in PARAMETERS)
     if model == "kelvin-voigt":
-        r[K.M_N] = 1.0
-    r[K.M_D0], r[K.M_D1] = float(prange[0]), float(prange[1])
-    r[K.M_V0], r[K.M_V1] = float(min(vrange)), float(max(vrange))
+        r[K.MT_N] = 1.0
+    r[K.MT_D0], r[K.MT_D1] = float(prange[0]), float(prange[1])
+    r[K.MT_V0], r[K.MT_V1] = float(min(vrange)), float(max(vrange))
     return r
 
 
@@ -85,7 +85,7 @@ class Matcher:
             self.cov[i] = _pack_cov(e.covariance)
         self.ids = np.array([e.id if e.id is not None else -1 for e in self.entries])
         self.names = [e.name for e in self.entries]
-        self._out = np.empty((E, 3))
+        self._out = np.empty((E, K.N_MATCH_OUT))
         self.ranking: list[dict] = []
 
     @classmethod
@@ -96,7 +96,7 @@ class Matcher:
         self.cov = np.ascontiguousarray(cov, dtype=float)
         self.ids = np.asarray(ids)
         self.names = list(names)
-        self._out = np.empty((len(self.ids), 3))
+        self._out = np.empty((len(self.ids), K.N_MATCH_OUT))
         return self
 
     def distances(self, model, parameters, covariance, penetration_range,
@@ -117,7 +117,7 @@ class Matcher:
         covariance, penetration_range, velocity_range)``.
         """
         out = self.distances(*query_of(query))
-        d = out[:, K.OUT_DISTANCE]
+        d = out[:, K.MO_DISTANCE]
         n = len(d) if top is None else min(int(top), len(d))
         if n <= 0:
             self.ranking = []
@@ -125,8 +125,8 @@ class Matcher:
         idx = np.argpartition(d, n - 1)[:n] if n < len(d) else np.arange(len(d))
         idx = idx[np.argsort(d[idx], kind="stable")]
         self.ranking = [{"id": int(self.ids[i]), "name": self.names[i],
-                         "distance": _clean(d[i]), "sigma": _clean(out[i, K.OUT_SIGMA]),
-                         "overlap": _clean(out[i, K.OUT_OVERLAP])} for i in idx]
+                         "distance": _clean(d[i]), "sigma": _clean(out[i, K.MO_SIGMA]),
+                         "overlap": _clean(out[i, K.MO_OVERLAP])} for i in idx]
         return self.ranking
 
     def update(self, parameters, covariance, penetration_range, velocity_range,
@@ -147,7 +147,7 @@ def distance(a, b, grid: int = GRID, eps: float = EPS) -> float:
     if not isinstance(b, Entry):
         from .entries import entry_from_identification
         m = Matcher([entry_from_identification(b, name="b")[0]], grid, eps)
-    return float(m.distances(*query_of(a))[0, K.OUT_DISTANCE])
+    return float(m.distances(*query_of(a))[0, K.MO_DISTANCE])
 
 
 def gap(ranking: list[dict]) -> float | None:
