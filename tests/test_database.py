@@ -96,8 +96,7 @@ def test_export_import_round_trip_is_identical(db_path, tmp_path):
         for ea, brief in zip(a.entries(), imported):
             eb = b.get(brief["id"])
             ja, jb = ea.to_json(), eb.to_json()
-            for key in ("id", "source"):
-                ja.pop(key), jb.pop(key)
+            ja.pop("id"), jb.pop("id"), ja["source"].pop("id"), jb["source"].pop("id")
             assert ja == jb
             assert ea.parameters == eb.parameters and ea.signals_sha256 == eb.signals_sha256
             sa, sb = a.signals(ea), b.signals(eb)
@@ -223,3 +222,21 @@ def test_simulate_store_cli(tmp_path):
         e = d.get(stored["id"])
         assert e.name == "short push" and e.tags == ("a", "b")
         assert e.signals_rows == 3000
+
+
+def test_forward_migration_keeps_the_entries(db_path, monkeypatch):
+    """A palpate with a schema step more migrates an older database forward on open."""
+    from palpate.database import schema
+    monkeypatch.setattr(schema, "MIGRATIONS", {**schema.MIGRATIONS, SCHEMA_VERSION + 1: (
+        "ALTER TABLE entries ADD COLUMN operator_note TEXT",)})
+    monkeypatch.setattr(schema, "SCHEMA_VERSION", SCHEMA_VERSION + 1)
+    with open_database(db_path) as db:
+        assert db.schema_version == SCHEMA_VERSION + 1
+        assert [e.name for e in db.entries()] == ["kv-7.4.1", "soft"]
+    con = sqlite3.connect(db_path)
+    cols = [r[1] for r in con.execute("PRAGMA table_info(entries)")]
+    con.close()
+    assert "operator_note" in cols
+    monkeypatch.undo()  # this palpate (one version behind) now refuses the database
+    with pytest.raises(DatabaseError, match="newer palpate"):
+        open_database(db_path)

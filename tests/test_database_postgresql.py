@@ -135,9 +135,8 @@ def test_postgresql_store_read_match_and_round_trip_with_sqlite(pg, runs, tmp_pa
     with open_database(url, signals) as db:
         again = db.import_file(tmp_path / "y.zip")
         for a, b in zip(entries, again):
-            ja, jb = a.to_json(), b.to_json()
-            for k in ("id", "source"):
-                ja.pop(k), jb.pop(k)
+            ja, jb = a.to_json(), db.get(b.id).to_json()
+            ja.pop("id"), jb.pop("id"), ja["source"].pop("id"), jb["source"].pop("id")
             assert ja == jb
         assert db.delete(again[0].id).name == "kv-7.4.1"
         assert len(db.entries()) == 3

@@ -39,9 +39,10 @@ def test_hunt_crossley_no_arg(fs, cls):
 
 def test_presets_keep_the_listing_tuning():
     """The scenario path passes the listing's values explicitly, whatever the class defaults."""
-    from palpate.online import estimator_options
+    from palpate.options import estimator_from_scenario
     from palpate.scenario import load_scenario
-    sc = load_scenario("appendix-a")
-    opts = estimator_options(sc, HuntCrossleyLog)
+    est = estimator_from_scenario(load_scenario("appendix-a", {"estimator.method": "log"}))
+    assert isinstance(est, HuntCrossleyLog)
+    opts = est.options
     assert opts["initial_covariance"] == 100.0 and opts["forgetting"] == "error-dependent"
     assert opts["forgetting_factor"] == 0.99

@@ -123,3 +123,12 @@ def test_bad_operator_profile_exits_2(tmp_path):
     r = _cli("reproduce", tmp_path / "h.db", "1", "--operator", "tickle")
     assert r.returncode == 2 and "--operator 'tickle'" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_divergence_is_reported_at_the_first_non_finite_row():
+    from palpate.reproduction import _divergence
+    sig = {"time": np.arange(10) * 1e-3, "x_master": np.zeros(10), "f_virtual": np.zeros(10)}
+    assert _divergence(sig, 10) is None
+    sig["f_virtual"][7] = np.inf
+    sig["x_master"][5] = np.nan
+    assert _divergence(sig, 10) == {"time": 0.005, "step": 50, "signal": "x_master", "row": 5}

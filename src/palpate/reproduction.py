@@ -141,8 +141,10 @@ def reproduce(entry, source_signals: dict | None = None, *, operator: str | None
     rows = V.run_virtual_block(p, env, s, 0, steps, log, 0, noise, table_t, table_f)
     elapsed = _time.perf_counter() - t0
     sig = {n: log[:rows, j] for j, n in enumerate(V.VIRTUAL_LOG_NAMES)}
-    if not all(np.isfinite(v).all() for v in sig.values()):
-        warnings.append("the reproduction diverged (non-finite master state)")
+    diverged = _divergence(sig, sc.simulation.log_every)
+    if diverged is not None:  # keep what came before (design: exit code 3)
+        keep = diverged.pop("row")
+        sig = {k: v[:keep] for k, v in sig.items()}
     triggered = s[V.VS_TRIGGER] != 0.0
     summary = {
         "entry": {"id": entry.id, "name": entry.name, "model": entry.model,
@@ -152,16 +154,33 @@ def reproduce(entry, source_signals: dict | None = None, *, operator: str | None
         "sample_time": sc.simulation.sample_time,
         "contact": {"time": float(s[V.VS_TIME_C]) if triggered else None,
                     "position": rendered["contact_position"]},
-        "max_penetration": _clean(np.max(sig["penetration"])) if rows else None,
-        "max_force": _clean(np.max(sig["f_master_rfob"])) if rows else None,
+        "max_penetration": _clean(np.max(sig["penetration"])) if sig["time"].size else None,
+        "max_force": _clean(np.max(sig["f_master_rfob"])) if sig["time"].size else None,
         "fidelity": None,
         "warnings": warnings,
     }
+    if diverged is not None:
+        summary["diverged"] = diverged
     rep = Reproduction(entry=entry, scenario=sc, signals=sig, summary=summary,
                        source_signals=source_signals, elapsed=elapsed)
     if source_signals is not None:
         summary["fidelity"] = fidelity(rep, source_signals)
     return rep
+
+
+def _divergence(sig: dict, log_every: int) -> dict | None:
+    """The first logged row with a non-finite value: ``{"time", "step", "signal", "row"}``."""
+    bad = None
+    for name, v in sig.items():
+        idx = np.flatnonzero(~np.isfinite(v))
+        if idx.size and (bad is None or idx[0] < bad[0]):
+            bad = (int(idx[0]), name)
+    if bad is None:
+        return None
+    row, name = bad
+    t = sig["time"][row] if np.isfinite(sig["time"][row]) else None
+    return {"time": None if t is None else float(t), "step": row * log_every, "signal": name,
+            "row": row}
 
 
 def fidelity(rep: Reproduction, source: dict) -> dict | None:

@@ -62,11 +62,17 @@ def run(args) -> int:
         s = rep.summary
         fid = s["fidelity"]
         line = (f"entry {entry.id} ({entry.name}) reproduced: max penetration "
-                f"{s['max_penetration']:.6g} m, max force {s['max_force']:.6g} N")
+                f"{s['max_penetration']} m, max force {s['max_force']} N")
         if fid:
             line += (f"; fidelity: force nrmse {fid['force_nrmse']:.3%}, penetration error "
                      f"{fid['penetration_error']:.3%}")
         print(line)
         for w in s["warnings"]:
             print(f"warning: {w}")
+    if "diverged" in rep.summary:
+        d = rep.summary["diverged"]
+        import sys
+        sys.stderr.write(f"palpate: the reproduction diverged at t={d['time']} s (step "
+                         f"{d['step']}, {d['signal']}); kept up to there\n")
+        return 3
     return 0

@@ -228,6 +228,9 @@ def _finalise(entry: Entry, signals: dict) -> Entry:
             raise PalpateInputError("--tag: a tag must not be empty")
     if not entry.name.strip():
         raise PalpateInputError("--name: a name must not be empty")
+    if entry.name.strip().isdigit():
+        raise PalpateInputError(f"--name {entry.name!r}: a name must not be all digits (it "
+                                "would read as an entry id)")
     if not entry.identifiable.get("damping", True):
         entry.warnings = list(entry.warnings) + [
             f"damping not identifiable: stored as {p['damping']:.6g} (the elastic part is what "

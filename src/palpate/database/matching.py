@@ -104,7 +104,9 @@ class Matcher:
         """``(E, 3)`` array: distance, separation z and overlap to every entry."""
         p1 = float(penetration_range[1])
         if not p1 > float(penetration_range[0]):
-            raise ValueError("the query's penetration range is empty")
+            from ..errors import PalpateInputError
+            raise PalpateInputError("cannot match: the estimate's penetration range "
+                                    f"[{penetration_range[0]:g}, {p1:g}] m is empty")
         q = _row(model, parameters, penetration_range, velocity_range)
         K.match_distances(q, _pack_cov(covariance), self.models, self.cov, self.grid,
                           self.eps, self._out)
