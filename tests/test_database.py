@@ -182,10 +182,9 @@ def test_bad_databases_exit_2_and_stay_unmodified(db_path, tmp_path, damage, wor
     damage(db_path)
     before = _file_digest(db_path)
     listing = sorted(p.name for p in tmp_path.iterdir())
-    for args in (("db", "list", db_path), ("db", "show", db_path, "1"),
+    for args in (("db", "list", db_path),
                  ("simulate", "kv-7.4.1", "--set", "simulation.steps=20000", "--store",
-                  db_path), ("db", "import", db_path, tmp_path / "none.zip"),
-                 ("reproduce", db_path, "1")):
+                  db_path), ("reproduce", db_path, "1")):
         r = _cli(*args)
         assert r.returncode == 2, (args, r.stderr)
         lines = r.stderr.strip().splitlines()

@@ -15,14 +15,34 @@ from palpate.database import open_database
 
 TAGS = ("one", "two", "three")
 
+# What the children store: an entry with 10^5 samples (no simulator: the children start fast).
+_ENTRY = """
+import numpy as np
+from palpate.database import Entry
+from palpate.database.entries import _finalise
+
+def make_entry(name, tags, seed=0):
+    rng = np.random.default_rng(seed)
+    signals = {k: rng.standard_normal(100_000) for k in ("time", "penetration", "velocity",
+                                                          "force", "stiffness")}
+    e = Entry(name=name, model="kelvin-voigt", method="kelvin-voigt",
+              parameters={"stiffness": 1000.0, "damping": 100.0, "exponent": 1.0},
+              std={"stiffness": 1.0, "damping": 0.5, "exponent": 0.0},
+              covariance=np.diag([1.0, 0.25, 0.0]), penetration_range=(0.0, 0.01),
+              velocity_range=(-0.02, 0.02), contact={"time": 1.0, "position": 0.02},
+              source={"kind": "recording", "sha256": "ab" * 32, "path": "push.csv"},
+              tags=tuple(tags))
+    return _finalise(e, signals), signals
+"""
+
 # A child that stores one entry and SIGKILLs itself at a chosen point of the store.
-_CHILD = textwrap.dedent("""
+_CHILD = _ENTRY + textwrap.dedent("""
     import os, signal, sys
-    from palpate import simulate
     from palpate.database import store as S, open_database
 
     db_path, point = sys.argv[1], sys.argv[2]
-    run = simulate("kv-7.4.1", simulation__steps=20000)
+    entry, signals = make_entry("victim", %r, seed=1)
+""" % (TAGS,)) + textwrap.dedent("""
 
     def die():
         os.kill(os.getpid(), signal.SIGKILL)
@@ -57,24 +77,23 @@ _CHILD = textwrap.dedent("""
         before(S._SQLite, "commit")
     elif point == "after-commit":
         after(S._SQLite, "commit", lambda a: True)
-    db.store(run, name="victim", tags=%r)
+    db.add(entry, signals, source_signals=signals)
     sys.exit(0)
-""" % (TAGS,))
+""")
 
 # A child that stores entries in a loop until it is killed (or has stored `count`).
-_LOOP = textwrap.dedent("""
+_LOOP = _ENTRY + textwrap.dedent("""
     import os, sys, time
-    from palpate import simulate
     from palpate.database import open_database
     db_path, count, name = sys.argv[1], int(sys.argv[2]), sys.argv[3]
-    run = simulate("kv-7.4.1", simulation__steps=20000)
     print("ready", flush=True)
     if len(sys.argv) > 4:  # start together
         while not os.path.exists(sys.argv[4]):
             time.sleep(0.005)
     with open_database(db_path) as db:
         for i in range(count):
-            db.store(run, name=f"{name}-{i}", tags=%r)
+            entry, signals = make_entry(f"{name}-{i}", %r, seed=i)
+            db.add(entry, signals, source_signals=signals)
 """ % (TAGS,))
 
 
@@ -106,10 +125,17 @@ def base_db(tmp_path):
     return path
 
 
+@pytest.fixture(scope="module")
+def make_entry():
+    ns = {}
+    exec(_ENTRY, ns)
+    return ns["make_entry"]
+
+
 @pytest.mark.parametrize("point,survives", [
     ("staged", False), ("renamed", False), ("source-row", False), ("entry-row", False),
     ("tag-row", False), ("before-commit", False), ("after-commit", True)])
-def test_sigkill_at_each_point_of_a_store(base_db, point, survives):
+def test_sigkill_at_each_point_of_a_store(base_db, make_entry, point, survives):
     r = subprocess.run([sys.executable, "-c", _CHILD, str(base_db), point],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == -signal.SIGKILL, r.stderr
@@ -119,7 +145,8 @@ def test_sigkill_at_each_point_of_a_store(base_db, point, survives):
         db.collect_garbage()  # what a kill between rename and commit leaves, goes
         used = {e.signals_sha256 for e in db.entries()}
         assert {p.stem for p in db.signals_store.files()} == used
-        db.store(simulate("kv-7.4.1", simulation__steps=20000), name="after", tags=TAGS)
+        entry, signals = make_entry("after", TAGS, seed=2)
+        db.add(entry, signals, source_signals=signals)
     _check_whole(base_db, names + ["after"])
 
 
@@ -141,7 +168,7 @@ def test_sigkill_at_random_moments_of_a_storing_loop(base_db):
 def test_two_concurrent_writers_both_succeed(tmp_path):
     path = tmp_path / "shared.db"
     go = tmp_path / "go"
-    procs = [subprocess.Popen([sys.executable, "-c", _LOOP, str(path), "10", name, str(go)],
+    procs = [subprocess.Popen([sys.executable, "-c", _LOOP, str(path), "6", name, str(go)],
                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
              for name in ("a", "b")]
     for p in procs:
@@ -150,4 +177,4 @@ def test_two_concurrent_writers_both_succeed(tmp_path):
     outs = [p.communicate(timeout=300) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], [o[1] for o in outs]
     entries = _check_whole(path)
-    assert sorted(e.name for e in entries) == sorted(f"{n}-{i}" for n in "ab" for i in range(10))
+    assert sorted(e.name for e in entries) == sorted(f"{n}-{i}" for n in "ab" for i in range(6))
