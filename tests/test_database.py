@@ -239,3 +239,27 @@ def test_forward_migration_keeps_the_entries(db_path, monkeypatch):
     monkeypatch.undo()  # this palpate (one version behind) now refuses the database
     with pytest.raises(DatabaseError, match="newer palpate"):
         open_database(db_path)
+
+
+def test_a_bad_export_file_imports_nothing(db_path, tmp_path):
+    import zipfile
+    good = tmp_path / "good.zip"
+    with open_database(db_path) as db:
+        db.export([1, 2], good)
+    # the second entry's signal file is damaged: nothing of the file is imported
+    bad = tmp_path / "bad.zip"
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(bad, "w") as zout:
+        names = zin.namelist()
+        last = [n for n in names if n.startswith("signals/")][-1]
+        for n in names:
+            data = zin.read(n)
+            zout.writestr(n, data[:-10] if n == last else data)
+    target = tmp_path / "target.db"
+    with open_database(target) as db:
+        with pytest.raises(DatabaseError, match="does not match its sha256"):
+            db.import_file(bad)
+        assert db.entries() == [] and db.signals_store.files() == []
+    # not an export file at all: one line, exit 2, and no database is created
+    r = _cli("db", "import", tmp_path / "new.db", db_path)
+    assert r.returncode == 2 and "not a palpate export file" in r.stderr
+    assert not (tmp_path / "new.db").exists()

@@ -48,6 +48,9 @@ def _fmt(x) -> str:
 def run(args) -> int:
     from ..database import open_database
     create = args.action == "import"
+    if create:  # a bad export file must not leave a new, empty database behind
+        from ..database.store import read_export
+        read_export(args.file)[0].close()
     with open_database(args.db, create=create) as db:
         if args.action == "list":
             entries = db.entries(tag=args.tag)

@@ -675,51 +675,61 @@ class Database:
         return path
 
     def import_file(self, path: str | Path) -> list[Entry]:
-        """Add the entries of an export file (new ids; names, tags, values and hashes kept)."""
+        """Add the entries of an export file (new ids; names, tags, values and hashes kept).
+
+        All or nothing: every entry is parsed and every signal file checked against its
+        sha256 before one transaction adds them all.
+        """
         path = Path(path)
+        z, doc = read_export(path)
+        entries = [_imported(d, path) for d in doc["entries"]]
+        staged: dict[str, Path] = {}
         try:
-            z = zipfile.ZipFile(path)
-        except (OSError, zipfile.BadZipFile) as exc:
-            raise DatabaseError(f"{path}: not a palpate export file ({exc})") from None
-        with z:
-            try:
-                doc = json.loads(z.read("entries.json"))
-            except (KeyError, ValueError) as exc:
-                raise DatabaseError(f"{path}: not a palpate export file ({exc})") from None
-            if doc.get("format") != _EXPORT_FORMAT:
-                raise DatabaseError(f"{path}: not a palpate export file")
-            if int(doc.get("version", 0)) > _EXPORT_VERSION:
-                raise DatabaseError(f"{path}: written by a newer palpate (export version "
-                                    f"{doc['version']})")
-            out = []
-            for d in doc["entries"]:
-                e = _imported(d)
-                staged = []
-                try:
+            with z:
+                for e in entries:
                     for sha in (e.signals_sha256, e.source.get("signals_sha256")):
-                        if sha and all(sha != s[1] for s in staged):
-                            try:
-                                data = z.read(f"signals/{sha}.parquet")
-                            except KeyError:
-                                raise DatabaseError(f"{path}: signal file {sha} is "
-                                                    "missing") from None
-                            if hashlib.sha256(data).hexdigest() != sha:
-                                raise DatabaseError(f"{path}: signal file {sha} does not "
-                                                    "match its sha256")
-                            staged.append((self.signals_store.stage_bytes(data, sha), sha,
-                                           e.signals_rows))
-                    rows = e.signals_rows
-                    with self._transaction(write=True) as cur:
-                        for tmp, sha, _ in staged:
-                            self.signals_store.commit(tmp, sha)
-                        e.signals_rows = rows
-                        e.id = self._insert_rows(cur, e)
-                finally:
-                    for tmp, _, _ in staged:
-                        with contextlib.suppress(FileNotFoundError):
-                            os.unlink(tmp)
-                out.append(e)
-        return out
+                        if not sha or sha in staged:
+                            continue
+                        try:
+                            data = z.read(f"signals/{sha}.parquet")
+                        except KeyError:
+                            raise DatabaseError(f"{path}: signal file {sha} is missing") \
+                                from None
+                        if hashlib.sha256(data).hexdigest() != sha:
+                            raise DatabaseError(f"{path}: signal file {sha} does not match "
+                                                "its sha256")
+                        staged[sha] = self.signals_store.stage_bytes(data, sha)
+            with self._transaction(write=True) as cur:
+                for sha, tmp in staged.items():
+                    self.signals_store.commit(tmp, sha)
+                for e in entries:
+                    e.id = self._insert_rows(cur, e)
+        finally:
+            for tmp in staged.values():
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(tmp)
+        return entries
+
+
+def read_export(path) -> tuple[zipfile.ZipFile, dict]:
+    """Open an export file and read its index: ``(zipfile, document)``; refuses anything else."""
+    path = Path(path)
+    try:
+        z = zipfile.ZipFile(path)
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise DatabaseError(f"{path}: not a palpate export file ({exc})") from None
+    try:
+        doc = json.loads(z.read("entries.json"))
+        if doc.get("format") != _EXPORT_FORMAT or not isinstance(doc.get("entries"), list):
+            raise ValueError("no palpate entries")
+    except (KeyError, ValueError, AttributeError) as exc:
+        z.close()
+        raise DatabaseError(f"{path}: not a palpate export file ({exc})") from None
+    if int(doc.get("version", 0)) > _EXPORT_VERSION:
+        z.close()
+        raise DatabaseError(f"{path}: written by a newer palpate (export version "
+                            f"{doc['version']})")
+    return z, doc
 
 
 def _exported(e: Entry) -> dict:
@@ -730,7 +740,7 @@ def _exported(e: Entry) -> dict:
     return d
 
 
-def _imported(d: dict) -> Entry:
+def _imported(d: dict, path) -> Entry:
     try:
         return Entry(
             name=d["name"], model=d["model"], method=d["method"],
@@ -747,7 +757,7 @@ def _imported(d: dict) -> Entry:
             signals_rows=int(d["signals_rows"]), palpate_version=d.get("palpate_version"),
             created_at=d.get("created_at"))
     except (KeyError, TypeError, ValueError) as exc:
-        raise DatabaseError(f"export file: malformed entry ({exc})") from None
+        raise DatabaseError(f"{path}: malformed entry ({exc})") from None
 
 
 class _Cursor:
