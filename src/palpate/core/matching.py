@@ -138,33 +138,24 @@ def match_distances(q, qcov, models, cov, grid, eps, out):
         znum = 0.0
         zden = 0.0
         vq = e1 * 2.0
-        if me == 1:  # Hunt-Crossley: one exp per cell
-            for j in range(grid):
-                xe = math.exp(ne * lj[j])
-                u2 = ke * xe * lj[j]
-                w2 = le * xe * lj[j]
-                dA = qa[j] - ke * xe
-                dB = qb[j] - le * xe
-                var = (qvu[j] + vq * qvw[j] + e2 * qvv[j] + floor
-                       + _mean_variance(c, xe, u2, xe, w2, e1, e2))
-                df2 = dA * dA + vq * dA * dB + dB * dB * e2
-                w = phi_j[j] / var
-                num += w * df2
-                den += w
-                znum += phi_j[j] * df2 / var
-                zden += phi_j[j]
-        else:  # Kelvin-Voigt
-            for j in range(grid):
-                dA = qa[j] - ke * dj[j]
-                dB = qb[j] - le
-                var = (qvu[j] + vq * qvw[j] + e2 * qvv[j] + floor
-                       + _mean_variance(c, dj[j], 0.0, 1.0, 0.0, e1, e2))
-                df2 = dA * dA + vq * dA * dB + dB * dB * e2
-                w = phi_j[j] / var
-                num += w * df2
-                den += w
-                znum += phi_j[j] * df2 / var
-                zden += phi_j[j]
+        hc = me == 1
+        for j in range(grid):
+            # F = A + B v and J = (u0, 0, u2) + v (0, w1, w2) of the entry at δ_j
+            if hc:  # Hunt-Crossley (3.8): one exp per cell
+                x = math.exp(ne * lj[j])
+                A, B, u0, u2, w1, w2 = ke * x, le * x, x, ke * x * lj[j], x, le * x * lj[j]
+            else:  # Kelvin-Voigt (3.5)
+                A, B, u0, u2, w1, w2 = ke * dj[j], le, dj[j], 0.0, 1.0, 0.0
+            dA = qa[j] - A
+            dB = qb[j] - B
+            var = (qvu[j] + vq * qvw[j] + e2 * qvv[j] + floor
+                   + _mean_variance(c, u0, u2, w1, w2, e1, e2))
+            df2 = dA * dA + vq * dA * dB + dB * dB * e2
+            w = phi_j[j] / var
+            num += w * df2
+            den += w
+            znum += phi_j[j] * df2 / var
+            zden += phi_j[j]
         out[e, MO_DISTANCE] = math.sqrt(num / den) / S
         out[e, MO_SIGMA] = math.sqrt(znum / zden)
         out[e, MO_OVERLAP] = covered / grid
