@@ -30,6 +30,11 @@ LAYOUTS = [
     ("palpate.core.goertzel", "DECIMATE_STATE_NAMES", "DM_", "DM_SIZE"),
     ("palpate.core.elastoplastic", "PARAM_NAMES", "EP_", "EP_NPARAMS"),
     ("palpate.core.elastoplastic", "STATE_NAMES", "EP_S_", "EP_NSTATE"),
+    ("palpate.core.virtual", "ENV_NAMES", "VE_", "N_VIRTUAL_ENV"),
+    ("palpate.core.virtual", "VIRTUAL_LOG_NAMES", "VL_", "N_VIRTUAL_LOG"),
+    ("palpate.core.virtual", "STATE_NAMES", "VS_", "N_VIRTUAL_STATE"),
+    ("palpate.core.matching", "MATCH_NAMES", "MT_", "N_MATCH"),
+    ("palpate.core.matching", "OUT_NAMES", "MO_", "N_MATCH_OUT"),
 ]
 
 

@@ -13,4 +13,6 @@ COMMANDS = (
     "inspect",
     "serve",
     "replay",
+    "db",
+    "reproduce",
 )
