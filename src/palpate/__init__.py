@@ -7,17 +7,20 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-__all__ = ["simulate", "load_scenario", "Run", "estimators", "models"]
+__all__ = ["simulate", "load_scenario", "sweep", "Run", "estimators", "models"]
 
 
 def __getattr__(name):  # PEP 562 lazy attributes
     if name in ("simulate", "Run"):
         from . import simulation as _sim
         return getattr(_sim, name)
+    if name == "sweep":
+        from .studies import sweep
+        return sweep
     if name == "load_scenario":
         from .scenario import load_scenario
         return load_scenario
-    if name in ("simulation", "scenario", "reference", "estimators", "models", "detection", "identify", "io", "plots", "transfer", "fitting"):
+    if name in ("simulation", "scenario", "reference", "estimators", "models", "detection", "identify", "io", "plots", "transfer", "fitting", "studies"):
         import importlib
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'palpate' has no attribute {name!r}")

@@ -1,0 +1,151 @@
+"""Studies at scale: sweeps over scenario grids and Monte Carlo seeds (docs/sweep.md).
+
+:func:`sweep` expands a specification (:mod:`palpate.studies.spec`) into runs, executes them on
+a local process pool or a Dask cluster (:mod:`palpate.studies.executors`), collects the
+metrics of each run (:mod:`palpate.studies.metrics`) and returns the results table; with an
+``output`` it is appended in chunks and resumable (:mod:`palpate.studies.store`).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+from .spec import SweepSpec, SweepSpecError, load_spec, run_id, studies
+
+__all__ = ["sweep", "load_spec", "SweepSpec", "SweepSpecError", "studies", "run_id",
+           "SweepStats"]
+
+
+class SweepStats(dict):
+    """What a sweep did: runs, reused, ran, ok, failed, elapsed [s], runs_per_second."""
+
+
+class _Bar:
+    """tqdm on stderr when it is a terminal: runs done, runs per second, ETA."""
+
+    def __init__(self, total, initial, enabled):
+        self.bar = None
+        if (sys.stderr.isatty() if enabled is None else enabled) and total > initial:
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, initial=initial, unit="run", file=sys.stderr,
+                            desc="sweep", smoothing=0.1)
+
+    def update(self, n):
+        if self.bar is not None:
+            self.bar.update(n)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _batch_size(n_runs: int, workers: int) -> int:
+    """Runs per task: amortises the round trip, keeps ~8 tasks per worker for balance."""
+    return max(1, min(16, n_runs // (8 * max(workers, 1))))
+
+
+def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
+          scheduler: str | None = None, keep_signals: str | Path | None = None,
+          progress: bool | None = None, executor=None, batch: int | None = None,
+          stats: dict | None = None):
+    """Run a sweep and return its results table.
+
+    Parameters
+    ----------
+    spec : str, Path, dict or SweepSpec
+        A study name (``palpate sweep --list``), a TOML file, its parsed document, or a
+        :class:`SweepSpec` from :func:`load_spec`.
+    output : str or Path, optional
+        A ``.parquet`` file: finished runs are appended in chunks beside it (a
+        ``.parts`` folder), and the same call again runs only the missing runs.
+    workers : int, optional
+        Worker processes (default: one per core).
+    scheduler : str, optional
+        ``"tcp://host:port"`` of a running Dask scheduler, or ``"local"`` for an in-process
+        ``distributed.LocalCluster`` of ``workers`` processes. Default: a local process pool.
+    keep_signals : str or Path, optional
+        A directory where each worker writes its runs' signals (``RUN_ID.parquet``).
+    progress : bool, optional
+        A tqdm bar on stderr (default: when stderr is a terminal).
+    executor : LocalPool or DaskExecutor, optional
+        A started executor to reuse (then ``workers`` and ``scheduler`` are ignored).
+    batch : int, optional
+        Runs per task (default: from the number of runs and workers).
+    stats : dict, optional
+        Filled with what the sweep did (:class:`SweepStats` keys).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run: a column per varied key, the metrics, ``status``, ``error``,
+        ``run_id``.
+
+    Raises
+    ------
+    SweepSpecError
+        Before any run, for an invalid specification.
+    """
+    from .executors import make_executor
+    from .store import ResultStore, results_table
+
+    t0 = time.perf_counter()
+    spec = load_spec(spec)
+    store = ResultStore(output, spec) if output is not None else None
+    if keep_signals is not None:
+        keep = Path(keep_signals)
+        try:
+            keep.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise SweepSpecError(f"{keep}: cannot create the signals directory: "
+                                 f"{exc.strerror}") from None
+        keep_signals = str(keep.resolve())
+    done = store.load() if store is not None else {}
+    reused = len(done)
+    todo = [r for r in spec.runs if r.run_id not in done]
+    tasks = [{"index": r.index, "run_id": r.run_id, "name": r.name, "scenario": r.scenario,
+              "metrics": spec.metrics, "keep_signals": keep_signals} for r in todo]
+    ran = 0
+    if tasks:
+        own = executor is None
+        if own:
+            executor = make_executor(workers, scheduler, warm=todo[0].scenario)
+        size = batch or _batch_size(len(tasks), executor.workers)
+        batches = list(enumerate(tasks[i:i + size] for i in range(0, len(tasks), size)))
+        bar = _Bar(len(spec.runs), reused, progress)
+
+        def on_result(results):
+            nonlocal ran
+            for r in results:
+                done[r["run_id"]] = r
+            ran += len(results)
+            if store is not None:
+                store.add(results)
+            bar.update(len(results))
+
+        interrupted = True
+        try:
+            if own:
+                executor.start()
+            executor.run(batches, on_result)
+            interrupted = False
+        finally:
+            bar.close()
+            if store is not None:
+                store.flush()
+            if own:
+                if interrupted and hasattr(executor, "pids"):
+                    executor.close(kill=True)
+                else:
+                    executor.close()
+    df = results_table(spec, done)
+    if store is not None:
+        store.finish(df)
+    elapsed = time.perf_counter() - t0
+    if stats is not None:
+        failed = int((df["status"] == "failed").sum()) if len(df) else 0
+        stats.update(SweepStats(runs=len(spec.runs), reused=reused, ran=ran,
+                                ok=len(df) - failed, failed=failed, elapsed=elapsed,
+                                runs_per_second=ran / elapsed if elapsed > 0 else math.nan))
+    return df

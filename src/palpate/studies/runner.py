@@ -1,0 +1,131 @@
+"""What a worker does: rebuild a run's scenario, simulate it, return its metrics only.
+
+These functions run in worker processes (the local pool or Dask workers). A task ships the
+scenario's values, never a trace; the per-sample signals stay on the worker unless the sweep
+asks to keep them (``keep_signals``), and then the worker writes them itself.
+"""
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["execute_batch", "execute_run", "warm_up", "scenario_from_dict"]
+
+
+def scenario_from_dict(values: dict, name: str = "sweep"):
+    """A :class:`~palpate.scenario.Scenario` from :meth:`Scenario.to_dict` values."""
+    from ..scenario import load_scenario
+    flat = {f"{s}.{k}": v for s, keys in values.items() for k, v in keys.items()}
+    sc = load_scenario("appendix-a", flat)
+    sc.name = name
+    return sc
+
+
+def warm_up(values: dict | None) -> None:
+    """Load (or compile) the numba kernels a sweep's runs need, once per worker process.
+
+    Runs the first scenario of the sweep for a few blocks' worth of steps, which loads the same
+    kernel specialisations from the numba cache as the full runs.
+    """
+    from ..simulation import simulate
+    if values is None:
+        values = {}
+    short = {s: dict(k) for s, k in values.items()}
+    sim = short.setdefault("simulation", {})
+    sim["steps"] = min(int(sim.get("steps", 100000)), 2000)
+    try:
+        simulate(scenario_from_dict(short, "warm-up"), progress=False)
+    except Exception:  # a run that fails is reported by the run itself, not the warm-up
+        pass
+
+
+def _first_non_finite(signals: dict) -> str | None:
+    """Where a run's signals stop being finite: 'signal x_slave from t = 0.31 s', or None."""
+    t = signals["time"]
+    first, which = None, None
+    for name, x in signals.items():
+        bad = ~np.isfinite(x)
+        if bad.any():
+            i = int(np.argmax(bad))
+            if first is None or i < first:
+                first, which = i, name
+    if first is None:
+        return None
+    return f"non-finite signal '{which}' from t = {float(t[first]):.6g} s"
+
+
+def _diverged_message(d) -> str:
+    if isinstance(d, dict):
+        parts = [f"{k} = {d[k]}" for k in ("time", "step", "signal") if d.get(k) is not None]
+        return "diverged" + (f" ({', '.join(parts)})" if parts else "")
+    return "diverged"
+
+
+def execute_run(task: dict) -> dict:
+    """Simulate one run and evaluate its metrics.
+
+    Parameters
+    ----------
+    task : dict
+        ``index``, ``run_id``, ``name``, ``scenario`` (values), ``metrics``
+        (``{name: Metric}``) and ``keep_signals`` (a directory or None).
+
+    Returns
+    -------
+    dict
+        ``index``, ``run_id``, ``status`` ("ok" or "failed"), ``error`` (one line or None),
+        ``metrics`` (``{name: value}``) and ``elapsed`` [s]. An exception or a divergence of
+        the run is a failed run, never an exception of the sweep.
+    """
+    from .metrics import evaluate_metrics
+    from ..simulation import simulate
+    t0 = time.perf_counter()
+    out = {"index": task["index"], "run_id": task["run_id"], "status": "ok", "error": None,
+           "metrics": {}}
+    try:
+        sc = scenario_from_dict(task["scenario"], task.get("name", "sweep"))
+        run = simulate(sc, progress=False)
+    except Exception as exc:
+        out.update(status="failed", error=_one_line(exc))
+        out["elapsed"] = time.perf_counter() - t0
+        return out
+    summary = run.summary
+    problem = None
+    if getattr(run, "diverged", None):
+        problem = _diverged_message(getattr(run, "diverged"))
+    elif summary.get("diverged"):
+        problem = _diverged_message(summary["diverged"])
+    else:
+        problem = _first_non_finite(run.signals)
+    if problem:
+        out.update(status="failed", error=problem)
+    try:
+        out["metrics"] = evaluate_metrics(task["metrics"], summary, task["scenario"],
+                                          run.signals)
+    except Exception as exc:
+        out.update(status="failed", error=(problem + "; " if problem else "")
+                   + f"metrics: {_one_line(exc)}")
+    if task.get("keep_signals"):
+        from ..io import write_signals
+        write_signals(Path(task["keep_signals"]) / f"{task['run_id']}.parquet", run.signals,
+                      metadata={"scenario": task["scenario"], "summary": summary,
+                                "run_id": task["run_id"]})
+    out["elapsed"] = time.perf_counter() - t0
+    return out
+
+
+def execute_batch(tasks: list[dict]) -> list[dict]:
+    """:func:`execute_run` over a batch of runs (one round trip to the worker)."""
+    return [execute_run(t) for t in tasks]
+
+
+def _one_line(exc: BaseException) -> str:
+    msg = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
+
+
+def is_finite_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
