@@ -384,7 +384,7 @@ def load_spec(spec) -> SweepSpec:
             try:
                 bases[b] = load_scenario(b, dict(fixed))
             except ScenarioError as exc:
-                where = "[vary] 'base'" if BASE_KEY in combo else "'base' with [set]"
+                where = "[vary] 'base'" if BASE_KEY in combo else "key 'base' (with [set])"
                 raise _err(origin, f"{where}: {exc}") from None
         overrides = {k: v for k, v in combo.items() if k != BASE_KEY}
         try:
