@@ -51,8 +51,10 @@ def check_figures(origin, figures, varied, metrics):
                 raise SweepSpecError(f"{where}: '{k}' names no metric: {f[k]!r} "
                                      f"(metrics: {', '.join(metrics)})")
         for k in ("x", "y", "by"):
-            if k in f and f[k] not in varied:
-                raise SweepSpecError(f"{where}: '{k}' names no varied key: {f[k]!r}")
+            names = f.get(k, [])
+            for n in ([names] if isinstance(names, str) else names):
+                if n not in varied:
+                    raise SweepSpecError(f"{where}: '{k}' names no varied key: {n!r}")
 
 
 def axis_label(key: str, label: str | None = None) -> str:
@@ -63,7 +65,7 @@ def axis_label(key: str, label: str | None = None) -> str:
     s, _, k = key.partition(".")
     doc = SCHEMA.get(s, {}).get(k)
     unit = None
-    if doc is not None:
+    if doc is not None and doc.kind in ("float", "int", "float-or-none"):
         m = re.findall(r"\[([^\]]+)\]", doc.doc)
         unit = m[-1] if m else "-"
     elif key == "simulation.seed" or key == "base":
@@ -146,7 +148,7 @@ def box(df, metric, x=None, by=None, spec=None, ax=None, label=None):
     """Box plots of ``metric`` over the seeds (and every other unlisted key), per x and by."""
     fig, ax = _ax(ax)
     ok = df[df["status"] == "ok"]
-    keys = [k for k in (by, x) if k is not None]
+    keys = _keys(by) + _keys(x)
     if keys:
         groups = list(ok.groupby(keys, sort=True))
         data = [g[metric].dropna().to_numpy(dtype=float) for _, g in groups]
@@ -167,9 +169,10 @@ def bound(df, metric, x, bound, by=None, spec=None, ax=None, label=None, log=Tru
     """Spread over the runs of ``metric`` (std) per x and by, beside a lower bound's mean."""
     fig, ax = _ax(ax)
     ok = df[df["status"] == "ok"]
-    series = list(ok.groupby(by, sort=True)) if by else [("all", ok)]
+    series = list(ok.groupby(_keys(by), sort=True)) if by else [("all", ok)]
     for val, g in series:
         s = g.groupby(x, sort=True)[metric].std(ddof=1)
+        val = ", ".join(map(str, val)) if isinstance(val, tuple) else val
         ax.plot(s.index, s.to_numpy(), "o-", label=f"std of {metric}, {val}")
     b = ok.groupby(x, sort=True)[bound].mean()
     ax.plot(b.index, b.to_numpy(), "k--", lw=2, label=f"Cramér–Rao bound ({bound})")
@@ -181,6 +184,10 @@ def bound(df, metric, x, bound, by=None, spec=None, ax=None, label=None, log=Tru
     ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     return fig
+
+
+def _keys(k):
+    return [] if k is None else ([k] if isinstance(k, str) else list(k))
 
 
 def _numeric(df, name):

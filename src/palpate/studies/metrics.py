@@ -59,9 +59,10 @@ _BINARY = {
     "error": lambda a, b: a - b,
     "absolute_error": lambda a, b: abs(a - b),
     "ratio": lambda a, b: a / b,
+    "less_than": lambda a, b: float(a < b) if not (math.isnan(a) or math.isnan(b)) else math.nan,
 }
 _SIGNAL_STATS = ("final_mean", "final_std", "final_rms_error")
-DERIVED = tuple(_BINARY) + ("count",) + _SIGNAL_STATS + ("first_crossing", "crlb")
+DERIVED = tuple(_BINARY) + ("count", "missing") + _SIGNAL_STATS + ("first_crossing", "crlb")
 
 
 def _summary_path_ok(parts: list[str]) -> bool:
@@ -141,7 +142,7 @@ class Metric:
         """Raise :class:`SweepSpecError` if a path or signal does not exist."""
         from .spec import SweepSpecError
         where = f"{origin}: [metrics] '{self.name}'"
-        if self.kind == "path":
+        if self.kind in ("path", "missing"):
             if not path_exists(self.args[0]):
                 raise SweepSpecError(f"{where}: no summary field or scenario key "
                                      f"'{self.args[0]}' (summary fields: "
@@ -354,6 +355,8 @@ def evaluate_metrics(metrics: dict[str, Metric], summary: dict, scenario: dict,
                     v = _BINARY[m.kind](a, b)
                 except ZeroDivisionError:
                     v = math.nan
+            elif m.kind == "missing":
+                v = 1.0 if math.isnan(_num(lookup(m.args[0], summary, scenario))) else 0.0
             elif m.kind == "count":
                 items = summary.get(m.args[0]) or []
                 t = m.options.get("type")
