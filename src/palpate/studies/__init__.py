@@ -42,8 +42,8 @@ class _Bar:
 
 
 def _batch_size(n_runs: int, workers: int) -> int:
-    """Runs per task: amortises the round trip, keeps ~8 tasks per worker for balance."""
-    return max(1, min(16, n_runs // (8 * max(workers, 1))))
+    """Runs per task: amortises the round trip, keeps ~4 tasks per worker for balance."""
+    return max(1, min(32, n_runs // (4 * max(workers, 1))))
 
 
 def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,

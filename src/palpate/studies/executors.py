@@ -179,8 +179,12 @@ class DaskExecutor:
     def start(self):
         if self.client is not None:
             return
-        from distributed import Client, LocalCluster
         from ..errors import PalpateInputError
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise PalpateInputError("--scheduler needs dask.distributed: pip install "
+                                    "'palpate[dask]'") from None
         if self.address == "local":
             self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                         processes=True, dashboard_address=None,

@@ -15,13 +15,21 @@ import numpy as np
 __all__ = ["execute_batch", "execute_run", "warm_up", "scenario_from_dict"]
 
 
-def scenario_from_dict(values: dict, name: str = "sweep"):
-    """A :class:`~palpate.scenario.Scenario` from :meth:`Scenario.to_dict` values."""
-    from ..scenario import load_scenario
-    flat = {f"{s}.{k}": v for s, keys in values.items() for k, v in keys.items()}
-    sc = load_scenario("appendix-a", flat)
-    sc.name = name
-    return sc
+def scenario_from_dict(values: dict, name: str = "sweep", *, trusted: bool = False):
+    """A :class:`~palpate.scenario.Scenario` from :meth:`Scenario.to_dict` values.
+
+    ``trusted``: the values come from a validated scenario (the sweep validated every run
+    before shipping it), so they are taken as they are; otherwise they are validated again.
+    """
+    from ..scenario import SCHEMA, Scenario, load_scenario
+    if not trusted:
+        flat = {f"{s}.{k}": v for s, keys in values.items() for k, v in keys.items()}
+        sc = load_scenario("appendix-a", flat)
+        sc.name = name
+        return sc
+    full = {s: {k: values.get(s, {}).get(k, spec.default) for k, spec in keys.items()}
+            for s, keys in SCHEMA.items()}
+    return Scenario(name, full, explicit=values)
 
 
 def warm_up(values: dict | None) -> None:
@@ -43,7 +51,13 @@ def warm_up(values: dict | None) -> None:
 
 
 def _first_non_finite(signals: dict) -> str | None:
-    """Where a run's signals stop being finite: 'signal x_slave from t = 0.31 s', or None."""
+    """Where a run's signals stop being finite: 'signal x_slave from t = 0.31 s', or None.
+
+    A closed loop that produced NaN or inf stays non-finite, so the last logged row decides
+    (one value per signal); the first bad sample is then located for the message.
+    """
+    if all(len(x) == 0 or math.isfinite(x[-1]) for x in signals.values()):
+        return None
     t = signals["time"]
     first, which = None, None
     for name, x in signals.items():
@@ -52,8 +66,6 @@ def _first_non_finite(signals: dict) -> str | None:
             i = int(np.argmax(bad))
             if first is None or i < first:
                 first, which = i, name
-    if first is None:
-        return None
     return f"non-finite signal '{which}' from t = {float(t[first]):.6g} s"
 
 
@@ -86,7 +98,7 @@ def execute_run(task: dict) -> dict:
     out = {"index": task["index"], "run_id": task["run_id"], "status": "ok", "error": None,
            "metrics": {}}
     try:
-        sc = scenario_from_dict(task["scenario"], task.get("name", "sweep"))
+        sc = scenario_from_dict(task["scenario"], task.get("name", "sweep"), trusted=True)
         run = simulate(sc, progress=False)
     except Exception as exc:
         out.update(status="failed", error=_one_line(exc))
