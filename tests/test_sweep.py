@@ -253,6 +253,23 @@ def test_preset_studies_load_and_list():
         assert spec.runs and spec.metrics and spec.figures, name
     p = _cli("sweep", "--list")
     assert p.returncode == 0 and "initial-conditions-7.4" in p.stdout
+    p = _cli("sweep", "--show", "noise")
+    assert p.returncode == 0 and load_spec(__import__("tomllib").loads(p.stdout)).runs
+
+
+def test_figures_from_the_spec_and_automatic(tmp_path):
+    spec = _write(tmp_path, EXAMPLE.replace('"simulation.steps" = 20000',
+                                            '"simulation.steps" = 5000'))
+    p = _cli("sweep", spec, "-o", tmp_path / "r.parquet", "--workers", "1", "--figures",
+             tmp_path / "fig", "--json")
+    assert p.returncode == 0, p.stderr
+    names = sorted(Path(f).name for f in json.loads(p.stdout)["figures"])
+    assert names == ["00-heatmap-k.png", "01-box-k.png", "02-heatmap-k_err.png",
+                     "03-box-k_err.png"]
+    assert all((tmp_path / "fig" / n).stat().st_size > 10_000 for n in names)
+    bad = EXAMPLE + '[[figure]]\nkind = "heatmap"\nmetric = "k"\nx = "environment.stiffness"\n'
+    with pytest.raises(SweepSpecError, match="needs 'y'"):
+        load_spec(_write(tmp_path, bad, "bad.toml"))
 
 
 # --- resumable, interruptible, distributed -------------------------------------------------

@@ -26,6 +26,8 @@ def register(sub) -> None:
     sw.add_argument("--batch", type=int, metavar="N", help="runs per task (default: automatic)")
     sw.add_argument("--json", action="store_true", help="print what the sweep did as JSON")
     sw.add_argument("--list", action="store_true", help="list the preset studies")
+    sw.add_argument("--show", metavar="STUDY", help="print a preset study's TOML (to copy and "
+                    "edit)")
     sw.add_argument("--no-progress", action="store_true", help="never show a progress bar")
     sw.set_defaults(func=run)
 
@@ -41,6 +43,10 @@ def _check_scheduler(address: str) -> None:
 def run(args) -> int:
     from ..studies import load_spec, studies, sweep
 
+    if args.show:
+        from ..studies.spec import study_text
+        print(study_text(args.show), end="")
+        return 0
     if args.list:
         items = studies()
         width = max(len(n) for n in items)

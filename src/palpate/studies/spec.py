@@ -145,6 +145,14 @@ def studies() -> dict[str, str]:
             for name, p in sorted(_study_files().items())}
 
 
+def study_text(name: str) -> str:
+    """The TOML text of a preset study."""
+    files = _study_files()
+    if name not in files:
+        raise SweepSpecError(f"unknown study '{name}' (studies: {', '.join(sorted(files))})")
+    return files[name].read_text()
+
+
 def _read(spec) -> tuple[dict, str, str, Path | None]:
     """``(document, name, origin, directory)`` of a spec: a study name, a path or a dict."""
     if isinstance(spec, dict):
