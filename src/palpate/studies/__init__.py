@@ -111,9 +111,7 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
         own = executor is None
         if own:
             executor = make_executor(workers, scheduler, warm=todo[0].scenario)
-        size = batch or _batch_size(len(tasks), executor.workers)
-        batches = list(enumerate(tasks[i:i + size] for i in range(0, len(tasks), size)))
-        bar = _Bar(len(spec.runs), reused, progress)
+        bar = None
 
         def on_result(results):
             nonlocal ran
@@ -126,12 +124,15 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
 
         interrupted = True
         try:
-            if own:
-                executor.start()
+            executor.start()
+            size = batch or _batch_size(len(tasks), executor.capacity())
+            batches = list(enumerate(tasks[i:i + size] for i in range(0, len(tasks), size)))
+            bar = _Bar(len(spec.runs), reused, progress)
             executor.run(batches, on_result)
             interrupted = False
         finally:
-            bar.close()
+            if bar is not None:
+                bar.close()
             if store is not None:
                 store.flush()
             if own:

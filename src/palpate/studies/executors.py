@@ -95,6 +95,10 @@ class LocalPool:
                     p.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
 
+    def capacity(self) -> int:
+        """How many runs execute at once."""
+        return self.workers
+
     def pids(self) -> list[int]:
         """Process ids of the workers (for tests and monitoring)."""
         return [p.pid for p in getattr(self._pool, "_processes", {}).values()]
@@ -202,6 +206,11 @@ class DaskExecutor:
             name = "palpate-warm-up"
 
         self.client.register_plugin(WarmUp(self.warm), name="palpate-warm-up")
+
+    def capacity(self) -> int:
+        """How many runs execute at once (the cluster's threads)."""
+        self.start()
+        return sum(self.client.nthreads().values()) or 1
 
     def close(self):
         client, self.client = self.client, None

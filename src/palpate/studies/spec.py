@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import PalpateInputError, ScenarioError
 from ..scenario import SCHEMA, Scenario, load_scenario
 
-__all__ = ["SweepSpec", "Run", "SweepSpecError", "load_spec", "studies", "run_id",
+__all__ = ["SweepSpec", "SweepRun", "SweepSpecError", "load_spec", "studies", "run_id",
            "TOP_LEVEL_KEYS"]
 
 TOP_LEVEL_KEYS = ("description", "base", "combine", "seed", "set", "vary", "metrics", "figure",
@@ -52,7 +52,7 @@ class SweepSpecError(PalpateInputError):
 
 
 @dataclasses.dataclass(frozen=True)
-class Run:
+class SweepRun:
     """One run of a sweep: its index in the spec, the varied values and the full scenario.
 
     Attributes
@@ -92,7 +92,7 @@ class SweepSpec:
         The base scenario (a preset name or a path).
     varied : list of str
         The varied keys, in the order of ``[vary]`` (one results column each).
-    runs : list of Run
+    runs : list of SweepRun
         Every run, in order.
     metrics : dict
         ``{name: Metric}`` (:mod:`palpate.studies.metrics`), in the order of ``[metrics]``.
@@ -410,7 +410,7 @@ def load_spec(spec) -> SweepSpec:
             raise _err(origin, f"runs {seen[rid]} and {i} have the same scenario (a key is "
                        "varied over equal values, or varies nothing)")
         seen[rid] = i
-        runs.append(Run(index=i, values=dict(combo), scenario=d, run_id=rid, name=sc.name))
+        runs.append(SweepRun(index=i, values=dict(combo), scenario=d, run_id=rid, name=sc.name))
     for m in metrics.values():
         m.check(origin, runs[0].scenario if runs else None)
     seed_keys = [k for k in vary if k == "simulation.seed"]
