@@ -5,7 +5,10 @@ varied log-uniformly so that every run differs). Each round times, interleaved:
 
 - ``loop``: ``palpate.simulate`` on the 40 scenarios in a loop in this process;
 - ``pool1`` / ``pool2``: ``palpate.sweep`` on a started local pool of 1 / 2 workers;
-- ``dask2``: ``palpate.sweep`` on a started Dask ``LocalCluster`` of 2 worker processes.
+- ``dask2``: ``palpate.sweep`` on a started Dask ``LocalCluster`` of 2 worker processes;
+
+and, as a control, the same runs split over 2 independent processes started together against
+1 process: the parallel speed-up the machine itself gives at the moment (the ceiling).
 
 Executors are started (and their numba caches warmed) once, outside the timings; their start-up
 time is printed separately. Printed: medians, the median paired ratios (speed-up pool1/pool2,
@@ -43,6 +46,32 @@ def make_spec(runs: int, steps: int, kernel: str | None) -> dict:
                         "k_err": {"relative_error": ["k", "environment.stiffness"]}}}
 
 
+def _ceiling_worker(values, barrier, queue):
+    scs = [scenario_from_dict(v) for v in values]
+    simulate(scs[0], progress=False)
+    barrier.wait()
+    t0 = time.perf_counter()
+    for sc in scs:
+        simulate(sc, progress=False)
+    queue.put(time.perf_counter() - t0)
+
+
+def ceiling(values: list, procs: int) -> float:
+    """Wall time of ``procs`` independent processes simulating ``values`` split between them,
+    started together: the machine's own parallel ceiling, without any sweep machinery."""
+    import multiprocessing
+    ctx = multiprocessing.get_context("spawn")
+    barrier, queue = ctx.Barrier(procs), ctx.Queue()
+    parts = [values[i::procs] for i in range(procs)]
+    ps = [ctx.Process(target=_ceiling_worker, args=(p, barrier, queue)) for p in parts]
+    for p in ps:
+        p.start()
+    times = [queue.get(timeout=600) for _ in ps]
+    for p in ps:
+        p.join()
+    return max(times)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=40)
@@ -60,6 +89,10 @@ def main():
     def loop():
         for sc in scenarios:
             simulate(sc, progress=False)
+
+    values = [r.scenario for r in spec.runs]
+    c1 = statistics.median(ceiling(values, 1) for _ in range(3))
+    c2 = statistics.median(ceiling(values, 2) for _ in range(3))
 
     executors = {}
     startup = {}
@@ -105,7 +138,8 @@ def main():
     sp = ratio("pool1", "pool2")
     ov = ratio("pool1", "loop") - 1
     per_run = statistics.median((x - y) / n for x, y in zip(times["pool1"], times["loop"]))
-    print(f"speed-up pool2 vs pool1: {sp:.3f}x (target >= 1.85)")
+    print(f"speed-up pool2 vs pool1: {sp:.3f}x (target >= 1.85); this machine's ceiling now: "
+          f"{c1 / c2:.3f}x (2 independent processes vs 1, no sweep machinery)")
     print(f"overhead pool1 vs simulate loop: {ov * 100:+.1f} % ({per_run * 1e3:+.2f} ms/run; "
           "target <= 5 %)")
     if "dask2" in times:

@@ -83,6 +83,10 @@ class LocalPool:
             # one empty batch per worker: returns once the initializers ran
             futures = [self._pool.submit(execute_batch, []) for _ in range(self.workers)]
             wait(futures)
+            if any(f.exception() is not None for f in futures):
+                exc = next(f.exception() for f in futures if f.exception() is not None)
+                self.close(kill=True)
+                raise RuntimeError(f"the sweep's worker processes could not start: {exc}")
 
     def close(self, kill: bool = False):
         """Stop the workers (``kill``: at once, without finishing their runs)."""
@@ -111,20 +115,26 @@ class LocalPool:
         inflight = {}
         attempts = collections.Counter()
         while pending or inflight:
-            while pending and len(inflight) < window:
-                i, batch = pending.popleft()
-                inflight[self._pool.submit(execute_batch, batch)] = (i, batch)
-            done, _ = wait(inflight, return_when=FIRST_COMPLETED)
             broken = False
-            for f in done:
-                i, batch = inflight.pop(f)
-                try:
-                    results = f.result()
-                except BrokenProcessPool:
-                    broken = True
-                    self._retry(i, batch, attempts, pending, on_result)
-                else:
-                    on_result(results)
+            try:
+                while pending and len(inflight) < window:
+                    f = self._pool.submit(execute_batch, pending[0][1])
+                    inflight[f] = pending.popleft()
+            except BrokenProcessPool:
+                broken = True
+                if not inflight:  # died before anything was in flight: blame the next batch
+                    self._retry(*pending.popleft(), attempts, pending, on_result)
+            if not broken:
+                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
+                for f in done:
+                    i, batch = inflight.pop(f)
+                    try:
+                        results = f.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        self._retry(i, batch, attempts, pending, on_result)
+                    else:
+                        on_result(results)
             if broken:
                 # every batch in flight is lost with the pool, except those already finished
                 for f, (i, batch) in list(inflight.items()):
