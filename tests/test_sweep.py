@@ -329,6 +329,30 @@ def test_sigint_then_resume_runs_each_run_once(twelve, tmp_path):
     assert info["ran"] == 0 and info["reused"] == 12
 
 
+def test_killed_client_then_resume(twelve, tmp_path):
+    """SIGKILL of the client: its workers exit by themselves, the parts on disk are reused."""
+    import psutil
+    spec, baseline = twelve
+    out = tmp_path / "r.parquet"
+    proc = subprocess.Popen([sys.executable, "-m", "palpate", "sweep", str(spec), "-o",
+                             str(out), "--workers", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for_parts(out.with_name("r.parquet.parts"), proc)
+        workers = _children(proc.pid)
+        proc.kill()
+        proc.communicate(timeout=30)
+    finally:
+        proc.kill()
+    gone, alive = psutil.wait_procs(workers, timeout=15)
+    assert not alive, f"orphaned workers: {alive}"
+    p = _cli("sweep", spec, "-o", out, "--workers", "2", "--json")
+    assert p.returncode == 0, p.stderr
+    info = json.loads(p.stdout)
+    assert info["reused"] > 0 and info["reused"] + info["ran"] == 12
+    pd.testing.assert_frame_equal(pd.read_parquet(out), baseline)
+
+
 def _children(pid):
     import psutil
     return [c for c in psutil.Process(pid).children(recursive=True)

@@ -13,6 +13,7 @@ import collections
 import multiprocessing
 import os
 import signal
+import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
@@ -32,10 +33,26 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def _exit_with_parent(parent: int, period: float = 1.0) -> None:
+    """A daemon thread that ends this worker when the client process is gone (killed)."""
+    import threading
+
+    def watch():
+        while True:
+            time.sleep(period)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="palpate-parent-watch", daemon=True).start()
+
+
 def _init_worker(warm):
     # Ctrl-C goes to the whole process group: the client handles it, the workers must not
     # record the interrupted run as failed.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = multiprocessing.parent_process()
+    if parent is not None and parent.pid is not None:
+        _exit_with_parent(parent.pid)
     warm_up(warm)
 
 
