@@ -447,3 +447,25 @@ def test_dask_local_cluster_matches_the_local_pool(tmp_path):
     local = sweep(spec, workers=2, progress=False)
     dask = sweep(spec, workers=2, scheduler="local", progress=False)
     pd.testing.assert_frame_equal(local, dask)
+
+
+def test_a_grown_spec_reuses_the_finished_runs_and_a_relative_base(tmp_path):
+    (tmp_path / "soft.toml").write_text('base = "kv-7.4.1"\n[environment]\nstiffness = 300.0\n'
+                                        '[simulation]\nsteps = 5000\n')
+    small = ('base = "soft.toml"\n[vary]\n"environment.damping" = [10.0, 20.0]\n'
+             '[metrics]\nk = "estimate.stiffness"\n'
+             'truth = "environment.stiffness"\n')
+    spec = _write(tmp_path, small)
+    out = tmp_path / "r.parquet"
+    stats = {}
+    first = sweep(spec, out, workers=1, progress=True, stats=stats)
+    assert stats["ran"] == 2 and (first["truth"] == 300.0).all()
+    spec.write_text(small.replace("[10.0, 20.0]", "[10.0, 20.0, 40.0]"))
+    grown = sweep(spec, out, workers=1, progress=False, stats=stats)
+    assert stats["reused"] == 2 and stats["ran"] == 1 and len(grown) == 3
+    pd.testing.assert_frame_equal(grown.iloc[:2], first)
+    # other metrics over the same parts folder are refused, not mixed
+    (tmp_path / "r.parquet.parts").mkdir()
+    (tmp_path / "r.parquet.parts" / "manifest.json").write_text('{"metrics": "other"}')
+    with pytest.raises(Exception, match="other \\[metrics\\]"):
+        sweep(spec, out, workers=1, progress=False)
