@@ -1,7 +1,6 @@
 """palpate sweep (issue 13): specs, metrics, the resumable table, local pool and Dask."""
 import json
 import math
-import os
 import signal
 import socket
 import subprocess

@@ -20,8 +20,6 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import numpy as np
-
 __all__ = ["check_figures", "write_figures", "heatmap", "scatter", "box", "bound",
            "axis_label"]
 
