@@ -112,6 +112,16 @@ def test_ranges_distributions_seeds_grid_and_zip():
         {"environment.stiffness": 2e3, "environment.damping": pytest.approx(1e3)}]
 
 
+@pytest.mark.parametrize("study", ["noise", "deformation-false-alarms", "dither-detection",
+                                   "initial-conditions-7.4"])
+def test_fast_scenario_expansion_equals_the_full_build(study):
+    from palpate.studies.spec import BASE_KEY, _run_scenario
+    spec = load_spec(study)
+    for r in spec.runs:
+        full = r.base.with_overrides(**{k: v for k, v in r.values.items() if k != BASE_KEY})
+        assert _run_scenario(r.base, r.values)[1] == full.to_dict()
+
+
 BAD_SPECS = {
     "unknown top-level key": ('base = "kv-7.4.1"\nbasis = 1\n', "unknown top-level key 'basis'"),
     "unknown scenario key": ('[vary]\n"environment.stifness" = [1.0, 2.0]\n',

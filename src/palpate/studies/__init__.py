@@ -104,10 +104,13 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
     done = store.load() if store is not None else {}
     reused = len(done)
     todo = [r for r in spec.runs if r.run_id not in done]
-    tasks = [{"index": r.index, "run_id": r.run_id, "name": r.name, "scenario": r.scenario,
-              "metrics": spec.metrics, "keep_signals": keep_signals} for r in todo]
+
+    def task(r):
+        return {"index": r.index, "run_id": r.run_id, "name": r.name, "scenario": r.scenario,
+                "metrics": spec.metrics, "keep_signals": keep_signals}
+
     ran = 0
-    if tasks:
+    if todo:
         own = executor is None
         if own:
             executor = make_executor(workers, scheduler, warm=todo[0].scenario)
@@ -125,8 +128,10 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
         interrupted = True
         try:
             executor.start()
-            size = batch or _batch_size(len(tasks), executor.capacity())
-            batches = list(enumerate(tasks[i:i + size] for i in range(0, len(tasks), size)))
+            size = batch or _batch_size(len(todo), executor.capacity())
+            # built as they are submitted: only the batches in flight hold their scenarios
+            batches = ((j, [task(r) for r in todo[i:i + size]])
+                       for j, i in enumerate(range(0, len(todo), size)))
             bar = _Bar(len(spec.runs), reused, progress)
             executor.run(batches, on_result)
             interrupted = False

@@ -127,14 +127,23 @@ class LocalPool:
     def run(self, batches, on_result, window: int | None = None):
         """Execute ``batches`` (lists of tasks); ``on_result(results)`` per finished batch."""
         self.start()
-        pending = collections.deque(batches)
+        fresh = iter(batches)
+        pending = collections.deque()   # batches to submit again, first
+
+        def more():
+            if not pending:
+                nxt = next(fresh, None)
+                if nxt is not None:
+                    pending.append(nxt)
+            return bool(pending)
+
         window = window or 2 * self.workers
         inflight = {}
         attempts = collections.Counter()
-        while pending or inflight:
+        while more() or inflight:
             broken = False
             try:
-                while pending and len(inflight) < window:
+                while len(inflight) < window and more():
                     f = self._pool.submit(execute_batch, pending[0][1])
                     inflight[f] = pending.popleft()
             except BrokenProcessPool:
@@ -254,17 +263,22 @@ class DaskExecutor:
         self.start()
         threads = sum(self.client.nthreads().values()) or 1
         window = window or 4 * threads
-        pending = collections.deque(batches)
+        fresh = iter(batches)
         futures = {}
 
-        def submit():
-            i, batch = pending.popleft()
+        def submit(item):
+            i, batch = item
             key = f"palpate-sweep-{batch[0]['run_id']}-{len(batch)}"
             f = self.client.submit(execute_batch, batch, key=key, pure=False, retries=0)
             futures[f] = (i, batch)
             return f
 
-        ac = as_completed([submit() for _ in range(min(window, len(pending)))])
+        first = []
+        for nxt in fresh:
+            first.append(submit(nxt))
+            if len(first) >= window:
+                break
+        ac = as_completed(first)
         try:
             for f in ac:
                 i, batch = futures.pop(f)
@@ -278,8 +292,9 @@ class DaskExecutor:
                                for t in batch]
                 on_result(results)
                 f.release()
-                if pending:
-                    ac.add(submit())
+                nxt = next(fresh, None)
+                if nxt is not None:
+                    ac.add(submit(nxt))
         except BaseException:
             self.client.cancel(list(futures))
             raise

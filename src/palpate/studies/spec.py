@@ -22,6 +22,7 @@ the table and key at fault.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import itertools
 import json
@@ -53,7 +54,10 @@ class SweepSpecError(PalpateInputError):
 
 @dataclasses.dataclass(frozen=True)
 class SweepRun:
-    """One run of a sweep: its index in the spec, the varied values and the full scenario.
+    """One run of a sweep: its index in the spec, the varied values and the scenario's hash.
+
+    The full scenario is rebuilt on demand (:attr:`scenario`), so that a sweep of millions of
+    runs holds only their varied values in memory.
 
     Attributes
     ----------
@@ -61,17 +65,55 @@ class SweepRun:
         Position of the run in the expanded spec (the row order of the results table).
     values : dict
         ``{varied key: value}``.
-    scenario : dict
-        Every key of the run's scenario (:meth:`Scenario.to_dict`), what a worker receives.
     run_id : str
-        Hash of ``scenario`` (:func:`run_id`): the key that makes a sweep resumable.
+        Hash of the scenario (:func:`run_id`): the key that makes a sweep resumable.
+    name : str
+        Name of the base scenario.
     """
 
     index: int
     values: dict
-    scenario: dict
     run_id: str
     name: str
+    base: Scenario = dataclasses.field(repr=False, compare=False)
+
+    @property
+    def scenario(self) -> dict:
+        """Every key of the run's scenario (:meth:`Scenario.to_dict`): what a worker gets."""
+        return _run_scenario(self.base, self.values)[1]
+
+
+#: Keys whose value changes the defaults of others (scenario._build): a run that varies one
+#: of them is built in full; the others are validated key by key and substituted.
+_STRUCTURAL = {"environment.model", "operator.profile", "operator.file",
+               "operator.start_time", "controller.disturbance_identification_time"}
+
+
+@functools.lru_cache(maxsize=64)
+def _base_dict(base: Scenario) -> dict:
+    return base.to_dict()
+
+
+def _run_scenario(base: Scenario, combo: dict) -> tuple[Scenario | None, dict]:
+    overrides = {k: v for k, v in combo.items() if k != BASE_KEY}
+    if not _STRUCTURAL.intersection(overrides) and base.operator.profile != "from-file":
+        from ..scenario import _coerce
+        d = {s: dict(v) for s, v in _base_dict(base).items()}
+        for key, value in overrides.items():
+            section, k = key.split(".", 1)
+            v = _coerce(key, SCHEMA[section][k], value)
+            if v is None:
+                d[section].pop(k, None)
+            else:
+                d[section][k] = v
+        return None, d
+    sc = base.with_overrides(**overrides)
+    d = sc.to_dict()
+    if sc.operator.profile == "from-file" and sc.base_dir is not None:
+        f = Path(d["operator"]["file"])
+        if not f.is_absolute():
+            d["operator"]["file"] = str((sc.base_dir / f).resolve())
+    return sc, d
 
 
 def run_id(scenario: Scenario | dict) -> str:
@@ -394,23 +436,18 @@ def load_spec(spec) -> SweepSpec:
             except ScenarioError as exc:
                 where = "[vary] 'base'" if BASE_KEY in combo else "key 'base' (with [set])"
                 raise _err(origin, f"{where}: {exc}") from None
-        overrides = {k: v for k, v in combo.items() if k != BASE_KEY}
         try:
-            sc = bases[b].with_overrides(**overrides)
+            sc, d = _run_scenario(bases[b], combo)
         except ScenarioError as exc:
             shown = ", ".join(f"{k}={v!r}" for k, v in combo.items())
             raise _err(origin, f"[vary] run {i} ({shown}): {exc}") from None
-        d = sc.to_dict()
-        if sc.operator.profile == "from-file" and sc.base_dir is not None:
-            f = Path(d["operator"]["file"])
-            if not f.is_absolute():
-                d["operator"]["file"] = str((sc.base_dir / f).resolve())
         rid = run_id(d)
         if rid in seen:
             raise _err(origin, f"runs {seen[rid]} and {i} have the same scenario (a key is "
                        "varied over equal values, or varies nothing)")
         seen[rid] = i
-        runs.append(SweepRun(index=i, values=dict(combo), scenario=d, run_id=rid, name=sc.name))
+        runs.append(SweepRun(index=i, values=dict(combo), run_id=rid, name=bases[b].name,
+                             base=bases[b]))
     for m in metrics.values():
         m.check(origin, runs[0].scenario if runs else None)
     seed_keys = [k for k in vary if k == "simulation.seed"]
