@@ -41,8 +41,7 @@ from ..scenario import SCHEMA, Scenario, load_scenario
 __all__ = ["SweepSpec", "SweepRun", "SweepSpecError", "load_spec", "studies", "run_id",
            "TOP_LEVEL_KEYS"]
 
-TOP_LEVEL_KEYS = ("description", "base", "combine", "seed", "set", "vary", "metrics", "figure",
-                  "full_size")
+TOP_LEVEL_KEYS = ("description", "base", "combine", "seed", "set", "vary", "metrics", "figure")
 #: The pseudo-key ``base`` may be varied over preset names (or scenario files).
 BASE_KEY = "base"
 _DISTRIBUTIONS = ("linear", "log", "uniform", "log_uniform", "normal", "seeds", "values")
