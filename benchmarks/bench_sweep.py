@@ -109,15 +109,20 @@ def main():
         executors[name] = ex
 
     times = {"loop": []} | {k: [] for k in executors}
+    cpu = {"loop": [], "pool1": []}
     try:
         for _ in range(args.rounds):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             loop()
             times["loop"].append(time.perf_counter() - t0)
+            cpu["loop"].append(time.process_time() - c0)
             for name, ex in executors.items():
                 t0 = time.perf_counter()
-                df = sweep(doc, executor=ex, progress=False)
+                st = {}
+                df = sweep(doc, executor=ex, progress=False, stats=st)
                 times[name].append(time.perf_counter() - t0)
+                if name == "pool1":
+                    cpu["pool1"].append(st["worker_cpu"] + st["client_cpu"])
                 assert (df["status"] == "ok").all() and len(df) == args.runs
     finally:
         for ex in executors.values():
@@ -142,6 +147,9 @@ def main():
           f"{c1 / c2:.3f}x (2 independent processes vs 1, no sweep machinery)")
     print(f"overhead pool1 vs simulate loop: {ov * 100:+.1f} % ({per_run * 1e3:+.2f} ms/run; "
           "target <= 5 %)")
+    cov = statistics.median(x / y for x, y in zip(cpu["pool1"], cpu["loop"])) - 1
+    print(f"CPU time, pool1 (worker runs + client) vs simulate loop: {cov * 100:+.1f} % "
+          "(robust to other load on the machine)")
     if "dask2" in times:
         print(f"dask LocalCluster(2) / pool2: {ratio('dask2', 'pool2'):.3f} (target <= 1.15)")
 

@@ -19,7 +19,9 @@ __all__ = ["sweep", "load_spec", "SweepSpec", "SweepSpecError", "studies", "run_
 
 
 class SweepStats(dict):
-    """What a sweep did: runs, reused, ran, ok, failed, elapsed [s], runs_per_second."""
+    """What a sweep did: runs, reused, ran, ok, failed, elapsed [s], runs_per_second,
+    worker_cpu [s] (CPU time of the runs on the workers) and client_cpu [s] (of this process).
+    """
 
 
 class _Bar:
@@ -90,7 +92,7 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
     from .executors import make_executor
     from .store import ResultStore, results_table
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     spec = load_spec(spec)
     store = ResultStore(output, spec) if output is not None else None
     if keep_signals is not None:
@@ -110,6 +112,7 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
                 "metrics": spec.metrics, "keep_signals": keep_signals}
 
     ran = 0
+    worker_cpu = 0.0
     if todo:
         own = executor is None
         if own:
@@ -117,9 +120,10 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
         bar = None
 
         def on_result(results):
-            nonlocal ran
+            nonlocal ran, worker_cpu
             for r in results:
                 done[r["run_id"]] = r
+                worker_cpu += r.get("cpu", 0.0)
             ran += len(results)
             if store is not None:
                 store.add(results)
@@ -153,5 +157,7 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
         failed = int((df["status"] == "failed").sum()) if len(df) else 0
         stats.update(SweepStats(runs=len(spec.runs), reused=reused, ran=ran,
                                 ok=len(df) - failed, failed=failed, elapsed=elapsed,
-                                runs_per_second=ran / elapsed if elapsed > 0 else math.nan))
+                                runs_per_second=ran / elapsed if elapsed > 0 else math.nan,
+                                worker_cpu=worker_cpu,
+                                client_cpu=time.process_time() - c0))
     return df

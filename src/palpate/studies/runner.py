@@ -89,12 +89,12 @@ def execute_run(task: dict) -> dict:
     -------
     dict
         ``index``, ``run_id``, ``status`` ("ok" or "failed"), ``error`` (one line or None),
-        ``metrics`` (``{name: value}``) and ``elapsed`` [s]. An exception or a divergence of
+        ``metrics`` (``{name: value}``), ``elapsed`` (wall) and ``cpu`` (process time) [s]. An exception or a divergence of
         the run is a failed run, never an exception of the sweep.
     """
     from .metrics import evaluate_metrics
     from ..simulation import simulate
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = {"index": task["index"], "run_id": task["run_id"], "status": "ok", "error": None,
            "metrics": {}}
     try:
@@ -102,7 +102,7 @@ def execute_run(task: dict) -> dict:
         run = simulate(sc, progress=False)
     except Exception as exc:
         out.update(status="failed", error=_one_line(exc))
-        out["elapsed"] = time.perf_counter() - t0
+        out["elapsed"], out["cpu"] = time.perf_counter() - t0, time.process_time() - c0
         return out
     summary = run.summary
     problem = None
@@ -125,7 +125,7 @@ def execute_run(task: dict) -> dict:
         write_signals(Path(task["keep_signals"]) / f"{task['run_id']}.parquet", run.signals,
                       metadata={"scenario": task["scenario"], "summary": summary,
                                 "run_id": task["run_id"]})
-    out["elapsed"] = time.perf_counter() - t0
+    out["elapsed"], out["cpu"] = time.perf_counter() - t0, time.process_time() - c0
     return out
 
 
