@@ -149,7 +149,7 @@ def main():
           "target <= 5 %)")
     cov = statistics.median(x / y for x, y in zip(cpu["pool1"], cpu["loop"])) - 1
     print(f"CPU time, pool1 (worker runs + client) vs simulate loop: {cov * 100:+.1f} % "
-          "(robust to other load on the machine)")
+          "(less sensitive to other load than wall time)")
     if "dask2" in times:
         print(f"dask LocalCluster(2) / pool2: {ratio('dask2', 'pool2'):.3f} (target <= 1.15)")
 
