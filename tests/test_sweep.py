@@ -58,8 +58,10 @@ def _write(tmp_path, text, name="spec.toml"):
 
 
 def test_the_issue_example_works_as_written(tmp_path):
+    import palpate
+    assert palpate.sweep is sweep  # the library entry point
     spec = _write(tmp_path, EXAMPLE)
-    df = sweep(spec, workers=1, progress=False)
+    df = palpate.sweep(spec, workers=1, progress=False)
     assert list(df.columns) == ["environment.stiffness", "estimator.initial_stiffness",
                                 "simulation.seed", "k", "k_err", "status", "error", "run_id"]
     assert len(df) == 18 and (df["status"] == "ok").all() and df["error"].isna().all()
