@@ -7,8 +7,8 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-__all__ = ["simulate", "load_scenario", "Run", "identify", "Identification", "estimators",
-           "models"]
+__all__ = ["simulate", "load_scenario", "Run", "identify", "Identification", "sweep",
+           "estimators", "models"]
 
 
 def __getattr__(name):  # PEP 562 lazy attributes
@@ -18,10 +18,15 @@ def __getattr__(name):  # PEP 562 lazy attributes
     if name in ("identify", "Identification"):
         from . import identification as _ident
         return getattr(_ident, name)
+    if name == "sweep":
+        from .studies import sweep
+        return sweep
     if name == "load_scenario":
         from .scenario import load_scenario
         return load_scenario
-    if name in ("simulation", "scenario", "reference", "estimators", "models", "detection", "identification", "streaming", "recording", "io", "plots", "transfer", "fitting"):
+    if name in ("simulation", "scenario", "reference", "estimators", "models", "detection",
+                "identification", "streaming", "recording", "io", "plots", "transfer",
+                "fitting", "studies", "database", "client", "serve"):
         import importlib
         return importlib.import_module(f".{name}", __name__)
     raise AttributeError(f"module 'palpate' has no attribute {name!r}")

@@ -15,4 +15,5 @@ COMMANDS = (
     "replay",
     "db",
     "reproduce",
+    "sweep",
 )
