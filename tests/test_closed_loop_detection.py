@@ -1,4 +1,4 @@
-"""Contact and deformation detection in the closed loop (issue 4)."""
+"""Contact and deformation detection in the closed loop."""
 import numpy as np
 import pytest
 

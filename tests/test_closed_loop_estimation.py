@@ -1,4 +1,4 @@
-"""Estimators in the closed loop (issue 3): presets kv-7.4.1, hc-7.4.2 and hc-7.4.3."""
+"""Estimators in the closed loop: presets kv-7.4.1, hc-7.4.2 and hc-7.4.3."""
 import numpy as np
 import pytest
 

@@ -271,7 +271,7 @@ def test_clay_like_press_end_to_end():
 
 
 def test_threshold_and_dither_side_by_side(capsys):
-    """Same synthetic runs through both detectors (issue 4: report them side by side).
+    """Same synthetic runs through both detectors (reported side by side).
 
     With 0.05 N force noise the Appendix A threshold (0.1 N = 2 sigma) fires on noise right
     after the arm time (§5.1, fig. 5.4); a 0.3 N threshold avoids that but lags (fig. 5.2/5.5).

@@ -84,7 +84,6 @@ CODE_TABLES = {
     "OBSERVER_DISCRETIZATIONS": ("OBS_OFF", "OBS_EULER_DELAYED", "OBS_EULER", "OBS_EXACT"),
     "ANTI_WINDUP": ("AW_NONE", "AW_TRACE", "AW_DIRECTIONAL"),
     "REGRESSIONS": ("REG_KV", "REG_LOG", "REG_HCN"),
-    "ESTIMATOR_KERNELS": ("KV", "DS", "LOG", "KALMAN", "NLMS", "SW", "GN"),
 }
 
 
@@ -113,8 +112,11 @@ def test_registries_use_the_shared_codes():
     methods = SCHEMA["estimator"]["method"].allowed()
     assert methods == estimator_methods() and methods[0] == "double-stage"
     assert set(methods[1:]) == {"double-stage-rls"} | set(ESTIMATORS) - {"double-stage"}
+    from palpate.core import rls
+    assert [getattr(rls, c) for c in ("KV", "DS", "LOG", "KALMAN", "NLMS", "SW", "GN")] == \
+        list(range(len(rls.METHOD_NAMES)))
     for cls in ESTIMATORS.values():
-        assert codes.ESTIMATOR_KERNELS[cls._code] in ESTIMATORS
+        assert rls.METHOD_NAMES[cls._code] == cls.method
 
 
 def _template_source():

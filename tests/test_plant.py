@@ -1,4 +1,4 @@
-"""Scenario options beyond the listing (issue 2): they default off and behave physically."""
+"""Scenario options beyond the listing: they default off and behave physically."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""Scenario loading and validation (design.md section 3)."""
+"""Scenario loading and validation (docs/contracts.md, "Scenario keys")."""
 import pytest
 
 from palpate import load_scenario

@@ -213,7 +213,7 @@ class Estimator:
         prm[_k.M_RESETGAP] = float(opts["reset_gap"])
         self._prm = prm
         self._state = np.zeros(_k.STATE_SIZE)
-        nbuf = int(prm[_k.M_WIN]) if self._code == _c.SW else 1
+        nbuf = int(prm[_k.M_WIN]) if self._code == _k.SW else 1
         self._buf = np.zeros((nbuf, 4))
         self._row = np.zeros(_k.TRACE_COLS)
         self._theta_view = self._state[:p]
@@ -323,7 +323,7 @@ class Estimator:
         logarithmic parameterisation); an approximation when forgetting is on."""
         C = self._theta_cov()
         k, lam, n = _k.physical(self._state, self._prm)
-        log_par = self._code == _c.GN or (self._code != _c.DS and
+        log_par = self._code == _k.GN or (self._code != _k.DS and
                                           self._prm[_k.M_MODEL] == _c.REG_LOG)
         if log_par:
             sk = abs(k) * math.sqrt(max(C[0, 0], 0.0))
@@ -375,7 +375,7 @@ class KelvinVoigtRLS(Estimator):
     """
 
     method = "kelvin-voigt"
-    _code = _c.KV
+    _code = _k.KV
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS}
 
     def _configure(self, opts, prm):
@@ -400,7 +400,7 @@ class HuntCrossleyDoubleStage(Estimator):
     """
 
     method = "double-stage"
-    _code = _c.DS
+    _code = _k.DS
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS, "anti_windup": "none",
                  "exponent_initial_covariance": 0.001, "stage1": "standard", "stage2": "standard",
                  "min_exponent": 1.0, "max_exponent": np.inf}
@@ -440,7 +440,7 @@ class HuntCrossleyLog(Estimator):
     """
 
     method = "log"
-    _code = _c.LOG
+    _code = _k.LOG
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS,
                  "min_penetration": 1e-4, "min_force": 0.1}
     _monitors = ("cond_4_33", "cond_4_34")
@@ -484,7 +484,7 @@ class KalmanRLS(_RegressionMixin, Estimator):
     """
 
     method = "kalman"
-    _code = _c.KALMAN
+    _code = _k.KALMAN
     _defaults = {**_REG_OPTIONS, "process_noise": 1e-9, "measurement_noise": 1e-4,
                  "anti_windup": "trace", "max_trace": None}
 
@@ -513,7 +513,7 @@ class NormalizedGradient(_RegressionMixin, Estimator):
     """
 
     method = "nlms"
-    _code = _c.NLMS
+    _code = _k.NLMS
     _defaults = {**_REG_OPTIONS, "step_size": 0.5, "regularization": 1e-9}
 
     def _configure(self, opts, prm):
@@ -543,7 +543,7 @@ class SlidingWindowLS(_RegressionMixin, Estimator):
     """
 
     method = "sliding-window"
-    _code = _c.SW
+    _code = _k.SW
     _defaults = {**_REG_OPTIONS, "window": 1000}
 
     def _configure(self, opts, prm):
@@ -577,7 +577,7 @@ class HuntCrossleyGaussNewton(Estimator):
     """
 
     method = "gauss-newton"
-    _code = _c.GN
+    _code = _k.GN
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS,
                  "min_penetration": 1e-4, "min_force": 0.1, "weighting": "force",
                  "max_log_stiffness_step": 1.0, "max_exponent_step": 0.2}

@@ -1,6 +1,6 @@
 r"""Environment models (thesis ch. 3 and 6) and their energy analysis.
 
-Three frozen dataclasses give the contact force ``F`` (N, compressive, >= 0; design.md §2) as a
+Three frozen dataclasses give the contact force ``F`` (N, compressive, >= 0; docs/contracts.md) as a
 function of the penetration ``delta = x_slave - x_env`` (m) and its rate ``delta_dot`` (m/s):
 
 * :class:`KelvinVoigt` — spring K parallel to damper D (3.5): ``F = K delta + D delta_dot``;
@@ -71,8 +71,26 @@ def _law_force(model, delta, delta_dot, clip):
 _NO_STATE = np.zeros(0)
 
 
+class _Model:
+    """What every environment model has: its registry ``name``, the kernel ``code``
+    (:data:`palpate.core.codes.ENVIRONMENT_MODELS`) and the physical parameters."""
+
+    name = ""
+    code = -1
+
+    @property
+    def parameters(self) -> dict:
+        """``stiffness``, ``damping`` and ``exponent`` (KV: 1)."""
+        return {"stiffness": self.stiffness, "damping": self.damping, "exponent": self.exponent}
+
+    def _check_law(self):
+        object.__setattr__(self, "stiffness", _check_positive("stiffness", self.stiffness))
+        object.__setattr__(self, "damping", _check_positive("damping", self.damping,
+                                                            allow_zero=True))
+
+
 @dataclass(frozen=True)
-class KelvinVoigt:
+class KelvinVoigt(_Model):
     """Kelvin-Voigt environment (3.5): linear spring ``stiffness`` K (N/m) parallel to a linear
     damper ``damping`` D (N s/m).
 
@@ -87,17 +105,12 @@ class KelvinVoigt:
     code = _codes.MODEL_KELVIN_VOIGT
 
     def __post_init__(self):
-        object.__setattr__(self, "stiffness", _check_positive("stiffness", self.stiffness))
-        object.__setattr__(self, "damping", _check_positive("damping", self.damping, allow_zero=True))
+        self._check_law()
 
     @property
     def exponent(self) -> float:
-        """Always 1 (design.md §2)."""
+        """Always 1 (docs/contracts.md, "Units and signs")."""
         return 1.0
-
-    @property
-    def parameters(self) -> dict:
-        return {"stiffness": self.stiffness, "damping": self.damping, "exponent": 1.0}
 
     def force(self, delta, delta_dot, clip=True):
         """Contact force (3.5), N, vectorised over broadcastable ``delta`` (m), ``delta_dot`` (m/s).
@@ -122,7 +135,7 @@ class KelvinVoigt:
 
 
 @dataclass(frozen=True)
-class HuntCrossley:
+class HuntCrossley(_Model):
     """Hunt-Crossley environment (3.8): ``F = k delta^n + lambda delta^n delta_dot``.
 
     Parameters
@@ -142,13 +155,8 @@ class HuntCrossley:
     code = _codes.MODEL_HUNT_CROSSLEY
 
     def __post_init__(self):
-        object.__setattr__(self, "stiffness", _check_positive("stiffness", self.stiffness))
-        object.__setattr__(self, "damping", _check_positive("damping", self.damping, allow_zero=True))
+        self._check_law()
         object.__setattr__(self, "exponent", _check_positive("exponent", self.exponent))
-
-    @property
-    def parameters(self) -> dict:
-        return {"stiffness": self.stiffness, "damping": self.damping, "exponent": self.exponent}
 
     def force(self, delta, delta_dot, clip=True):
         """Contact force (3.8), N, vectorised.  ``clip=True`` removes the tensile part that
@@ -174,7 +182,7 @@ _DAMPING_MODELS = ("kelvin-voigt", "hunt-crossley")
 
 
 @dataclass(frozen=True)
-class ElastoPlastic:
+class ElastoPlastic(_Model):
     r"""Elasto-plastic environment: elastic, yield, plastic flow with hardening, rupture.
 
     ::
@@ -274,9 +282,6 @@ class ElastoPlastic:
         set_("residual_force", fr)
         set_("softening_length", _check_positive("softening_length", self.softening_length, allow_zero=True))
 
-    @property
-    def parameters(self) -> dict:
-        return {"stiffness": self.stiffness, "damping": self.damping, "exponent": self.exponent}
 
     def params(self) -> np.ndarray:
         """Parameter array for :func:`palpate.core.elastoplastic.elastoplastic_force`."""

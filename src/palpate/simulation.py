@@ -16,6 +16,7 @@ import numpy as np
 
 from .core import codes as C
 from .core import layout as L
+from .core.slots import pack
 from .errors import ScenarioError
 from .online import BLOCK_STEPS as ONLINE_BLOCK_STEPS, OPEN_BLOCK_STEPS as ONLINE_OPEN_BLOCK_STEPS
 from .online import OnlinePipeline
@@ -28,69 +29,66 @@ __all__ = ["simulate", "Run", "kernel_parameters", "initial_state"]
 BLOCK_STEPS = 1_000_000
 
 
+#: Kernel parameters copied from a scenario key (layout ``layout.PARAM_NAMES``).
+PARAM_KEYS = {
+    "sample_time": "simulation.sample_time", "log_every": "simulation.log_every",
+    "mass": "plant.mass", "master_disturbance": "plant.master_disturbance",
+    "slave_disturbance": "plant.slave_disturbance", "force_gain": "controller.force_gain",
+    "position_gain": "controller.position_gain", "velocity_gain": "controller.velocity_gain",
+    "acceleration_gain": "controller.acceleration_gain", "dob_cutoff": "controller.dob_cutoff",
+    "rfob_cutoff": "controller.rfob_cutoff", "pseudo_derivative": "controller.pseudo_derivative",
+    "derivative_cutoff": "controller.derivative_cutoff",
+    "identification_time": "controller.disturbance_identification_time",
+    "identification_from": "controller.disturbance_average_from",
+    "operator_force": "operator.force", "operator_frequency": "operator.frequency",
+    "operator_start_time": "operator.start_time", "operator_ramp_time": "operator.ramp_time",
+    "approach_force_ratio": "operator.approach_force_ratio",
+    "dither_amplitude": "operator.dither_amplitude",
+    "dither_frequency": "operator.dither_frequency", "hand_damping": "operator.hand_damping",
+    "environment_position": "environment.position", "stiffness": "environment.stiffness",
+    "damping": "environment.damping", "exponent": "environment.exponent",
+    "alpha1": "estimator.alpha1", "alpha2": "estimator.alpha2", "alpha3": "estimator.alpha3",
+    "force_threshold": "contact.force_threshold", "arm_time": "contact.arm_time",
+    "coulomb_friction": "plant.coulomb_friction", "viscous_friction": "plant.viscous_friction",
+    "ripple_amplitude": "plant.ripple_amplitude", "ripple_frequency": "plant.ripple_frequency",
+    "encoder_resolution": "plant.encoder_resolution",
+}
+#: Kernel parameters holding the code (:mod:`palpate.core.codes`) of a scenario choice.
+PARAM_CODES = {
+    "identification_mode": ("controller.disturbance_identification", C.IDENTIFICATION_MODES),
+    "operator_profile": ("operator.profile", C.OPERATOR_PROFILES),
+    "environment_model": ("environment.model", C.ENVIRONMENT_MODELS),
+    "forgetting_law": ("estimator.forgetting", C.FORGETTING_LAWS),
+    "stage1": ("estimator.stage1", C.STAGES), "stage2": ("estimator.stage2", C.STAGES),
+    "penetration_reference": ("estimator.penetration_reference", C.PENETRATION_REFERENCES),
+}
+#: Kernel parameters the driver sets while it runs (zero at the start).
+DRIVER_PARAMS = ("slave_dither_amplitude", "slave_dither_frequency", "slave_dither_start",
+                 "external_contact", "countermeasure", "countermeasure_force",
+                 "countermeasure_active")
+
+
 def kernel_parameters(sc: Scenario) -> np.ndarray:
     """Pack a scenario into the kernel's ``params`` array (``layout.PARAM_NAMES``)."""
-    p = np.zeros(L.N_PARAMS)
-    pl, ct, op, env, est, con = sc.plant, sc.controller, sc.operator, sc.environment, \
-        sc.estimator, sc.contact
-    p[L.P_SAMPLE_TIME] = sc.simulation.sample_time
-    p[L.P_LOG_EVERY] = sc.simulation.log_every
-    p[L.P_MASS] = pl.mass
-    p[L.P_ACTUAL_MASS] = pl.actual_mass if pl.actual_mass is not None else pl.mass
+    values = {name: sc[key] for name, key in PARAM_KEYS.items()}
+    values.update({name: C.code(table, sc[key]) for name, (key, table) in PARAM_CODES.items()})
+    values.update(dict.fromkeys(DRIVER_PARAMS, 0.0))
+    pl = sc.plant
     kt = pl.actual_force_constant if pl.actual_force_constant is not None else pl.force_constant
-    # exactly 1.0 for an ideal plant, so the listing's arithmetic is untouched
-    p[L.P_FORCE_CONSTANT_RATIO] = 1.0 if kt == pl.force_constant else kt / pl.force_constant
-    p[L.P_ACTUAL_FORCE_CONSTANT] = kt
-    p[L.P_MASTER_DISTURBANCE] = pl.master_disturbance
-    p[L.P_SLAVE_DISTURBANCE] = pl.slave_disturbance
-    p[L.P_FORCE_GAIN] = ct.force_gain
-    p[L.P_POSITION_GAIN] = ct.position_gain
-    p[L.P_VELOCITY_GAIN] = ct.velocity_gain
-    p[L.P_ACCELERATION_GAIN] = ct.acceleration_gain
-    p[L.P_DOB_CUTOFF] = ct.dob_cutoff
-    p[L.P_RFOB_CUTOFF] = ct.rfob_cutoff
-    p[L.P_PSEUDO_DERIVATIVE] = float(ct.pseudo_derivative)
-    p[L.P_DERIVATIVE_CUTOFF] = ct.derivative_cutoff
-    p[L.P_IDENTIFICATION_TIME] = ct.disturbance_identification_time
-    p[L.P_IDENTIFICATION_MODE] = C.code(C.IDENTIFICATION_MODES, ct.disturbance_identification)
-    p[L.P_IDENTIFICATION_FROM] = ct.disturbance_average_from
-    p[L.P_OPERATOR_PROFILE] = C.code(C.OPERATOR_PROFILES, op.profile)
-    p[L.P_OPERATOR_FORCE] = op.force
-    p[L.P_OPERATOR_FREQUENCY] = op.frequency
-    p[L.P_OPERATOR_START_TIME] = op.start_time
-    p[L.P_OPERATOR_RAMP_TIME] = op.ramp_time
-    p[L.P_APPROACH_FORCE_RATIO] = op.approach_force_ratio
-    p[L.P_DITHER_AMPLITUDE] = op.dither_amplitude
-    p[L.P_DITHER_FREQUENCY] = op.dither_frequency
-    p[L.P_HAND_DAMPING] = op.hand_damping
-    p[L.P_ENVIRONMENT_MODEL] = C.code(C.ENVIRONMENT_MODELS, env.model)
-    p[L.P_ENVIRONMENT_POSITION] = env.position
-    p[L.P_STIFFNESS] = env.stiffness
-    p[L.P_DAMPING] = env.damping
-    p[L.P_EXPONENT] = env.exponent
-    p[L.P_FORGETTING_LAW] = C.code(C.FORGETTING_LAWS, est.forgetting)
-    p[L.P_ALPHA1] = est.alpha1
-    p[L.P_ALPHA2] = est.alpha2
-    p[L.P_ALPHA3] = est.alpha3
-    p[L.P_STAGE1] = C.code(C.STAGES, est.stage1)
-    p[L.P_STAGE2] = C.code(C.STAGES, est.stage2)
-    if est.method != IN_KERNEL_METHOD:
+    values.update(
+        actual_mass=pl.actual_mass if pl.actual_mass is not None else pl.mass,
+        # exactly 1.0 for an ideal plant, so the listing's arithmetic is untouched
+        force_constant_ratio=1.0 if kt == pl.force_constant else kt / pl.force_constant,
+        actual_force_constant=kt,
+        noise_enabled=pl.current_noise > 0 or pl.force_noise > 0,
+        nonideal_plant=pl.coulomb_friction > 0 or pl.viscous_friction > 0
+        or pl.ripple_amplitude > 0)
+    if sc.estimator.method != IN_KERNEL_METHOD:
         # a library estimator replaces the in-loop one's outputs, which never feed back: one
         # compiled kernel serves every library configuration
-        p[L.P_FORGETTING_LAW] = C.FF_ERROR
-        p[L.P_STAGE1] = p[L.P_STAGE2] = C.STAGE_STANDARD
-    p[L.P_PENETRATION_REFERENCE] = C.code(C.PENETRATION_REFERENCES, est.penetration_reference)
-    p[L.P_FORCE_THRESHOLD] = con.force_threshold
-    p[L.P_ARM_TIME] = con.arm_time
-    p[L.P_COULOMB_FRICTION] = pl.coulomb_friction
-    p[L.P_VISCOUS_FRICTION] = pl.viscous_friction
-    p[L.P_RIPPLE_AMPLITUDE] = pl.ripple_amplitude
-    p[L.P_RIPPLE_FREQUENCY] = pl.ripple_frequency
-    p[L.P_ENCODER_RESOLUTION] = pl.encoder_resolution
-    p[L.P_NOISE_ENABLED] = float(pl.current_noise > 0 or pl.force_noise > 0)
-    p[L.P_NONIDEAL_PLANT] = float(pl.coulomb_friction > 0 or pl.viscous_friction > 0
-                                  or pl.ripple_amplitude > 0)
-    return p
+        values.update(forgetting_law=C.FF_ERROR, stage1=C.STAGE_STANDARD,
+                      stage2=C.STAGE_STANDARD)
+    return pack(L.PARAM_NAMES, **values)
 
 
 def initial_state(sc: Scenario) -> np.ndarray:

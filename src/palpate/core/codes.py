@@ -68,18 +68,6 @@ REG_KV = 0
 REG_LOG = 1
 REG_HCN = 2
 
-#: Kernel families of the library estimators (``palpate.core.rls``).
-ESTIMATOR_KERNELS = ("kelvin-voigt", "double-stage", "log", "kalman", "nlms", "sliding-window",
-                     "gauss-newton")
-KV = 0
-DS = 1
-LOG = 2
-KALMAN = 3
-NLMS = 4
-SW = 5
-GN = 6
-
-
 def code(table: tuple, name: str) -> int:
     """The code of ``name`` in one of the tables above (ValueError naming the allowed names)."""
     try:

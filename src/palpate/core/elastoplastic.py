@@ -2,7 +2,7 @@
 
 Model (force-penetration space, rate-independent plasticity with linear hardening)
 ------------------------------------------------------------------------------------
-``delta`` is the penetration from the *original* surface (design.md §2: delta = x - x_env);
+``delta`` is the penetration from the *original* surface (docs/contracts.md: delta = x - x_env);
 the permanent set ``p`` lives only in ``state``.  With elastic deformation ``e = delta - p``:
 
 * elastic trial (3.5 / 3.8 without damping): ``F_t = k * max(e, 0)**n`` (KV: n = 1);
@@ -17,7 +17,7 @@ the permanent set ``p`` lives only in ``state``.  With elastic deformation ``e =
   (KV: ``p = delta_max - F_max/k``).  Unloading and reloading are elastic from ``p`` with the
   elastic law, so after release the surface stays at ``x_env + p``;
 * damping acts only while ``e > 0``: KV ``D * delta_dot``, HC ``lambda * e**n * delta_dot``;
-* the total is clipped to ``F >= 0`` (compressive contact force only, design.md §2).
+* the total is clipped to ``F >= 0`` (compressive contact force only, docs/contracts.md).
 
 Rupture is reached when ``delta >= delta_u`` on the backbone; an ultimate force ``F_u`` is
 converted to a depth by the parameter builder, ``delta_u = delta_y + (F_u - F_y)/K_t``.

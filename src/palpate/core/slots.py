@@ -76,6 +76,22 @@ def _resolve(ns, dotted):
     return obj
 
 
+def pack(names, **values):
+    """A float64 array of the layout ``names`` with every single slot given by name (bools as
+    0/1); a missing or unknown name is a TypeError."""
+    import numpy as np
+    entries = offsets(names)
+    missing = [n for n, _, w in entries if w == 1 and n not in values]
+    unknown = sorted(set(values) - {n for n, _, _ in entries})
+    if missing or unknown:
+        raise TypeError(f"pack: missing {missing}, unknown {unknown}")
+    out = np.zeros(size(names))
+    for name, offset, width in entries:
+        if width == 1:
+            out[offset] = float(values[name])
+    return out
+
+
 def render(kind: str, args: list[str], ns: dict, indent: str) -> list[str]:
     """Lines of one generated block (without the markers)."""
     names = _resolve(ns, args[0])

@@ -92,6 +92,22 @@ def _hinge_search(f, lo, hi, n, step, out2):
 
 
 @nb.njit(**JIT)
+def _search_exponents(f, lo, hi, n, step, res):
+    """Best (residual, onset) over the exponent ``n`` (> 0) or, for ``n <= 0``, over
+    n in {1, 1.1, ..., 2}."""
+    best = np.inf
+    bj = -1
+    nq = 1 if n > 0.0 else 11
+    for q in range(nq):
+        nn = n if n > 0.0 else 1.0 + 0.1 * q
+        _hinge_search(f, lo, hi, nn, step, res)
+        if res[0] < best:
+            best = res[0]
+            bj = int(res[1])
+    return best, bj
+
+
+@nb.njit(**JIT)
 def hinge_change_point(f, lo, hi, n, step=False):
     """Least-squares contact onset in a force series (two-segment "hinge" change point).
 
@@ -109,24 +125,9 @@ def hinge_change_point(f, lo, hi, n, step=False):
     if hi > L - 2:
         hi = L - 2
     res = np.empty(2)
-    best = np.inf
-    bj = -1
-    nq = 1 if n > 0.0 else 11
-    for q in range(nq):
-        nn = n if n > 0.0 else 1.0 + 0.1 * q
-        _hinge_search(f, lo, hi, nn, False, res)
-        if res[0] < best:
-            best = res[0]
-            bj = int(res[1])
+    best, bj = _search_exponents(f, lo, hi, n, False, res)
     if step and best < np.inf:
-        best3 = np.inf
-        bj3 = -1
-        for q in range(nq):
-            nn = n if n > 0.0 else 1.0 + 0.1 * q
-            _hinge_search(f, lo, hi, nn, True, res)
-            if res[0] < best3:
-                best3 = res[0]
-                bj3 = int(res[1])
+        best3, bj3 = _search_exponents(f, lo, hi, n, True, res)
         # the step model wins only by a clear margin: 25 residual variances (a 5-sigma test)
         if bj3 >= 0 and best - best3 > 25.0 * best / L:
             bj = bj3

@@ -3,27 +3,20 @@ validation: the classes of :mod:`palpate.detection` validate).
 """
 import numpy as np
 
-from .layout import (DFS_PEAK_F, DFS_REF, DF_AFTER, DF_AVERAGE, DF_CHECK, DF_DROP_FRACTION,
-    DF_HOLD, DF_MIN_STIFFNESS, DF_NPARAMS, DF_NSTATE, DF_RELEARN, DF_RUPTURE_DEPTH,
-    DF_RUPTURE_FRACTION, DF_RUPTURE_HOLD, DF_RUPTURE_MIN_FORCE, DF_SETTLE, DF_TOLERANCE,
-    DP_AMPLIFICATION, DP_CONTACT_FRACTION, DP_CONTACT_WINDOWS, DP_DECIMATION, DP_LEARN_WINDOWS,
-    DP_NPARAMS, DP_NSTATE, DP_OMEGA, DP_PHASE_THRESHOLD, DP_REFINE, DP_REFINE_EXPONENT,
-    DP_REFINE_STEP, DP_RELEASE_FRACTION, DP_RELEASE_WINDOWS, DP_SEARCH_BACK, DP_SKIP_WINDOWS,
-    DP_START_TIME, DP_WINDOW, DT_EVENT_COARSE_TIME, DT_EVENT_POSITION, DT_EVENT_TIME, DT_MAG,
-    DT_MAG_FREE, DT_PHASE, DT_PHASE_FREE, RING_NCOLS, TH_ARM_TIME, TH_NPARAMS, TH_NSTATE,
-    TH_REARM, TH_RELEASE, TH_RELEASE_SAMPLES, TH_THRESHOLD)
+from ..slots import pack
+from .layout import (DEFORMATION_PARAM_NAMES, DITHER_PARAM_NAMES, THRESHOLD_PARAM_NAMES,
+                     DFS_PEAK_F, DFS_REF, DF_NSTATE, DF_SETTLE, DP_CONTACT_WINDOWS, DP_DECIMATION,
+                     DP_NSTATE, DP_SEARCH_BACK, DP_WINDOW, DT_EVENT_COARSE_TIME, DT_EVENT_POSITION,
+                     DT_EVENT_TIME, DT_MAG, DT_MAG_FREE, DT_PHASE, DT_PHASE_FREE, RING_NCOLS,
+                     TH_NSTATE)
 
 NAN = np.nan
 
 
 def threshold_params(threshold=0.1, arm_time=0.3, release=np.nan, release_samples=1, rearm=False):
-    p = np.zeros(TH_NPARAMS)
-    p[TH_THRESHOLD] = threshold
-    p[TH_ARM_TIME] = arm_time
-    p[TH_RELEASE] = release
-    p[TH_RELEASE_SAMPLES] = release_samples
-    p[TH_REARM] = 1.0 if rearm else 0.0
-    return p
+    """Parameters of the threshold detector (layout ``THRESHOLD_PARAM_NAMES``)."""
+    return pack(THRESHOLD_PARAM_NAMES, threshold=threshold, arm_time=arm_time, release=release,
+                release_samples=release_samples, rearm=rearm)
 
 
 def threshold_init():
@@ -35,25 +28,16 @@ def dither_params(loop_rate=1e4, analysis_rate=200.0, dither_frequency=10.0, win
                   contact_windows=2, release_fraction=0.6, release_windows=2,
                   phase_threshold=0.0, refine=True, search_back=1, refine_exponent=0.0, refine_step=True,
                   amplification=0.0):
-    p = np.zeros(DP_NPARAMS)
+    """Parameters of the dither detector (layout ``DITHER_PARAM_NAMES``)."""
     D = int(round(loop_rate / analysis_rate))
-    p[DP_DECIMATION] = D
-    p[DP_WINDOW] = window
-    p[DP_OMEGA] = 2.0 * np.pi * dither_frequency * D / loop_rate
-    p[DP_START_TIME] = start_time
-    p[DP_SKIP_WINDOWS] = skip_windows
-    p[DP_LEARN_WINDOWS] = learn_windows
-    p[DP_CONTACT_FRACTION] = contact_fraction
-    p[DP_CONTACT_WINDOWS] = contact_windows
-    p[DP_RELEASE_FRACTION] = release_fraction
-    p[DP_RELEASE_WINDOWS] = release_windows
-    p[DP_PHASE_THRESHOLD] = phase_threshold
-    p[DP_REFINE] = 1.0 if refine else 0.0
-    p[DP_SEARCH_BACK] = search_back
-    p[DP_REFINE_EXPONENT] = refine_exponent
-    p[DP_REFINE_STEP] = 1.0 if refine_step else 0.0
-    p[DP_AMPLIFICATION] = amplification
-    return p
+    return pack(DITHER_PARAM_NAMES, decimation=D, window=window,
+                omega=2.0 * np.pi * dither_frequency * D / loop_rate, start_time=start_time,
+                skip_windows=skip_windows, learn_windows=learn_windows,
+                contact_fraction=contact_fraction, contact_windows=contact_windows,
+                release_fraction=release_fraction, release_windows=release_windows,
+                phase_threshold=phase_threshold, refine=refine, search_back=search_back,
+                refine_exponent=refine_exponent, refine_step=refine_step,
+                amplification=amplification)
 
 
 def dither_ring_length(params):
@@ -80,22 +64,17 @@ def deformation_params(sample_rate=1e4, settle_time=0.2, tolerance=0.05, check_t
                        drop_fraction=0.5, hold_time=0.02, after_time=0.05, average_time=0.01,
                        relearn=True, min_stiffness=0.0, rupture_fraction=0.5,
                        rupture_min_force=0.5, rupture_depth=1e-4, rupture_hold_time=0.005):
-    p = np.zeros(DF_NPARAMS)
-    s = lambda v: max(1, int(round(v * sample_rate)))  # noqa: E731
-    p[DF_SETTLE] = s(settle_time)
-    p[DF_TOLERANCE] = tolerance
-    p[DF_CHECK] = s(check_time)
-    p[DF_DROP_FRACTION] = drop_fraction
-    p[DF_HOLD] = s(hold_time)
-    p[DF_AFTER] = s(after_time)
-    p[DF_AVERAGE] = min(s(average_time), p[DF_AFTER])
-    p[DF_RELEARN] = 1.0 if relearn else 0.0
-    p[DF_MIN_STIFFNESS] = min_stiffness
-    p[DF_RUPTURE_FRACTION] = rupture_fraction
-    p[DF_RUPTURE_MIN_FORCE] = rupture_min_force
-    p[DF_RUPTURE_DEPTH] = rupture_depth
-    p[DF_RUPTURE_HOLD] = s(rupture_hold_time)
-    return p
+    """Parameters of the deformation detector (layout ``DEFORMATION_PARAM_NAMES``); times in
+    s become sample counts (at least 1) at ``sample_rate`` (Hz)."""
+    def samples(t):
+        return max(1, int(round(t * sample_rate)))
+    after = samples(after_time)
+    return pack(DEFORMATION_PARAM_NAMES, settle=samples(settle_time), tolerance=tolerance,
+                check=samples(check_time), drop_fraction=drop_fraction,
+                hold=samples(hold_time), after=after, average=min(samples(average_time), after),
+                relearn=relearn, min_stiffness=min_stiffness, rupture_fraction=rupture_fraction,
+                rupture_min_force=rupture_min_force, rupture_depth=rupture_depth,
+                rupture_hold=samples(rupture_hold_time))
 
 
 def deformation_init(params):

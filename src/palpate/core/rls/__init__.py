@@ -18,8 +18,9 @@ Modules: :mod:`.layout` (slots), :mod:`.linalg` (RLS/Kalman updates, Cholesky),
 per method family (:mod:`.double_stage`, :mod:`.gauss_newton`, :mod:`.linear`),
 :mod:`.common` (start, clamps, physical parameters) and :mod:`.step` (dispatch).
 """
-from .common import init_state, physical, reset_covariance
+from .common import init_state, reset_covariance
 from .double_stage import listing_stage1, listing_stage2
 from .forgetting import error_forgetting, exponential_forgetting
 from .layout import *  # noqa: F401,F403  (the S_*, M_*, T_* slots)
-from .step import update_block, update_one
+from .step import (DS, GN, KALMAN, KV, LOG, METHOD_NAMES, NLMS, SW, physical, update_block,
+                   update_one)

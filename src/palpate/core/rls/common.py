@@ -5,10 +5,9 @@ import math
 
 from numba import njit
 
-from ..codes import DS, GN, REG_HCN, REG_LOG
 from ..jit import INLINE_NONRT, JIT_NONRT
-from .layout import (M_BETA0, M_CMAX, M_METHOD, M_MODEL, M_NFIX, M_NMAX, M_NMIN, M_P0, M_TH0,
-    S_BETA, S_FCOLD, S_GAP, S_NUPD, S_P, S_S2, S_TH)
+from .layout import (M_BETA0, M_CMAX, M_NMAX, M_NMIN, M_P0, M_TH0, S_BETA, S_FCOLD, S_GAP, S_NUPD,
+                     S_P, S_S2, S_TH)
 
 
 #: Clamp of ln k in the logarithmic parameterisations (keeps exp(theta) finite).
@@ -37,23 +36,11 @@ def reset_covariance(prm, state):
         state[S_P + 4 * i] = prm[M_P0 + i]
 
 
-@njit(**JIT_NONRT)
-def physical(state, prm):
-    """(stiffness, damping, exponent) from the internal theta."""
-    method = int(prm[M_METHOD])
-    th0, th1, th2 = state[S_TH], state[S_TH + 1], state[S_TH + 2]
-    if method == DS:
-        return th0, th1, th2
-    if method == GN:
-        k = math.exp(th0)
-        return k, k * th1, th2
-    model = int(prm[M_MODEL])
-    if model == REG_LOG:
-        k = math.exp(th0)
-        return k, k * th1, th2
-    if model == REG_HCN:
-        return th0, th1, prm[M_NFIX]
-    return th0, th1, 1.0
+@njit(**INLINE_NONRT)
+def log_parameters(th0, th1, th2):
+    """(k, lambda, n) of the logarithmic parameterisation theta = [ln k, lambda / k, n]."""
+    k = math.exp(th0)
+    return k, k * th1, th2
 
 
 @njit(**INLINE_NONRT)
@@ -65,9 +52,9 @@ def residual_variance(state, e):
 
 
 @njit(**INLINE_NONRT)
-def clamp_theta(state, prm, method, model):
-    """Keep exponent in [n_min, n_max] and ln k finite (log parameterisation)."""
-    if method == GN or model == REG_LOG:
+def clamp_theta(state, prm, log_parameterisation):
+    """Keep exponent in [n_min, n_max] and ln k finite (log parameterisation only)."""
+    if log_parameterisation:
         t = state[S_TH]
         if t < _LNK_MIN:
             state[S_TH] = _LNK_MIN

@@ -14,7 +14,7 @@ from .filters import hc_moments
 from .forgetting import error_forgetting, forgetting_after, forgetting_now
 from .linalg import symmetrise_bound
 from .layout import (M_AW, M_MAXTR, M_NMAX, M_NMIN, M_OBS, M_STAGE1, M_STAGE2, S_ERR, S_FHAT,
-    S_MON, S_NUPD, S_P, S_S2N, S_TH, T_C428, T_C429, T_C433, T_C434)
+                     S_MON, S_NUPD, S_P, S_S2N, S_TH, T_C428, T_C429, T_C433, T_C434)
 
 
 @njit(**INLINE_NONRT)

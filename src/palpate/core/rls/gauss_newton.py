@@ -4,14 +4,14 @@ import math
 
 from numba import njit
 
-from ..codes import GN, OBS_OFF
+from ..codes import OBS_OFF
 from ..jit import JIT_NONRT
 from .common import clamp_theta, residual_variance
 from .filters import hc_moments
 from .forgetting import forgetting_after, forgetting_now
 from .linalg import rls_update
 from .layout import (M_OBS, M_STEPK, M_STEPN, M_WEIGHT, S_ERR, S_FHAT, S_FSCALE, S_MON, S_TH,
-    T_C433, T_C434)
+                     T_C433, T_C434)
 
 
 @njit(**JIT_NONRT)
@@ -78,7 +78,7 @@ def step_gauss_newton(state, prm, x, v, f, gate, row):
         state[S_TH] = lnk + d0 / sc
         state[S_TH + 1] = c + d1 / sc
         state[S_TH + 2] = n + d2 / sc
-    clamp_theta(state, prm, GN, 0)
+    clamp_theta(state, prm, True)
     ferr = f - fh
     forgetting_after(state, prm, ferr)
     state[S_FHAT] = fh

@@ -12,6 +12,32 @@ from .layout import M_AW, M_MAXTR, M_Q, M_RNOISE, S_P, S_SCR, S_SWB, S_SWG, S_TH
 
 
 @njit(**INLINE_NONRT)
+def p_times(state, p0, p1, p2):
+    """``a = P psi`` for the covariance P at ``S_P``."""
+    P = S_P
+    return (state[P] * p0 + state[P + 1] * p1 + state[P + 2] * p2,
+            state[P + 3] * p0 + state[P + 4] * p1 + state[P + 5] * p2,
+            state[P + 6] * p0 + state[P + 7] * p1 + state[P + 8] * p2)
+
+
+@njit(**INLINE_NONRT)
+def add_to_theta(state, d0, d1, d2):
+    """``theta += d``."""
+    state[S_TH] += d0
+    state[S_TH + 1] += d1
+    state[S_TH + 2] += d2
+
+
+@njit(**INLINE_NONRT)
+def mirror_upper(state):
+    """Copy P's upper triangle onto its lower one (P symmetric by construction)."""
+    P = S_P
+    state[P + 3] = state[P + 1]
+    state[P + 6] = state[P + 2]
+    state[P + 7] = state[P + 5]
+
+
+@njit(**INLINE_NONRT)
 def bound_trace(state, prm):
     """Scale P back onto ``trace(P) <= max_trace`` when anti-windup is on (backstop for the
     Kalman Q and round-off)."""
@@ -47,15 +73,11 @@ def rls_update(state, prm, p0, p1, p2, e, beta):
     P = S_P
     if prm[M_AW] != AW_NONE and state[P] + state[P + 4] + state[P + 8] >= prm[M_MAXTR]:
         beta = 1.0  # bounded trace: no forgetting while trace(P) is at its bound
-    a0 = state[P] * p0 + state[P + 1] * p1 + state[P + 2] * p2
-    a1 = state[P + 3] * p0 + state[P + 4] * p1 + state[P + 5] * p2
-    a2 = state[P + 6] * p0 + state[P + 7] * p1 + state[P + 8] * p2
+    a0, a1, a2 = p_times(state, p0, p1, p2)
     r = p0 * a0 + p1 * a1 + p2 * a2
     den = beta + r
     g = e / den
-    state[S_TH] += a0 * g
-    state[S_TH + 1] += a1 * g
-    state[S_TH + 2] += a2 * g
+    add_to_theta(state, a0 * g, a1 * g, a2 * g)
     if prm[M_AW] == AW_DIRECTIONAL:
         if r > 0.0:
             c = (1.0 - (1.0 - beta) / r) / den
@@ -65,9 +87,7 @@ def rls_update(state, prm, p0, p1, p2, e, beta):
             state[P + 4] -= c * a1 * a1
             state[P + 5] -= c * a1 * a2
             state[P + 8] -= c * a2 * a2
-            state[P + 3] = state[P + 1]
-            state[P + 6] = state[P + 2]
-            state[P + 7] = state[P + 5]
+            mirror_upper(state)
     else:
         ib = 1.0 / beta
         ig = 1.0 / den
@@ -77,9 +97,7 @@ def rls_update(state, prm, p0, p1, p2, e, beta):
         state[P + 4] = (state[P + 4] - a1 * a1 * ig) * ib
         state[P + 5] = (state[P + 5] - a1 * a2 * ig) * ib
         state[P + 8] = (state[P + 8] - a2 * a2 * ig) * ib
-        state[P + 3] = state[P + 1]
-        state[P + 6] = state[P + 2]
-        state[P + 7] = state[P + 5]
+        mirror_upper(state)
     # P is symmetric by construction (upper triangle mirrored); bound its trace if asked
     bound_trace(state, prm)
 
@@ -88,23 +106,17 @@ def rls_update(state, prm, p0, p1, p2, e, beta):
 def kalman_update(state, prm, p0, p1, p2, e):
     """Kalman filter for random-walk parameters: theta_k = theta_{k-1} + w, y = psi^T theta + v."""
     P = S_P
-    a0 = state[P] * p0 + state[P + 1] * p1 + state[P + 2] * p2
-    a1 = state[P + 3] * p0 + state[P + 4] * p1 + state[P + 5] * p2
-    a2 = state[P + 6] * p0 + state[P + 7] * p1 + state[P + 8] * p2
+    a0, a1, a2 = p_times(state, p0, p1, p2)
     den = prm[M_RNOISE] + p0 * a0 + p1 * a1 + p2 * a2
     g = e / den
-    state[S_TH] += a0 * g
-    state[S_TH + 1] += a1 * g
-    state[S_TH + 2] += a2 * g
+    add_to_theta(state, a0 * g, a1 * g, a2 * g)
     state[P] = state[P] - a0 * a0 / den + prm[M_Q]
     state[P + 1] = state[P + 1] - a0 * a1 / den
     state[P + 2] = state[P + 2] - a0 * a2 / den
     state[P + 4] = state[P + 4] - a1 * a1 / den + prm[M_Q + 1]
     state[P + 5] = state[P + 5] - a1 * a2 / den
     state[P + 8] = state[P + 8] - a2 * a2 / den + prm[M_Q + 2]
-    state[P + 3] = state[P + 1]
-    state[P + 6] = state[P + 2]
-    state[P + 7] = state[P + 5]
+    mirror_upper(state)
     symmetrise_bound(state, prm)
 
 

@@ -5,14 +5,14 @@ import math
 
 from numba import njit
 
-from ..codes import FF_ERROR, KALMAN, KV, NLMS, OBS_OFF, REG_HCN, REG_KV, REG_LOG, SW
+from ..codes import FF_ERROR, OBS_OFF, REG_HCN, REG_KV, REG_LOG
 from ..jit import INLINE_NONRT, JIT_NONRT
-from .common import clamp_theta, physical, residual_variance
+from .common import clamp_theta, log_parameters, residual_variance
 from .filters import lowpass
 from .forgetting import forgetting_after, forgetting_now
-from .linalg import accumulate, chol_solve, kalman_update, rls_update
-from .layout import (M_EPS, M_FF, M_MODEL, M_MU, M_NFIX, M_OBS, M_P, M_WIN, S_ERR, S_FCOLD,
-    S_FHAT, S_FU, S_FY, S_MON, S_SWCNT, S_SWG, S_SWPOS, S_SWSINCE, S_TH, T_C433, T_C434)
+from .linalg import add_to_theta, accumulate, chol_solve, kalman_update, rls_update
+from .layout import (M_EPS, M_FF, M_MODEL, M_MU, M_NFIX, M_OBS, M_P, M_WIN, S_ERR, S_FCOLD, S_FHAT,
+                     S_FU, S_FY, S_MON, S_SWCNT, S_SWG, S_SWPOS, S_SWSINCE, S_TH, T_C433, T_C434)
 
 
 @njit(**JIT_NONRT)
@@ -51,8 +51,20 @@ def sliding_update(state, prm, buf, p0, p1, p2, y):
 
 
 @njit(**INLINE_NONRT)
-def step_linear(state, prm, buf, x, v, f, gate, row, method):
-    """KV (4.26), logarithmic HC (4.30-4.32), Kalman, NLMS and sliding window regressions."""
+def linear_parameters(state, prm):
+    """(stiffness, damping, exponent) of the regression ``model`` from the internal theta."""
+    model = int(prm[M_MODEL])
+    if model == REG_LOG:
+        return log_parameters(state[S_TH], state[S_TH + 1], state[S_TH + 2])
+    if model == REG_HCN:
+        return state[S_TH], state[S_TH + 1], prm[M_NFIX]
+    return state[S_TH], state[S_TH + 1], 1.0
+
+
+@njit(**INLINE_NONRT)
+def step_linear(state, prm, buf, x, v, f, gate, row, window, kalman, nlms):
+    """KV (4.26), logarithmic HC (4.30-4.32) or HC with a fixed exponent, updated by RLS with
+    forgetting, or (flags) an exact sliding window, a Kalman filter or NLMS."""
     model = int(prm[M_MODEL])
     obs = prm[M_OBS] != OBS_OFF
     if model == REG_LOG:
@@ -108,30 +120,28 @@ def step_linear(state, prm, buf, x, v, f, gate, row, method):
             fh = f
     else:
         fh = yh
-    if method == SW:
+    if window:
         beta = 1.0
         sliding_update(state, prm, buf, p0, p1, p2, y)
-    elif method == KALMAN:
+    elif kalman:
         beta = 1.0
         kalman_update(state, prm, p0, p1, p2, e)
-    elif method == NLMS:
+    elif nlms:
         beta = 1.0
         g = prm[M_MU] * e / (prm[M_EPS] + p0 * p0 + p1 * p1 + p2 * p2)
-        state[S_TH] += g * p0
-        state[S_TH + 1] += g * p1
-        state[S_TH + 2] += g * p2
+        add_to_theta(state, g * p0, g * p1, g * p2)
     else:
         beta = forgetting_now(state, prm)
         rls_update(state, prm, p0, p1, p2, e, beta)
-    clamp_theta(state, prm, method, model)
+    clamp_theta(state, prm, model == REG_LOG)
     ferr = f - fh
-    if method != SW and method != KALMAN and method != NLMS:
+    if not (window or kalman or nlms):
         forgetting_after(state, prm, ferr)
     state[S_FHAT] = fh
     state[S_ERR] = ferr
     residual_variance(state, e)
     if model != REG_KV and state[S_MON] != 0.0:
-        k, lam, n = physical(state, prm)
+        k, lam, n = linear_parameters(state, prm)
         row[T_C433] = abs(lam * v / k) if k != 0.0 else 0.0
         kx = k * x ** n
         row[T_C434] = abs(ferr) / abs(kx) if kx != 0.0 else 0.0

@@ -4,15 +4,37 @@ bit for bit the result of the same samples fed one by one.
 """
 from numba import njit
 
-from ..codes import DS, GN
 from ..jit import INLINE_NONRT, JIT_NONRT
-from .common import physical, reset_covariance
+from .common import log_parameters, reset_covariance
 from .double_stage import step_double_stage
 from .gauss_newton import step_gauss_newton
-from .linear import step_linear
+from .linear import linear_parameters, step_linear
 from .layout import (M_METHOD, M_MINF, M_MINPEN, M_RESET, M_RESETGAP, M_T, S_BACK, S_BETA, S_ERR,
-    S_FHAT, S_GAP, S_MON, S_NREJ, S_P, S_S2, S_STARTED, S_T, S_TH, TRACE_COLS, T_BETA, T_C428,
-    T_C429, T_C433, T_C434, T_ERR, T_FHAT, T_K, T_LAM, T_N, T_UPD)
+                     S_FHAT, S_GAP, S_MON, S_NREJ, S_P, S_S2, S_STARTED, S_T, S_TH, TRACE_COLS,
+                     T_BETA, T_C428, T_C429, T_C433, T_C434, T_ERR, T_FHAT, T_K, T_LAM, T_N, T_UPD)
+
+
+#: Kernel method codes (``prm[M_METHOD]``): one per estimator of :mod:`palpate.estimators`.
+METHOD_NAMES = ("kelvin-voigt", "double-stage", "log", "kalman", "nlms", "sliding-window",
+                "gauss-newton")
+KV = 0
+DS = 1
+LOG = 2
+KALMAN = 3
+NLMS = 4
+SW = 5
+GN = 6
+
+
+@njit(**JIT_NONRT)
+def physical(state, prm):
+    """(stiffness, damping, exponent) from the internal theta."""
+    method = int(prm[M_METHOD])
+    if method == DS:
+        return state[S_TH], state[S_TH + 1], state[S_TH + 2]
+    if method == GN:
+        return log_parameters(state[S_TH], state[S_TH + 1], state[S_TH + 2])
+    return linear_parameters(state, prm)
 
 
 @njit(**INLINE_NONRT)
@@ -41,7 +63,8 @@ def step(state, prm, buf, x, v, f, row):
     elif method == GN:
         upd = step_gauss_newton(state, prm, x, v, f, gate, row)
     else:
-        upd = step_linear(state, prm, buf, x, v, f, gate, row, method)
+        upd = step_linear(state, prm, buf, x, v, f, gate, row, method == SW, method == KALMAN,
+                          method == NLMS)
     if upd:
         # NaN if any is NaN or infinite (a non-finite off-diagonal of P reaches theta at the
         # next update and is caught then)
