@@ -43,106 +43,24 @@ def rel_err(p, k=K_HC, lam=LAM, n=N_EXP):
 
 # ------------------------------------------------------------------------------------------
 # Appendix A replay
-def listing_replay(x, v, f, stage1, stage2, update, beta0=0.99, kinit=1e3, linit=1e2,
-                   ninit=1.5, gamma=100.0, a1=0.05, a2=500.0, a3=2.0):
-    """The estimator part of thesis_appendix_a.c (KL_EST / N_EST / UPDATE), in Python floats."""
-    PI = 3.14159265358979323846
-    ek, elambda, en = kinit, linit, ninit
-    beta = beta0
-    r11, r12, r22 = gamma, 0.0, gamma
-    r = 0.001
-    eF = eF_err = 0.0
-    out = []
-    for deltaX, Ddxs_temp, eFs_ext in zip(x.tolist(), v.tolist(), f.tolist()):
-        if deltaX > 0 and eFs_ext > 0:
-            mu1 = math.pow(deltaX, en)
-            mu2 = mu1 * Ddxs_temp
-            eF = mu1 * ek + mu2 * elambda
-            eF_err = eFs_ext - eF
-            if stage1 == 0:
-                beta_sum = beta + mu1 * (r11 * mu1 + r12 * mu2) + mu2 * (r12 * mu1 + r22 * mu2)
-                r11 = r11 / beta_sum
-                r12 = r12 / beta_sum
-                r22 = r22 / beta_sum
-                q1 = r11 * mu1 + r12 * mu2
-                q2 = r12 * mu1 + r22 * mu2
-                theta1 = ek + q1 * eF_err
-                theta2 = elambda + q2 * eF_err
-                ek = theta1
-                elambda = theta2
-            elif stage1 == 1:
-                q1t = r11 * mu1 + r12 * mu2
-                q2t = r12 * mu1 + r22 * mu2
-                beta_sum = beta + mu1 * q1t + mu2 * q2t
-                q1 = q1t / beta_sum
-                q2 = q2t / beta_sum
-                theta1 = ek + q1 * eF_err
-                theta2 = elambda + q2 * eF_err
-                r11t = r11 - r11 * q1 * mu1 - r12 * q1 * mu2
-                r12t = r12 - r12 * q1 * mu1 - r22 * q1 * mu2
-                r22t = r22 - r12 * q2 * mu1 - r22 * q2 * mu2
-                r11 = r11t / beta
-                r12 = r12t / beta
-                r22 = r22t / beta
-                ek = theta1
-                elambda = theta2
-            if stage2 in (0, 1):
-                assert ek + elambda * Ddxs_temp > 0  # the listing would take log of <= 0
-            if stage2 == 0:
-                phi = math.log(eFs_ext / (ek + elambda * Ddxs_temp))
-                mu = math.log(deltaX)
-                r = r / (beta + mu * r * mu)
-                q = r * mu
-                theta = en + q * (phi - mu * en)
-                if theta < 1:
-                    theta = 1
-                en = theta
-            elif stage2 == 1:
-                phi = math.log(eFs_ext / (ek + elambda * Ddxs_temp))
-                mu = math.log(deltaX)
-                q = r * mu / (beta + mu * r * mu)
-                err = phi - mu * en
-                theta = en + q * err
-                if theta < 1:
-                    theta = 1
-                r = (r - r * q * mu) / beta
-                en = theta
-            if update:
-                beta = 1 - a1 * (0.5 + (math.atan(a2 * (abs(eF_err) - a3))) / PI)
-        out.append((ek, elambda, en, beta, eF, eF_err))
-    return np.array(out)
-
-
-STAGES = ["appendix-basic", "standard", "fixed"]
-
-
-def _replay_data(n=3000, seed=3):
+def _replay_data(n=4000, seed=4):
     rng = np.random.default_rng(seed)
     x, v = motion(n, mean=1.5e-3, amp=2e-3, hz=3.0)  # leaves contact part of the time
     f = hc(x, v) + 0.05 * rng.standard_normal(n)
     return x, v, f
 
 
-@pytest.mark.parametrize("stage1", STAGES)
-@pytest.mark.parametrize("stage2", STAGES)
-def test_double_stage_replays_appendix_a(stage1, stage2):
+def test_double_stage_gates_like_the_listing_and_update_loop_equals_block():
+    """(The estimates themselves are the compiled listing's: tests/test_double_stage_listing.py.)"""
     x, v, f = _replay_data()
-    ref = listing_replay(x, v, f, STAGES.index(stage1), STAGES.index(stage2), update=1)
-    e = HuntCrossleyDoubleStage(stage1=stage1, stage2=stage2)
-    tr = e.trace(x, v, f)
-    got = np.column_stack([tr.stiffness, tr.damping, tr.exponent, tr.beta, tr.f_hat, tr.error])
-    assert np.all(tr.updated == ((x > 0) & (f > 0)))
-    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-300)
-    # fastmath off and the same order of operations: in fact bit for bit
-    assert np.array_equal(got, ref)
-
-
-def test_double_stage_replay_constant_forgetting_and_update_loop():
-    x, v, f = _replay_data(1500, seed=4)
-    ref = listing_replay(x, v, f, 1, 1, update=0, beta0=0.995)
-    e = HuntCrossleyDoubleStage(forgetting="constant", forgetting_factor=0.995)
+    opts = dict(forgetting="constant", forgetting_factor=0.995, anti_windup="none",
+                min_penetration=0.0, min_force=0.0)
+    tr = HuntCrossleyDoubleStage(**opts).trace(x, v, f)
+    np.testing.assert_array_equal(tr.updated, (x > 0) & (f > 0))
+    assert 0 < tr.updated.sum() < x.size
+    e = HuntCrossleyDoubleStage(**opts)
     th = np.array([e.update(a, b, c) for a, b, c in zip(x, v, f)])
-    np.testing.assert_allclose(th, ref[:, :3], rtol=1e-12)
+    np.testing.assert_array_equal(th, tr.theta)
 
 
 # ------------------------------------------------------------------------------------------
@@ -480,12 +398,9 @@ def test_registry_and_factory_errors():
         make_estimator("kelvin-voigt", observer_discretization="tustin")
     with pytest.raises(ValueError, match="forgetting_factor"):
         make_estimator("kelvin-voigt", forgetting_factor=1.5)
-    # strict=False ignores options of other estimators, not unknown ones
-    e = make_estimator("kelvin-voigt", strict=False, stage1="standard", initial_exponent=1.5,
-                       forgetting="constant")
-    assert isinstance(e, KelvinVoigtRLS) and e.options["forgetting"] == "constant"
-    with pytest.raises(ValueError, match="unknown estimator option 'bogus'"):
-        make_estimator("kelvin-voigt", strict=False, bogus=1)
+    # an option of another estimator is refused too, by name: nothing is dropped silently
+    with pytest.raises(ValueError, match="no option 'stage1'.*allowed options"):
+        make_estimator("kelvin-voigt", stage1="standard")
 
 
 @pytest.mark.parametrize("method", list(ESTIMATORS))
@@ -499,7 +414,9 @@ def test_defaults_and_attributes(method):
         assert p["exponent"] == 1.0
     else:
         assert p["stiffness"] == pytest.approx(1e3) and p["damping"] == pytest.approx(1e2)
-    assert isinstance(repr(e), str)
+    assert repr(e) == (f"{type(e).__name__}(stiffness={p['stiffness']:.6g}, "
+                       f"damping={p['damping']:.6g}, exponent={p['exponent']:.6g}, "
+                       f"beta={e.beta:.6g})")
 
 
 def test_trace_fields_gate_and_monitors():

@@ -9,6 +9,10 @@ __version__ = "0.1.0"
 
 __all__ = ["simulate", "load_scenario", "Run", "estimators", "models"]
 
+#: Submodules offered as attributes, imported on first use.
+_LAZY_MODULES = ("simulation", "scenario", "reference", "estimators", "models", "detection",
+                 "identify", "io", "plots", "transfer", "fitting", "options")
+
 
 def __getattr__(name):  # PEP 562 lazy attributes
     if name in ("simulate", "Run"):
@@ -17,7 +21,17 @@ def __getattr__(name):  # PEP 562 lazy attributes
     if name == "load_scenario":
         from .scenario import load_scenario
         return load_scenario
-    if name in ("simulation", "scenario", "reference", "estimators", "models", "detection", "identify", "io", "plots", "transfer", "fitting"):
+    if name in _LAZY_MODULES:
         import importlib
-        return importlib.import_module(f".{name}", __name__)
+        try:
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":
+                raise  # a dependency of the module is missing: say which
+            raise AttributeError(f"module 'palpate' has no attribute {name!r} "
+                                 f"(palpate.{name} is not part of this installation)") from None
     raise AttributeError(f"module 'palpate' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__) | set(_LAZY_MODULES))

@@ -605,7 +605,7 @@ ESTIMATORS: dict[str, type] = {
 }
 
 
-def make_estimator(method: str, strict: bool = True, **options) -> Estimator:
+def make_estimator(method: str, **options) -> Estimator:
     """Build an estimator by registry name.
 
     Parameters
@@ -613,11 +613,10 @@ def make_estimator(method: str, strict: bool = True, **options) -> Estimator:
     method : str
         One of :data:`ESTIMATORS` ("kelvin-voigt", "double-stage", "log", "kalman", "nlms",
         "sliding-window", "gauss-newton" / "unbiased").
-    strict : bool
-        When False, options that belong to *other* estimators are ignored (so that a whole
-        ``estimator.*`` scenario section can be passed); unknown names always raise.
     **options
-        Constructor options of the class (scenario key names).
+        Constructor options of the class; each must be one the class takes
+        (``ESTIMATORS[method]._defaults``).  A scenario's ``estimator.*`` keys reach an
+        estimator through :func:`palpate.options.estimator_from_scenario`.
 
     Raises
     ------
@@ -626,15 +625,7 @@ def make_estimator(method: str, strict: bool = True, **options) -> Estimator:
     """
     if method not in ESTIMATORS:
         raise ValueError(f"unknown estimator method {method!r}; allowed: " + ", ".join(ESTIMATORS))
-    cls = ESTIMATORS[method]
-    if not strict:
-        known = set().union(*(c._defaults for c in ESTIMATORS.values()))
-        bad = sorted(set(options) - known)
-        if bad:
-            raise ValueError(f"unknown estimator option {bad[0]!r}; allowed options of "
-                             f"{method!r}: " + ", ".join(sorted(cls._defaults)))
-        options = {k: v for k, v in options.items() if k in cls._defaults}
-    return cls(**options)
+    return ESTIMATORS[method](**options)
 
 
 # -- pure-function twin ------------------------------------------------------------------------
