@@ -133,7 +133,17 @@ def _contact_events(out, kind_contact="contact"):
 
 
 class _ContactBase:
+    """What the closed loop needs of a contact detector run beside it
+    (:class:`palpate.online.OnlinePipeline`): ``process(t, x, a, f)`` on each block of loop
+    samples, ``contact``, ``events`` (dicts with ``type``, ``time``, ``position``, optionally
+    ``coarse_time``), ``summary()``, and the two attributes below."""
+
     method = ""
+    #: ``(amplitude [N], frequency [Hz], start [s])`` of a dither the loop must add to the
+    #: slave's current reference for this detector (5.1), or None.
+    excitation = None
+    #: Time [s] before the declared onset from which the force change point is searched.
+    onset_uncertainty = 0.0
 
     def __init__(self):
         self.events: list = []
@@ -386,6 +396,17 @@ class DitherContactDetector(_ContactBase):
         return ContactResult(flag=out[:, K.C_FLAG] != 0, magnitude=mag,
                              magnitude_amplitude=mag * (2.0 / self.window), phase=ph,
                              phase_difference=dphi, events=ev)
+
+    @property
+    def excitation(self):
+        """The slave dither (5.1) this detector analyses: ``(A_d [N], f_d [Hz], start [s])``."""
+        return (self.dither_amplitude, self.dither_frequency, self.start_time)
+
+    @property
+    def onset_uncertainty(self):
+        """One analysis window [s]: the onset lies at most this far before the first
+        attenuated window."""
+        return self.window / self.analysis_rate
 
     def summary(self, true_position=None) -> dict:
         """Summary fields ``contact.*`` of a run.

@@ -69,7 +69,7 @@ class OnlinePipeline:
         self._history = []
         ev = [e for e in self.contact.events if e.get("type") == "contact"][-1]
         coarse = ev.get("coarse_time", ev["time"])
-        window = self.sc.contact.window / self.sc.contact.analysis_rate
+        window = self.contact.onset_uncertainty
         found = force_onset(h[:, 0], h[:, 1], h[:, 2], coarse - window, h[-1, 0],
                             coarse - window,
                             lag=0.5 / self.sc.controller.dob_cutoff)

@@ -87,13 +87,6 @@ def _contact_methods() -> tuple:
     return tuple(CONTACT_DETECTORS)
 
 
-#: Model-dependent defaults of ``environment.stiffness/damping/exponent``.
-ENVIRONMENT_DEFAULTS = {
-    "kelvin-voigt": {"stiffness": 1000.0, "damping": 100.0, "exponent": 1.0},
-    "hunt-crossley": {"stiffness": 1e5, "damping": 1e4, "exponent": 1.2},
-    "elasto-plastic": {"stiffness": 11200.0, "damping": 10.0, "exponent": 1.0},
-}
-
 SCHEMA: dict[str, dict[str, Key]] = {
     "simulation": {
         "sample_time": Key(1e-4, "float", "T, sample time [s]", check=_positive),
@@ -475,7 +468,8 @@ def _build(name: str, raw: dict, description: str, base_dir: Path | None,
         values[section] = {k: (_coerce(f"{section}.{k}", spec, given[k]) if k in given
                                else spec.default) for k, spec in keys.items()}
     env = values["environment"]
-    for k, v in ENVIRONMENT_DEFAULTS[env["model"]].items():
+    from .models import MODELS  # model-dependent defaults, declared by each model
+    for k, v in MODELS[env["model"]].scenario_defaults.items():
         if env[k] is None:
             env[k] = v
     if values["operator"]["start_time"] is None:

@@ -208,12 +208,11 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     rng = np.random.default_rng(sc.simulation.seed)
     noisy = p[L.P_NOISE_ENABLED] != 0.0
     online = OnlinePipeline(sc, p)
-    if sc.contact.method == "dither":
-        c = sc.contact
+    if online.contact is not None:  # a detector beside the loop decides the contact
         p[L.P_EXTERNAL_CONTACT] = 1.0
-        p[L.P_SLAVE_DITHER_AMPLITUDE] = c.dither_amplitude
-        p[L.P_SLAVE_DITHER_FREQUENCY] = c.dither_frequency
-        p[L.P_SLAVE_DITHER_START] = c.dither_start
+        if online.contact.excitation is not None:  # (5.1) on the slave's current reference
+            (p[L.P_SLAVE_DITHER_AMPLITUDE], p[L.P_SLAVE_DITHER_FREQUENCY],
+             p[L.P_SLAVE_DITHER_START]) = online.contact.excitation
     block = (ONLINE_BLOCK_STEPS if online.feeds_back else ONLINE_OPEN_BLOCK_STEPS) \
         if online.active else BLOCK_STEPS
     trace = np.empty((block if online.active else 0, L.N_TRACE))

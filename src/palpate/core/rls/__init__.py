@@ -8,7 +8,7 @@ Everything here works on raw float64 arrays in SI units, laid out as :mod:`.layo
 * :func:`update_block` -- a block of samples, writing theta after each sample and, optionally,
   the per-sample trace (what ``update_many`` and ``trace`` call).
 
-Both run the same per-sample dispatcher :func:`step`, so a block gives bit for bit the result
+Both run the same per-sample dispatcher :func:`.step.step_sample`, so a block gives bit for bit the result
 of the same samples fed one by one.  No exceptions are used for control flow: a failed gate or
 a non-finite candidate update is rejected: theta is restored, P restarts from P0 and the
 rejection is counted in ``state[S_NREJ]``.
@@ -22,5 +22,4 @@ from .common import init_state, reset_covariance
 from .double_stage import listing_stage1, listing_stage2
 from .forgetting import error_forgetting, exponential_forgetting
 from .layout import *  # noqa: F401,F403  (the S_*, M_*, T_* slots)
-from .step import (DS, GN, KALMAN, KV, LOG, METHOD_NAMES, NLMS, SW, physical, update_block,
-                   update_one)
+from .step import *  # noqa: F401,F403  (method codes, physical, update_one, update_block)

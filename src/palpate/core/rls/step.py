@@ -1,5 +1,5 @@
 """Entry points of the estimator kernels: one sample (:func:`update_one`) or a block
-(:func:`update_block`), both through the per-sample dispatcher :func:`step`, so a block gives
+(:func:`update_block`), both through the per-sample dispatcher :func:`step_sample`, so a block gives
 bit for bit the result of the same samples fed one by one.
 """
 from numba import njit
@@ -38,7 +38,7 @@ def physical(state, prm):
 
 
 @njit(**INLINE_NONRT)
-def step(state, prm, buf, x, v, f, row):
+def step_sample(state, prm, buf, x, v, f, row):
     """Process one sample (filters always run; parameters updated only where the gate passes)."""
     method = int(prm[M_METHOD])
     gate = x > prm[M_MINPEN] and f > prm[M_MINF]
@@ -114,7 +114,7 @@ def step(state, prm, buf, x, v, f, row):
 def update_one(state, prm, buf, x, v, f, row):
     """One sample; returns True when the parameters were updated."""
     state[S_MON] = 0.0
-    return step(state, prm, buf, x, v, f, row)
+    return step_sample(state, prm, buf, x, v, f, row)
 
 
 @njit(**JIT_NONRT)
@@ -125,7 +125,7 @@ def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row
     p = theta_out.shape[1]
     state[S_MON] = 1.0 if want_trace else 0.0
     for i in range(x.shape[0]):
-        step(state, prm, buf, x[i], v[i], f[i], row)
+        step_sample(state, prm, buf, x[i], v[i], f[i], row)
         for j in range(p):
             theta_out[i, j] = state[S_TH + j]
         if want_trace:
