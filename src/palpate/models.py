@@ -1,7 +1,8 @@
 r"""Environment models (thesis ch. 3 and 6) and their energy analysis.
 
-Three frozen dataclasses give the contact force ``F`` (N, compressive, >= 0; docs/contracts.md) as a
-function of the penetration ``delta = x_slave - x_env`` (m) and its rate ``delta_dot`` (m/s):
+Three frozen dataclasses give the contact force ``F`` (N, compressive, >= 0; docs/contracts.md)
+as a function of the penetration ``delta = x_slave - x_env`` (m) and its rate ``delta_dot``
+(m/s):
 
 * :class:`KelvinVoigt` — spring K parallel to damper D (3.5): ``F = K delta + D delta_dot``;
 * :class:`HuntCrossley` — depth-dependent damping (3.8): ``F = k delta^n + lambda delta^n delta_dot``;

@@ -1,10 +1,11 @@
 """Scenarios: every constant of the thesis' Appendix A, and what lies beyond it, as named keys.
 
-A scenario is a set of ``section.key`` values (docs/contracts.md, "Scenario keys").  It is read from a TOML
-file or a built-in preset, overridden with ``--set section.key=value`` (or keyword arguments of
-:func:`load_scenario`), and validated against :data:`SCHEMA`: unknown keys, wrong types and
-out-of-range values raise :class:`~palpate.errors.ScenarioError` naming the key and what is
-allowed.  The defaults are exactly the listing's, so the default scenario *is* ``appendix-a``.
+A scenario is a set of ``section.key`` values (docs/contracts.md, "Scenario keys"). It is read
+from a TOML file or a built-in preset, overridden with ``--set section.key=value`` (or keyword
+arguments of :func:`load_scenario`), and validated against :data:`SCHEMA`: unknown keys, wrong
+types and out-of-range values raise :class:`~palpate.errors.ScenarioError` naming the key and
+what is allowed. The defaults are exactly the listing's, so the default scenario *is*
+``appendix-a``.
 """
 from __future__ import annotations
 

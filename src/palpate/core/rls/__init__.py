@@ -8,8 +8,8 @@ Everything here works on raw float64 arrays in SI units, laid out as :mod:`.layo
 * :func:`update_block` -- a block of samples, writing theta after each sample and, optionally,
   the per-sample trace (what ``update_many`` and ``trace`` call).
 
-Both run the same per-sample dispatcher :func:`.step.step_sample`, so a block gives bit for bit the result
-of the same samples fed one by one.  No exceptions are used for control flow: a failed gate or
+Both run the same per-sample dispatcher :func:`.step.step_sample`, so a block gives bit for
+bit the result of the same samples fed one by one.  No exceptions are used for control flow: a failed gate or
 a non-finite candidate update is rejected: theta is restored, P restarts from P0 and the
 rejection is counted in ``state[S_NREJ]``.
 

@@ -1,4 +1,5 @@
-"""Forgetting laws of the recursive estimators: constant, exponential (4.22), error-dependent (4.23).
+"""Forgetting laws of the recursive estimators: constant, exponential (4.22) and
+error-dependent (4.23).
 
 :func:`error_forgetting` is the listing's expression, shared by the closed-loop kernel
 (:mod:`palpate.core.simulator`) and the library estimators.
@@ -27,7 +28,8 @@ def exponential_forgetting(alpha, rate, t):
 
 @njit(**INLINE_NONRT)
 def forgetting_now(state, prm):
-    """Forgetting factor for the update of this sample (constant, 4.22, or 4.23 from last error)."""
+    """Forgetting factor for the update of this sample (constant, 4.22, or 4.23 from the last
+    error)."""
     law = prm[M_FF]
     if law == FF_EXPONENTIAL:
         b = exponential_forgetting(prm[M_EXPA], prm[M_EXPMU], state[S_T])

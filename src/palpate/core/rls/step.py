@@ -1,6 +1,6 @@
 """Entry points of the estimator kernels: one sample (:func:`update_one`) or a block
-(:func:`update_block`), both through the per-sample dispatcher :func:`step_sample`, so a block gives
-bit for bit the result of the same samples fed one by one.
+(:func:`update_block`), both through the per-sample dispatcher :func:`step_sample`, so a block
+gives bit for bit the result of the same samples fed one by one.
 """
 from numba import njit
 
@@ -42,7 +42,8 @@ def step_sample(state, prm, buf, x, v, f, row):
     """Process one sample (filters always run; parameters updated only where the gate passes)."""
     method = int(prm[M_METHOD])
     gate = x > prm[M_MINPEN] and f > prm[M_MINF]
-    if gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0 and state[S_GAP] >= prm[M_RESETGAP]:
+    if (gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0
+            and state[S_GAP] >= prm[M_RESETGAP]):
         reset_covariance(prm, state)  # covariance reset at contact onset
     # backup for the non-finite guard (theta, beta, f_hat, error, residual variance)
     state[S_BACK] = state[0]
