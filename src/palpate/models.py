@@ -78,6 +78,7 @@ class _Model:
 
     name = ""
     code = -1
+    #: ``environment.*`` defaults of a scenario with this model (the listing's for KV and HC).
     scenario_defaults: dict = {}
 
     @property
@@ -104,7 +105,6 @@ class KelvinVoigt(_Model):
     stiffness: float
     damping: float = 0.0
     name = "kelvin-voigt"
-    #: ``environment.*`` defaults of a scenario with this model (the listing's for KV and HC).
     scenario_defaults = {"stiffness": 1000.0, "damping": 100.0, "exponent": 1.0}
     code = _codes.MODEL_KELVIN_VOIGT
 
@@ -156,7 +156,6 @@ class HuntCrossley(_Model):
     damping: float = 0.0
     exponent: float = 1.5
     name = "hunt-crossley"
-    #: ``environment.*`` defaults of a scenario with this model (the listing's for KV and HC).
     scenario_defaults = {"stiffness": 1e5, "damping": 1e4, "exponent": 1.2}
     code = _codes.MODEL_HUNT_CROSSLEY
 
@@ -241,7 +240,6 @@ class ElastoPlastic(_Model):
     residual_force: float = 0.0
     softening_length: float = 0.0
     name = "elasto-plastic"
-    #: ``environment.*`` defaults of a scenario with this model (the listing's for KV and HC).
     scenario_defaults = {"stiffness": 11200.0, "damping": 10.0, "exponent": 1.0}
     code = _codes.MODEL_ELASTO_PLASTIC
 

@@ -23,7 +23,7 @@ from .. import layout as L
 from ..jit import JIT
 from . import template as _template
 
-__all__ = ["run_block", "kernel_for", "switches_of", "SWITCHES", "EXTRA_SLOTS"]
+__all__ = ["run_block", "kernel_for", "respecialise", "switches_of", "SWITCHES", "EXTRA_SLOTS"]
 
 #: Switches frozen into each compiled kernel, as (template global, parameter slot).
 SWITCHES = (("SW_ENVIRONMENT", L.P_ENVIRONMENT_MODEL), ("SW_STAGE1", L.P_STAGE1),
@@ -70,23 +70,37 @@ def kernel_for(switches, variant="listing", replace=None):
     -------
     numba dispatcher with the signature of :func:`.template.run_block_template`.
     """
+    if variant == "listing" and replace:
+        raise ValueError("the 'listing' kernel is the bit-exact one: name the variant")
     key = (switches, variant)
     kern = _KERNELS.get(key)
     if kern is None:
-        if variant == "listing" and replace:
-            raise ValueError("the 'listing' kernel is the bit-exact one: name the variant")
         env, st1, st2, law, pd, prof, extras = switches
         g = dict(_template.run_block_template.__globals__)
         g.update(replace or {})
         g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_FORGETTING=law,
                  SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
         fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
-        name = f"run_block_{variant}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}"
+        name = f"run_block_{variant.replace('-', '_')}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}"
         fn.__qualname__ = fn.__name__ = name
         fn.__doc__ = _template.run_block_template.__doc__
         fn.__module__ = _template.__name__
         kern = _KERNELS[key] = njit(**JIT)(fn)
     return kern
+
+
+def respecialise(kernel, **globals_):
+    """An ``inline="always"`` copy of the njit function ``kernel`` whose module globals are
+    replaced by ``globals_`` (e.g. ``math=`` a module of other arithmetic helpers), for the
+    ``replace`` argument of :func:`kernel_for`.  Functions ``kernel`` calls keep theirs:
+    respecialise those too and pass them in ``globals_``."""
+    py = kernel.py_func
+    g = dict(py.__globals__)
+    g.update(globals_)
+    fn = types.FunctionType(py.__code__, g, py.__name__, py.__defaults__, py.__closure__)
+    fn.__qualname__ = py.__qualname__
+    fn.__module__ = py.__module__
+    return njit(**dict(JIT, cache=False, inline="always"))(fn)
 
 
 def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):

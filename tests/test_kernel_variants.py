@@ -1,0 +1,46 @@
+"""The compile-time hooks of the closed-loop template: variant kernels replace a section or the
+per-block check, and the bit-exact "listing" kernel cannot be altered."""
+import math
+
+import numpy as np
+import pytest
+from numba import njit
+
+from palpate.core import layout as L
+from palpate.core.elastoplastic import EP_NPARAMS, EP_NSTATE
+from palpate.core.simulator import kernel_for, respecialise, switches_of
+from palpate.core.simulator import sections
+from palpate.scenario import load_scenario
+from palpate.simulation import initial_state, kernel_parameters
+
+
+def _run(kern, sc, cuts):
+    p, s = kernel_parameters(sc), initial_state(sc)
+    log = np.empty((cuts[-1], L.N_LOG))
+    row = 0
+    for i0, i1 in zip(cuts[:-1], cuts[1:]):
+        row = kern(p, s, i0, i1 - i0, log, row, np.empty((0, 3)), np.zeros(1), np.zeros(1),
+                   np.empty((0, L.N_TRACE)), np.zeros(EP_NPARAMS), np.zeros(EP_NSTATE))
+    return p, log[:row]
+
+
+@njit(inline="always")
+def _record_rows(p, s, log, row0, row):
+    # a per-block check may look at the state and the rows of the block; this one records
+    p[L.P_COUNTERMEASURE_FORCE] += row - row0
+
+
+def test_variant_kernels_replace_a_section_and_the_block_check():
+    sc = load_scenario("appendix-a", {"simulation.steps": 3000, "simulation.log_every": 1})
+    switches = switches_of(kernel_parameters(sc))
+    _, ref = _run(kernel_for(switches), sc, [0, 3000])
+    # the same arithmetic through a respecialised section: the same run, bit for bit
+    same = kernel_for(switches, "test-same-math",
+                      {"motor": respecialise(sections.motor, math=math)})
+    np.testing.assert_array_equal(_run(same, sc, [0, 3000])[1], ref)
+    checked = kernel_for(switches, "test-block-check", {"block_check": _record_rows})
+    p, got = _run(checked, sc, [0, 1000, 2500, 3000])
+    np.testing.assert_array_equal(got, ref)
+    assert p[L.P_COUNTERMEASURE_FORCE] == 3000  # called once per block, rows of each block
+    with pytest.raises(ValueError, match="bit-exact"):
+        kernel_for(switches, replace={"block_check": _record_rows})
