@@ -144,6 +144,8 @@ class _ContactBase:
     excitation = None
     #: Time [s] before the declared onset from which the force change point is searched.
     onset_uncertainty = 0.0
+    #: True when the closed-loop kernel runs this detector itself (no object beside the loop).
+    in_kernel = False
 
     def __init__(self):
         self.events: list = []
@@ -190,6 +192,7 @@ class ThresholdContactDetector(_ContactBase):
     #: ``contact.*`` scenario keys -> constructor keywords (in the loop the kernel's own trigger
     #: runs with them, :func:`palpate.core.detection.threshold.threshold_crossed`).
     scenario_keys = {"force_threshold": "threshold", "arm_time": "arm_time"}
+    in_kernel = True
 
     def __init__(self, threshold=0.1, arm_time=0.3, release=None, release_samples=1, rearm=False):
         from .core import detection as K

@@ -113,7 +113,7 @@ def contact_detector_from_scenario(sc, loop_rate: float):
     cls = CONTACT_DETECTORS[method]
     _check_given(sc, "contact", set(cls.scenario_keys) | {"method"},
                  f"contact.method '{method}'")
-    if method == "threshold":
+    if cls.in_kernel:
         return None
     opts = _keyword_options(cls, sc.values["contact"], cls.scenario_keys)
     return _build(cls, dict(opts, loop_rate=loop_rate), f"contact.method '{method}'")
