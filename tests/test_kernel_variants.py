@@ -34,13 +34,13 @@ def test_variant_kernels_replace_a_section_and_the_block_check():
     sc = load_scenario("appendix-a", {"simulation.steps": 3000, "simulation.log_every": 1})
     switches = switches_of(kernel_parameters(sc))
     _, ref = _run(kernel_for(switches), sc, [0, 3000])
-    # the same arithmetic through a respecialised section: the same run, bit for bit
-    same = kernel_for(switches, "test-same-math",
-                      {"motor": respecialise(sections.motor, math=math)})
-    np.testing.assert_array_equal(_run(same, sc, [0, 3000])[1], ref)
-    checked = kernel_for(switches, "test-block-check", {"block_check": _record_rows})
-    p, got = _run(checked, sc, [0, 1000, 2500, 3000])
+    # the same arithmetic through a respecialised section, and a per-block check: the same run,
+    # bit for bit, and the check saw every block's rows
+    variant = kernel_for(switches, "test-same-math",
+                         {"motor": respecialise(sections.motor, math=math),
+                          "block_check": _record_rows})
+    p, got = _run(variant, sc, [0, 1000, 2500, 3000])
     np.testing.assert_array_equal(got, ref)
-    assert p[L.P_COUNTERMEASURE_FORCE] == 3000  # called once per block, rows of each block
+    assert p[L.P_COUNTERMEASURE_FORCE] == 3000
     with pytest.raises(ValueError, match="bit-exact"):
         kernel_for(switches, replace={"block_check": _record_rows})

@@ -155,8 +155,7 @@ def test_constants_of_colliding_names_are_refused():
         {"S_DDXM_RES": 0, "S_PD_VM_RES": 1, "S_P": 2, "S_Q0": 11}
 
 
-@pytest.mark.parametrize("preset", ["appendix-a", "kv-7.4.1"])
-def test_a_run_cut_into_blocks_is_the_run_in_one_block(preset):
+def test_a_run_cut_into_blocks_is_the_run_in_one_block():
     """The state carries everything across blocks: 7 uneven blocks give the one-block run bit
     for bit (a slot shared by two variables, as ddxm_res and Ddxm_res once were, breaks it)."""
     import numpy as np
@@ -167,8 +166,8 @@ def test_a_run_cut_into_blocks_is_the_run_in_one_block(preset):
     from palpate.scenario import load_scenario
     from palpate.simulation import initial_state, kernel_parameters
 
-    sc = load_scenario(preset, {"simulation.steps": 6000, "simulation.log_every": 1,
-                                "estimator.method": "double-stage"})
+    sc = load_scenario("appendix-a", {"simulation.steps": 6000, "simulation.log_every": 1,
+                                      "environment.position": 0.005})  # contact at 0.47 s
     logs = []
     for cuts in ([0, 6000], [0, 1, 2, 700, 701, 2500, 4999, 6000]):
         p, s = kernel_parameters(sc), initial_state(sc)

@@ -15,6 +15,7 @@ listing's arithmetic.
 Modules: :mod:`.template` (the block loop), :mod:`.sections` (its named sections); this module
 compiles the template per combination of compile-time switches (:func:`kernel_for`).
 """
+import hashlib
 import types
 
 from numba import njit
@@ -81,12 +82,29 @@ def kernel_for(switches, variant="listing", replace=None):
         g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_FORGETTING=law,
                  SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
         fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
-        name = f"run_block_{variant.replace('-', '_')}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}"
+        tag = variant.replace("-", "_") + (_replacement_tag(replace) if replace else "")
+        name = f"run_block_{tag}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}"
         fn.__qualname__ = fn.__name__ = name
         fn.__doc__ = _template.run_block_template.__doc__
         fn.__module__ = _template.__name__
         kern = _KERNELS[key] = njit(**JIT)(fn)
     return kern
+
+
+def _replacement_tag(replace: dict) -> str:
+    """A digest of the replaced globals' code, part of a variant kernel's name: numba's disk
+    cache knows only the template's file, so another replacement must make another entry."""
+    h = hashlib.sha1()
+    for key in sorted(replace):
+        fn = getattr(replace[key], "py_func", replace[key])
+        code = getattr(fn, "__code__", None)
+        h.update(key.encode())
+        h.update(repr((getattr(fn, "__qualname__", repr(fn)),
+                       code.co_code if code else b"", code.co_consts if code else (),
+                       sorted((k, getattr(v, "__name__", repr(v)))
+                              for k, v in getattr(fn, "__globals__", {}).items()
+                              if k in (code.co_names if code else ())))).encode())
+    return "_" + h.hexdigest()[:10]
 
 
 def respecialise(kernel, **globals_):
