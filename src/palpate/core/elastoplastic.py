@@ -44,6 +44,7 @@ import numpy as np
 import numba as nb
 
 from .jit import JIT
+from .laws import hunt_crossley_terms, kelvin_voigt_terms
 
 #: Parameters of the law.
 PARAM_NAMES = ("stiffness", "damping", "exponent", "hc", "yield_depth", "yield_force",
@@ -100,11 +101,10 @@ def make_state():
 
 @nb.njit(**JIT)
 def _elastic(k, n, e):
+    """Spring force of the elastic law, ``k e^n`` (KV: n = 1), 0 for ``e <= 0``."""
     if e <= 0.0:
         return 0.0
-    if n == 1.0:
-        return k * e
-    return k * e ** n
+    return hunt_crossley_terms(k, 0.0, n, e, 0.0)[0]
 
 
 @nb.njit(**JIT)
@@ -170,12 +170,9 @@ def elastoplastic_force(params, state, delta, delta_dot):
     if e <= 0.0:
         return 0.0
     if params[EP_HC] != 0.0:
-        if n == 1.0:
-            fd = params[EP_DAMPING] * e * delta_dot
-        else:
-            fd = params[EP_DAMPING] * e ** n * delta_dot
+        fd = hunt_crossley_terms(k, params[EP_DAMPING], n, e, delta_dot)[1]
     else:
-        fd = params[EP_DAMPING] * delta_dot
+        fd = kelvin_voigt_terms(k, params[EP_DAMPING], e, delta_dot)[1]
     f = fs + fd
     if f < 0.0:
         return 0.0

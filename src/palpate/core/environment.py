@@ -4,13 +4,12 @@ Kelvin-Voigt (3.5) ``F = K δ + D δ̇``, Hunt-Crossley (3.8) ``F = k δⁿ + λ
 elasto-plastic law of :mod:`.elastoplastic`, selected by the codes of
 :data:`palpate.core.codes.ENVIRONMENT_MODELS`; the order of operations is the listing's.
 """
-import math
-
 from numba import njit
 
 from .codes import MODEL_HUNT_CROSSLEY, MODEL_KELVIN_VOIGT
 from .elastoplastic import elastoplastic_force
 from .jit import INLINE, JIT
+from .laws import hunt_crossley_terms, kelvin_voigt_terms
 
 
 @njit(**INLINE)
@@ -22,10 +21,11 @@ def contact_force(model, stiffness, damping, exponent, delta, delta_dot, env_p, 
     unused by the other models.
     """
     if model == MODEL_KELVIN_VOIGT:
-        return stiffness * delta + damping * delta_dot
+        spring, damper = kelvin_voigt_terms(stiffness, damping, delta, delta_dot)
+        return spring + damper
     if model == MODEL_HUNT_CROSSLEY:
-        xn = math.pow(delta, exponent)
-        return stiffness * xn + damping * xn * delta_dot
+        spring, damper = hunt_crossley_terms(stiffness, damping, exponent, delta, delta_dot)
+        return spring + damper
     return elastoplastic_force(env_p, env_s, delta, delta_dot)
 
 
