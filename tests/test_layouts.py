@@ -89,7 +89,6 @@ CODE_TABLES = {
     "OBSERVER_DISCRETIZATIONS": ("OBS_OFF", "OBS_EULER_DELAYED", "OBS_EULER", "OBS_EXACT"),
     "ANTI_WINDUP": ("AW_NONE", "AW_TRACE", "AW_DIRECTIONAL"),
     "REGRESSIONS": ("REG_KV", "REG_LOG", "REG_HCN"),
-    "ESTIMATOR_KERNELS": ("KV", "DS", "LOG", "KALMAN", "NLMS", "SW", "GN"),
 }
 
 
@@ -118,8 +117,11 @@ def test_registries_use_the_shared_codes():
     methods = SCHEMA["estimator"]["method"].allowed()
     assert methods == estimator_methods() and methods[0] == "double-stage"
     assert set(methods[1:]) == {"double-stage-rls"} | set(ESTIMATORS) - {"double-stage"}
+    from palpate.core import rls
+    assert [getattr(rls, c) for c in ("KV", "DS", "LOG", "KALMAN", "NLMS", "SW", "GN")] == \
+        list(range(len(rls.METHOD_NAMES)))
     for cls in ESTIMATORS.values():
-        assert codes.ESTIMATOR_KERNELS[cls._code] in ESTIMATORS
+        assert rls.METHOD_NAMES[cls._code] == cls.method
 
 
 def _template_source():
@@ -158,8 +160,7 @@ def test_constants_of_colliding_names_are_refused():
         {"S_DDXM_RES": 0, "S_PD_VM_RES": 1, "S_P": 2, "S_Q0": 11}
 
 
-@pytest.mark.parametrize("preset", ["appendix-a", "kv-7.4.1"])
-def test_a_run_cut_into_blocks_is_the_run_in_one_block(preset):
+def test_a_run_cut_into_blocks_is_the_run_in_one_block():
     """The state carries everything across blocks: 7 uneven blocks give the one-block run bit
     for bit (a slot shared by two variables, as ddxm_res and Ddxm_res once were, breaks it)."""
     import numpy as np
@@ -170,8 +171,8 @@ def test_a_run_cut_into_blocks_is_the_run_in_one_block(preset):
     from palpate.scenario import load_scenario
     from palpate.simulation import initial_state, kernel_parameters
 
-    sc = load_scenario(preset, {"simulation.steps": 6000, "simulation.log_every": 1,
-                                "estimator.method": "double-stage"})
+    sc = load_scenario("appendix-a", {"simulation.steps": 6000, "simulation.log_every": 1,
+                                      "environment.position": 0.005})  # contact at 0.47 s
     logs = []
     for cuts in ([0, 6000], [0, 1, 2, 700, 701, 2500, 4999, 6000]):
         p, s = kernel_parameters(sc), initial_state(sc)

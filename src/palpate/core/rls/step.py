@@ -1,26 +1,49 @@
 """Entry points of the estimator kernels: one sample (:func:`update_one`) or a block
-(:func:`update_block`), both through the per-sample dispatcher :func:`step`, so a block gives
-bit for bit the result of the same samples fed one by one.
+(:func:`update_block`), both through the per-sample dispatcher :func:`step_sample`, so a block
+gives bit for bit the result of the same samples fed one by one.
 """
 from numba import njit
 
-from ..codes import DS, GN
 from ..jit import INLINE_NONRT, JIT_NONRT
-from .common import physical, reset_covariance
+from .common import log_parameters, reset_covariance
 from .double_stage import step_double_stage
 from .gauss_newton import step_gauss_newton
-from .linear import step_linear
+from .linear import linear_parameters, step_linear
 from .layout import (M_METHOD, M_MINF, M_MINPEN, M_RESET, M_RESETGAP, M_T, S_BACK, S_BETA, S_ERR,
-    S_FHAT, S_GAP, S_MON, S_NREJ, S_P, S_S2, S_STARTED, S_T, S_TH, TRACE_COLS, T_BETA, T_C428,
-    T_C429, T_C433, T_C434, T_ERR, T_FHAT, T_K, T_LAM, T_N, T_UPD)
+                     S_FHAT, S_GAP, S_MON, S_NREJ, S_P, S_S2, S_STARTED, S_T, S_TH, TRACE_COLS,
+                     T_BETA, T_C428, T_C429, T_C433, T_C434, T_ERR, T_FHAT, T_K, T_LAM, T_N, T_UPD)
+
+
+#: Kernel method codes (``prm[M_METHOD]``): one per estimator of :mod:`palpate.estimators`.
+METHOD_NAMES = ("kelvin-voigt", "double-stage", "log", "kalman", "nlms", "sliding-window",
+                "gauss-newton")
+KV = 0
+DS = 1
+LOG = 2
+KALMAN = 3
+NLMS = 4
+SW = 5
+GN = 6
+
+
+@njit(**JIT_NONRT)
+def physical(state, prm):
+    """(stiffness, damping, exponent) from the internal theta."""
+    method = int(prm[M_METHOD])
+    if method == DS:
+        return state[S_TH], state[S_TH + 1], state[S_TH + 2]
+    if method == GN:
+        return log_parameters(state[S_TH], state[S_TH + 1], state[S_TH + 2])
+    return linear_parameters(state, prm)
 
 
 @njit(**INLINE_NONRT)
-def step(state, prm, buf, x, v, f, row):
+def step_sample(state, prm, buf, x, v, f, row):
     """Process one sample (filters always run; parameters updated only where the gate passes)."""
     method = int(prm[M_METHOD])
     gate = x > prm[M_MINPEN] and f > prm[M_MINF]
-    if gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0 and state[S_GAP] >= prm[M_RESETGAP]:
+    if (gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0
+            and state[S_GAP] >= prm[M_RESETGAP]):
         reset_covariance(prm, state)  # covariance reset at contact onset
     # backup for the non-finite guard (theta, beta, f_hat, error, residual variance)
     state[S_BACK] = state[0]
@@ -41,7 +64,8 @@ def step(state, prm, buf, x, v, f, row):
     elif method == GN:
         upd = step_gauss_newton(state, prm, x, v, f, gate, row)
     else:
-        upd = step_linear(state, prm, buf, x, v, f, gate, row, method)
+        upd = step_linear(state, prm, buf, x, v, f, gate, row, method == SW, method == KALMAN,
+                          method == NLMS)
     if upd:
         # NaN if any is NaN or infinite (a non-finite off-diagonal of P reaches theta at the
         # next update and is caught then)
@@ -91,7 +115,7 @@ def step(state, prm, buf, x, v, f, row):
 def update_one(state, prm, buf, x, v, f, row):
     """One sample; returns True when the parameters were updated."""
     state[S_MON] = 0.0
-    return step(state, prm, buf, x, v, f, row)
+    return step_sample(state, prm, buf, x, v, f, row)
 
 
 @njit(**JIT_NONRT)
@@ -102,7 +126,7 @@ def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row
     p = theta_out.shape[1]
     state[S_MON] = 1.0 if want_trace else 0.0
     for i in range(x.shape[0]):
-        step(state, prm, buf, x[i], v[i], f[i], row)
+        step_sample(state, prm, buf, x[i], v[i], f[i], row)
         for j in range(p):
             theta_out[i, j] = state[S_TH + j]
         if want_trace:
