@@ -40,6 +40,8 @@ def estimator_options(sc, cls) -> dict:
         "min_penetration": est.min_penetration, "min_force": est.min_force,
         "sample_time": sc.simulation.sample_time, "anti_windup": est.anti_windup,
         "observer_cutoff": sc.controller.dob_cutoff if est.observer_matched else None,
+        "stage1": est.stage1, "stage2": est.stage2,
+        "exponent_initial_covariance": est.exponent_initial_covariance,
     }
     for key in ("process_noise", "measurement_noise"):
         if getattr(est, key) is not None:
@@ -70,6 +72,14 @@ class OnlinePipeline:
                 self.estimator = cls(**estimator_options(sc, cls))
             except ValueError as exc:
                 raise ScenarioError(f"estimator.method '{sc.estimator.method}': {exc}") from None
+        self.force_signal = sc.estimator.force_signal
+        if self.force_signal != "rfob" and self.estimator is None:
+            raise ScenarioError("key 'estimator.force_signal' = "
+                                f"'{self.force_signal}' needs a library estimator "
+                                "(estimator.method other than 'double-stage'; "
+                                "'double-stage-rls' is the listing's estimator outside "
+                                "the kernel)")
+        self._force_rng = np.random.default_rng([sc.simulation.seed, 12])
         self.delay = float(sc.estimator.observer_delay) if sc.estimator.observer_matched else 0.0
         self._inertia = None
         if sc.estimator.observer_matched and sc.estimator.inertia_compensation \
@@ -146,6 +156,18 @@ class OnlinePipeline:
                                     zi=self._lp_state)
         return f - y
 
+    def _estimator_force(self, f, trace):
+        """The force the estimator sees (``estimator.force_signal``): the RFOB (with the
+        inertia compensation of the observer-matched mode), a force sensor (the true contact
+        force plus ``plant.force_noise`` white noise) or the true contact force."""
+        if self.force_signal == "rfob":
+            return self._compensated(f, trace)
+        true = trace[:, L.TR_F_CONTACT]
+        if self.force_signal == "true":
+            return true
+        sd = self.sc.plant.force_noise
+        return true + sd * self._force_rng.standard_normal(true.shape[0]) if sd > 0 else true
+
     def _delayed(self, delta, v):
         """Delay the regressor signals by ``estimator.observer_delay`` samples (fractional:
         linear interpolation), carrying the history across blocks."""
@@ -198,7 +220,7 @@ class OnlinePipeline:
             else:
                 ref = self.sc.environment.position
             delta = np.maximum(x_meas - ref, 0.0) if math.isfinite(ref) else np.zeros(n)
-            tr = self.estimator.trace(*self._delayed(delta, v), self._compensated(f, trace))
+            tr = self.estimator.trace(*self._delayed(delta, v), self._estimator_force(f, trace))
             self.final = tr
             k_est = tr.stiffness
             rows = np.arange((i0 + self.count - 1) // self.count * self.count, i0 + n,

@@ -236,6 +236,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
                       check=_at_least_one),
         "anti_windup": Key("none", "choice", "covariance anti-windup",
                            choices=("none", "trace", "directional")),
+        "force_signal": Key("rfob", "choice",
+                            "force the estimator sees: the slave RFOB (listing), a force "
+                            "sensor (true force + plant.force_noise) or the true contact "
+                            "force (library methods)",
+                            choices=("rfob", "measured", "true")),
     },
     "contact": {
         "method": Key("threshold", "choice", "contact detection",
