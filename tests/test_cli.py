@@ -84,5 +84,5 @@ def test_figures_are_written(tmp_path):
     assert main(["simulate", "kv-7.4.1", "--set", "simulation.steps=20000", "--figures",
                  str(figs)]) == 0
     written = sorted(p.name for p in figs.iterdir())
-    assert written == ["estimates.png", "forces.png", "positions.png"]
+    assert {"estimates.png", "forces.png", "positions.png", "beta.png"} <= set(written)
     assert all((figs / n).stat().st_size > 10_000 for n in written)
