@@ -515,10 +515,10 @@ class DeformationDetector:
                 ev.append({"type": "plastic-deformation", "time": float(out[i, K.DO_EV_TIME]),
                            "position": float(out[i, K.DO_EV_POSITION]),
                            "stiffness_before": float(out[i, K.DO_EV_BEFORE]),
-                           # an elastic model fitted to plastic flow can dip below zero:
-                           # no elastic resistance is left, report 0 (reduction 100 %)
-                           "stiffness_after": max(float(out[i, K.DO_EV_AFTER]), 0.0),
-                           "reduction": min(float(out[i, K.DO_EV_REDUCTION]), 1.0),
+                           # an elastic model fitted to the onset of plastic flow can
+                           # dip below zero: a finding, reported as it is (not clipped)
+                           "stiffness_after": float(out[i, K.DO_EV_AFTER]),
+                           "reduction": float(out[i, K.DO_EV_REDUCTION]),
                            "reported_time": float(tt[i])})
             else:
                 ev.append({"type": "rupture", "time": float(out[i, K.DO_EV_TIME]),

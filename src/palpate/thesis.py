@@ -1,0 +1,626 @@
+"""Reproduction of the thesis' simulated figures and tables (chapters 5-7, and §1.3.2).
+
+Each :class:`Item` runs its preset(s), draws the figure(s) with the same content as the
+thesis, and puts the thesis' number or claim beside palpate's, with ``match`` and, where
+they differ, the explanation.  ``palpate thesis [--only ID] [-o DIR] [--json]`` writes the
+figures (PNG and SVG) and ``thesis.html``; ``--json`` prints
+``{"items": [{"id", "title", "thesis", "palpate", "match", "explanation", "figures"}]}``.
+
+The criteria of ``match`` are stated in each item's ``criterion``; they compare what the
+thesis states (a number, or a claim such as "converges from any initial value"), not the
+thesis' plots pixel by pixel.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["Item", "ITEMS", "run_items", "normalise_id", "write_html"]
+
+
+@dataclass
+class Item:
+    """One reproduced figure or table."""
+
+    id: str
+    title: str
+    preset: str
+    thesis: dict
+    palpate: dict
+    match: bool
+    criterion: str
+    explanation: str = ""
+    figures: list = field(default_factory=list)   # [(name, Figure)] before writing
+    files: list = field(default_factory=list)     # written paths (str)
+
+    def to_json(self) -> dict:
+        return {"id": self.id, "title": self.title, "preset": self.preset,
+                "thesis": self.thesis, "palpate": self.palpate, "match": bool(self.match),
+                "criterion": self.criterion, "explanation": self.explanation,
+                "figures": list(self.files)}
+
+
+class _Runs:
+    """Simulations shared between items (one run per preset and overrides)."""
+
+    def __init__(self):
+        self.cache = {}
+
+    def __call__(self, preset, **overrides):
+        from .simulation import simulate
+        key = (preset, tuple(sorted(overrides.items())))
+        if key not in self.cache:
+            self.cache[key] = simulate(preset, progress=False, **overrides)
+        return self.cache[key]
+
+
+def _r(x, nd=6):
+    if x is None:
+        return None
+    x = float(x)
+    return round(x, nd) if math.isfinite(x) else None
+
+
+def _sig(x, n=5):
+    if x is None or not math.isfinite(float(x)):
+        return None
+    return float(f"{float(x):.{n}g}")
+
+
+def _after(run, dt=0.5):
+    s = run.signals
+    tc = run.summary["contact"]["time"]
+    return s["time"] >= (tc if tc is not None else 0.0) + dt
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else None
+
+
+def _rel(a, b):
+    return abs(a - b) / abs(b)
+
+
+# ------------------------------------------------------------------------------ chapter 5
+def fig_5_2(runs):
+    from . import plots
+    r = runs("threshold-5.1")
+    c = r.summary["contact"]
+    off = c["position"] - r.scenario.environment.position
+    return Item(
+        "fig-5.2", "Threshold detection: force and threshold (5.1), detected surface (5.2)",
+        "threshold-5.1",
+        thesis={"x_env": 0.02, "x_env_detected": 0.02012, "offset_um": 120.0},
+        palpate={"x_env": r.scenario.environment.position,
+                 "x_env_detected": _r(c["position"], 7), "offset_um": _r(off * 1e6, 1),
+                 "threshold_N": r.scenario.contact.force_threshold},
+        match=bool(off > 0 and abs(off * 1e6 - 120.0) <= 60.0),
+        criterion="the detected surface lies beyond the true one by 120 ± 60 µm",
+        explanation=("The thesis does not give the environment of figs 5.1-5.2; on the soft "
+                     "environment of section 7.4 a 0.1 N threshold is reached "
+                     f"{off * 1e6:.0f} µm into the material (the offset grows as the "
+                     "threshold over the stiffness, (F_th/k)^(1/n))."),
+        figures=[("force-threshold", plots.plot_contact_force(r)),
+                 ("position", plots.plot_contact_position(r))])
+
+
+def table_5_2(runs):
+    from . import plots
+    r = runs("dither-5.2.2")
+    c = r.summary["contact"]
+    red = c["reduction"]
+    k, d = r.scenario.environment.stiffness, r.scenario.environment.damping
+    return Item(
+        "table-5.2", "Dither + Goertzel: 10 Hz magnitude in free motion and in contact "
+        "(Table 5.2, figs 5.7-5.9)", "dither-5.2.2",
+        thesis={"magnitude_free": 0.999626, "magnitude_contact": 0.027220, "reduction": 0.973},
+        palpate={"magnitude_free": _r(c["magnitude_free"]),
+                 "magnitude_contact": _r(c["magnitude_contact"]), "reduction": _r(red, 4),
+                 "contact_position_error_um": _r(c["position_error"] * 1e6, 2)},
+        match=bool(red >= 0.95),
+        criterion="magnitude reduction >= 95 % (thesis 97.3 %)",
+        explanation=("" if red >= 0.973 else
+                     f"Reduction {100 * red:.1f} % against 97.3 %: the in-contact level "
+                     "includes the windows right after the impact, where the derivative "
+                     "transient the thesis mentions ('a brief discontinuity') still rings; "
+                     "the free level agrees to 1 %."),
+        figures=[("acceleration-dither", plots.plot_dither_acceleration(r)),
+                 ("goertzel", plots.plot_goertzel(r)),
+                 ("bode", plots.plot_dither_bode(mass=2 * r.scenario.plant.mass,
+                                                 stiffness=k, damping=d,
+                                                 dither_frequency=r.scenario.contact.dither_frequency))])
+
+
+# ------------------------------------------------------------------------------ chapter 6
+def _flow_stiffness(run):
+    """Median stiffness estimate during plastic flow: after the deformation event (+50 ms)
+    while the slave still penetrates faster than 1 mm/s."""
+    s = run.signals
+    ev = [e for e in run.summary["events"] if e["type"] == "plastic-deformation"]
+    if not ev:
+        return None, None
+    t = s["time"]
+    sel = (t > ev[0]["time"] + 0.05) & (s["v_slave_pd"] > 1e-3)
+    return (float(np.median(s["k_hat"][sel])) if sel.any() else None), ev[0]
+
+
+def table_6_1(runs):
+    from . import plots
+    r = runs("table-6.1")
+    k_flow, ev = _flow_stiffness(r)
+    before = ev["stiffness_before"] if ev else None
+    red = 1 - k_flow / before if (k_flow is not None and before) else None
+    p = runs("clay-plasticine")
+    kp, evp = _flow_stiffness(p)
+    ok = before is not None and _rel(before, 11196.69) < 0.02 and k_flow is not None \
+        and _rel(k_flow, 380.08) < 0.25
+    return Item(
+        "table-6.1", "Stiffness before and after a plastic deformation (Table 6.1, fig. 6.2)",
+        "table-6.1",
+        thesis={"stiffness_before": 11196.692148, "stiffness_after": 380.078845,
+                "reduction": 0.966},
+        palpate={"stiffness_before": _sig(before), "stiffness_during_flow": _sig(k_flow),
+                 "reduction": _r(red, 4),
+                 "stiffness_at_detection": _sig(ev["stiffness_after"]) if ev else None,
+                 "plasticine_before": _sig(evp["stiffness_before"]) if evp else None,
+                 "plasticine_during_flow": _sig(kp),
+                 "plasticine_inputs": {"stiffness": 2508.0, "yield_force": 0.94,
+                                       "hardening": 50.0}},
+        match=bool(ok),
+        criterion="before within 2 % of 11 197 N/m and the flow estimate within 25 % of "
+                  "380 N/m",
+        explanation=(
+            "Partly built in: the preset's 11 200 N/m and 380 N/m hardening are inputs taken "
+            "from Table 6.1. The estimate at the detection itself is negative "
+            f"({ev['stiffness_after']:.0f} N/m; a Kelvin-Voigt fit with no force offset "
+            "meets the yield knee) and is reported unclipped; the thesis' 380 N/m is the "
+            "estimate during the plastic flow, read here as the median over the flow "
+            "(v > 1 mm/s). The first-principles plasticine (not from the table) gives "
+            f"{evp['stiffness_before']:.0f} -> {kp:.0f} N/m." if ev and evp and kp else
+            "no deformation event"),
+        figures=[("stiffness-penetration", plots.plot_deformation(r)),
+                 ("plasticine", plots.plot_deformation(p))])
+
+
+# ------------------------------------------------------------------------------ chapter 7
+def fig_7_4(runs):
+    from . import plots
+    r = runs("table-7.3")
+    s = r.signals
+    a = _after(r, 0.5)
+    e = s["f_operator"] - s["f_contact"]
+    ftrack = r.summary["force_error"]
+    return Item(
+        "fig-7.4", "Bilateral control: forces and the master-slave force error (fig. 7.4)",
+        "table-7.3",
+        thesis={"force_error": "zero after a short transient under a constant force; a "
+                "small error persists under the sine", "F_CMD": 10.0},
+        palpate={"force_error_rms": _r(ftrack["rms"], 4),
+                 "force_error_max_abs": _r(ftrack["max_abs"], 4),
+                 "force_error_rms_in_contact": _r(_rms(e[a]), 4),
+                 "rms_over_F_CMD": _r(_rms(e[a]) / r.scenario.operator.force, 4)},
+        match=bool(_rms(e[a]) < 0.05 * r.scenario.operator.force),
+        criterion="in contact, the rms of F_M - F_S is below 5 % of F_CMD",
+        explanation=("Fig. 7.4 starts with a constant force, then a sine; the listing's "
+                     "profile (approach force 0.001 F_CMD until contact, then the sine) has "
+                     "no constant segment, and no piecewise operator profile exists yet. "
+                     "The error peaks when the sine turns (the force loop's finite gain, "
+                     "K_F = 1), as the thesis says."),
+        figures=[("forces", plots.plot_forces(r))])
+
+
+def fig_7_5(runs):
+    from . import plots
+    r = runs("table-7.3")
+    s = r.signals
+    t = s["time"]
+    i = int(np.searchsorted(t, r.scenario.controller.disturbance_identification_time + 0.02))
+    dob = -s["f_master_dob"][i]
+    rfob = s["f_master_rfob"][i]
+    dist = r.summary["disturbance"]
+    return Item(
+        "fig-7.5", "Initial transient: DOB = F + F_dist (7.1), RFOB = F (7.2) (fig. 7.5)",
+        "table-7.3",
+        thesis={"master_dob": 12.0, "master_rfob": 10.0, "master_disturbance": 2.0,
+                "F_M": 10.0},
+        palpate={"master_disturbance": _r(-dist["master"], 6),
+                 "slave_disturbance": _r(-dist["slave"], 6),
+                 "master_dob_minus_rfob": _r(dob - rfob, 6),
+                 "F_M_at_identification_end": _r(s["f_operator"][i], 4),
+                 "logged_f_master_dob_sign": "-(F_M + F_M_dist)"},
+        match=bool(abs((dob - rfob) - 2.0) < 1e-3 and abs(-dist["master"] - 2.0) < 1e-3),
+        criterion="identified master disturbance 2 N and DOB - RFOB = 2 N (7.1, 7.2)",
+        explanation=("The decomposition (7.1)-(7.2) holds to 1e-6 N. The listing's operator "
+                     "force is 0.001 F_CMD = 0.01 N before contact, not the thesis' 10 N, "
+                     "so the levels differ from 12 N / 10 N; and the listing logs the "
+                     "master DOB with the opposite sign, eFm_dob = -(F_M + F_M_dist): the "
+                     "figure draws -eFm_dob."),
+        figures=[("initial-transient", plots.plot_initial_transient(r))])
+
+
+def fig_7_6(runs):
+    from . import plots
+    r = runs("table-7.3")
+    tr = r.summary["tracking_error"]
+    return Item(
+        "fig-7.6", "Bilateral control: master and slave positions overlap (fig. 7.6)",
+        "table-7.3",
+        thesis={"positions": "overlap after a short transition"},
+        palpate={"tracking_error_rms_um": _r(tr["rms"] * 1e6, 3),
+                 "tracking_error_max_um": _r(tr["max_abs"] * 1e6, 3)},
+        match=bool(tr["max_abs"] < 1e-4),
+        criterion="|x_M - x_S| below 0.1 mm after the transient",
+        figures=[("positions", plots.plot_positions(r))])
+
+
+def fig_7_9(runs):
+    from . import plots
+    r = runs("kv-7.10")
+    tr = r.summary["tracking_error"]
+    return Item("fig-7.9", "Kelvin-Voigt run: positions overlap (fig. 7.9)", "kv-7.10",
+                thesis={"positions": "master and slave overlay"},
+                palpate={"tracking_error_rms_um": _r(tr["rms"] * 1e6, 3)},
+                match=bool(tr["max_abs"] < 1e-4),
+                criterion="|x_M - x_S| below 0.1 mm after the transient",
+                figures=[("positions", plots.plot_positions(r))])
+
+
+def fig_7_10(runs):
+    from . import plots
+    r = runs("kv-7.10")
+    est = r.summary["estimate"]
+    conv = r.summary["estimator"]["converge_time_2pct"]
+    tc = r.summary["contact"]["time"]
+    ok = _rel(est["stiffness"], 1e3) < 0.02 and _rel(est["damping"], 1e2) < 0.02
+    return Item(
+        "fig-7.10", "Kelvin-Voigt estimates converge rapidly (fig. 7.10)", "kv-7.10",
+        thesis={"stiffness": 1000.0, "damping": 100.0},
+        palpate={"stiffness": _sig(est["stiffness"]), "damping": _sig(est["damping"]),
+                 "converge_2pct_after_contact_s": {
+                     k: _r(conv[k] - tc, 3) if conv.get(k) is not None else None
+                     for k in ("stiffness", "damping")},
+                 "initial": {"stiffness": r.scenario.estimator.initial_stiffness,
+                             "damping": r.scenario.estimator.initial_damping}},
+        match=bool(ok), criterion="final K, D within 2 % of the truth, started away from it",
+        figures=[("estimates", plots.plot_estimates(r))])
+
+
+def fig_7_11(runs):
+    from . import plots
+    r = runs("kv-7.10")
+    s = r.signals
+    a = s["time"] >= r.summary["contact"]["time"]
+    bmin = float(s["beta"][a].min())
+    return Item(
+        "fig-7.11", "Forgetting factor dips at the start of the estimation, then settles to 1 "
+        "(fig. 7.11)", "kv-7.10",
+        thesis={"beta_min": 0.998, "beta_final": 1.0},
+        palpate={"beta_min": _r(bmin, 6), "beta_final": _r(r.summary["estimator"]["final_beta"], 6)},
+        match=bool(abs(bmin - 0.998) < 0.001),
+        criterion="minimum beta within 0.001 of 0.998",
+        explanation=("" if abs(bmin - 0.998) < 0.001 else
+                     f"beta dips to {bmin:.4f}: with alpha1..3 = 0.05, 500, 2 (4.23), beta = "
+                     "0.998 means a force error of 1.98 N, just below alpha3; palpate's start "
+                     "(K0 = 3000 N/m, D0 = 10 N s/m; the thesis does not give its initial "
+                     "values) errs by more than 2 N at first, so beta goes down to "
+                     "1 - alpha1 = 0.95. Settling to 1 is reproduced."),
+        figures=[("beta", plots.plot_beta(r))])
+
+
+def fig_7_12(runs):
+    from . import plots
+    r = runs("kv-7.10")
+    s = r.signals
+    a = _after(r, 1.0)
+    emax = float(np.max(np.abs(s["f_error"][a])))
+    return Item(
+        "fig-7.12", "Estimated force against the RFOB: error below 1 N after a short "
+        "transient (fig. 7.12)", "kv-7.10",
+        thesis={"force_error_max_after_transient": 1.0},
+        palpate={"force_error_max_after_1s": _r(emax, 4),
+                 "force_error_rms_after_1s": _r(_rms(s["f_error"][a]), 4)},
+        match=bool(emax < 1.0), criterion="|F - F_hat| < 1 N from 1 s after contact",
+        figures=[("estimated-force", plots.plot_estimated_force(r))])
+
+
+_STARTS = ((1e3, 1e2), (3e4, 3e3), (1e2, 1e4))
+
+
+def fig_7_15(runs):
+    from . import plots
+    finals, listing = [], []
+    for k0, l0 in _STARTS:
+        r = runs("hc-7.15", estimator__initial_stiffness=k0, estimator__initial_damping=l0)
+        finals.append(r.summary["estimate"])
+        q = runs("hc-7.15", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
+                 estimator__method="double-stage", estimator__initial_covariance=100.0)
+        listing.append(q.summary["estimate"])
+    ok = all(_rel(f["stiffness"], 1e4) < 0.02 and _rel(f["damping"], 1e3) < 0.02
+             for f in finals)
+    first = runs("hc-7.15", estimator__initial_stiffness=_STARTS[0][0],
+                 estimator__initial_damping=_STARTS[0][1])
+    return Item(
+        "fig-7.15", "First stage only, n fixed: k and lambda correct from any start "
+        "(fig. 7.15)", "hc-7.15",
+        thesis={"stiffness": 1e4, "damping": 1e3},
+        palpate={"starts": [list(s) for s in _STARTS],
+                 "stiffness": [_sig(f["stiffness"]) for f in finals],
+                 "damping": [_sig(f["damping"]) for f in finals],
+                 "listing_in_kernel_stiffness": [_sig(f["stiffness"]) for f in listing],
+                 "listing_in_kernel_damping": [_sig(f["damping"]) for f in listing],
+                 "configuration": "estimator.method=double-stage-rls, stage2=fixed, "
+                                  "initial_exponent=1.2, initial_covariance=1e8, "
+                                  "observer_matched=true"},
+        match=bool(ok), criterion="k and lambda within 2 % of the truth from three starts",
+        explanation=("Found configuration: the listing's first stage fed the regressors "
+                     "filtered like the RFOB (observer matching) and P0 = 1e8. The listing "
+                     "itself (in-kernel estimator on the RFOB, GAMMA = 100) gets k right but "
+                     "lambda = " + ", ".join(f"{f['damping']:.0f}" for f in listing)
+                     + ": the RFOB's low-pass lags the force behind x^n and x^n x_dot, and "
+                     "the damping column absorbs the lag. The true force with P0 = 1e8 "
+                     "(estimator.force_signal = true) also gives lambda within 0.5 %; P0 = "
+                     "100 alone leaves lambda barely moved from its start."),
+        figures=[("estimates", plots.plot_estimates(first, exponent=False))])
+
+
+def fig_7_16(runs):
+    from . import plots
+    finals, errs = [], []
+    starts = ((1e3, 1e2, 1.5), (3e4, 3e3, 1.0), (1e2, 1e4, 2.0))
+    for k0, l0, n0 in starts:
+        r = runs("hc-7.4.2", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
+                 estimator__initial_exponent=n0)
+        finals.append(r.summary["estimate"])
+        errs.append(_rms(r.signals["f_error"][_after(r)]))
+    ks = [f["stiffness"] for f in finals]
+    spread = (max(ks) - min(ks)) / 1e4
+    base = runs("hc-7.4.2")
+    ok = spread > 0.1 and max(errs) < 1.0
+    return Item(
+        "fig-7.16", "Double stage: the converged values depend on the start, the estimated "
+        "force still fits (figs 7.16-7.18)", "hc-7.4.2",
+        thesis={"converged_values": "depend greatly on k0, lambda0",
+                "estimated_force": "corresponds to the environment force"},
+        palpate={"starts": [list(s) for s in starts], "stiffness": [_sig(k) for k in ks],
+                 "damping": [_sig(f["damping"]) for f in finals],
+                 "exponent": [_sig(f["exponent"]) for f in finals],
+                 "stiffness_spread_over_truth": _r(spread, 3),
+                 "force_error_rms": [_r(e, 4) for e in errs]},
+        match=bool(ok),
+        criterion="final k spread over the starts > 10 % of k, and the force error rms < 1 N",
+        figures=[("estimates", plots.plot_estimates(base)),
+                 ("exponent-beta", plots.plot_exponent_beta(base)),
+                 ("estimated-force", plots.plot_estimated_force(base))])
+
+
+def fig_7_19(runs):
+    from . import plots
+    from .conditions import conditions
+    out = {}
+    for name, preset in (("correct", "hc-7.19"), ("incorrect", "hc-7.4.2")):
+        r = runs(preset)
+        c = conditions(r.signals, r.summary["estimator"]["truth"])
+        late = r.signals["time"] >= r.signals["time"][-1] - 1.0
+        a = _after(r)
+        ratio = np.nanmedian(np.log10(c["lhs_4_28"][a] / c["rhs_4_28"][a]))
+        out[name] = {"x_delta_n_final": _r(np.nanmedian(c["x_delta_n"][late]), 4),
+                     "log10_lhs_over_rhs_4_28": _r(ratio, 3),
+                     "estimate": {k: _sig(v) for k, v in r.summary["estimate"].items()}}
+    ok = abs(out["correct"]["x_delta_n_final"] - 1) < 0.1 and \
+        abs(out["incorrect"]["x_delta_n_final"] - 1) > 0.1
+    return Item(
+        "fig-7.19", "Conditions (4.28), (4.29) in a correct and an incorrect case (figs 7.19, "
+        "7.20)", "hc-7.19",
+        thesis={"correct": {"x_delta_n_final": 1.0, "4.28": "two sides approximately equal"},
+                "incorrect": {"x_delta_n_final": "between 1 and 2",
+                              "4.28": "two sides very different"}},
+        palpate=out, match=bool(ok),
+        criterion="x^dn settles within 0.1 of 1 in the correct case and not in the "
+                  "incorrect one",
+        explanation=("Computed from the logged rows with the true parameters "
+                     "(palpate.conditions), not logged by the kernel. The correct case starts "
+                     "at the truth (the thesis does not say what made its case correct). In "
+                     "the incorrect case x^dn settles at "
+                     f"{out['incorrect']['x_delta_n_final']}, beyond the thesis' 1-2, "
+                     "because n drifts to its lower clamp 1."
+                     if out["incorrect"]["x_delta_n_final"] and
+                     out["incorrect"]["x_delta_n_final"] > 2 else
+                     "Computed from the logged rows with the true parameters."),
+        figures=[("correct", plots.plot_conditions(runs("hc-7.19"))),
+                 ("incorrect", plots.plot_conditions(runs("hc-7.4.2")))])
+
+
+def fig_7_25(runs):
+    from . import plots
+    starts = ((1e3, 1e2, 1.5), (3e4, 3e3, 1.0), (1e2, 1e4, 2.0))
+    finals = []
+    for k0, l0, n0 in starts:
+        r = runs("hc-7.4.3", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
+                 estimator__initial_exponent=n0)
+        finals.append(r.summary["estimate"])
+    ok = all(_rel(f["stiffness"], 1e4) < 0.05 and _rel(f["damping"], 1e3) < 0.10
+             and _rel(f["exponent"], 1.2) < 0.02 for f in finals)
+    base = runs("hc-7.4.3")
+    lam_bias = max(_rel(f["damping"], 1e3) for f in finals)
+    return Item(
+        "fig-7.25", "Logarithmic method: convergence regardless of the start (figs 7.25, "
+        "7.26)", "hc-7.4.3",
+        thesis={"stiffness": 1e4, "damping": 1e3, "exponent": 1.2},
+        palpate={"starts": [list(s) for s in starts],
+                 "stiffness": [_sig(f["stiffness"]) for f in finals],
+                 "damping": [_sig(f["damping"]) for f in finals],
+                 "exponent": [_sig(f["exponent"]) for f in finals]},
+        match=bool(ok),
+        criterion="from three starts: k within 5 %, lambda within 10 %, n within 2 %",
+        explanation=(f"lambda is biased by up to {100 * lam_bias:.1f} % (the same from every "
+                     "start): the ln F regression sees the RFOB's lagged force, and the "
+                     "damping term is a small part of F." if lam_bias > 0.02 else ""),
+        figures=[("estimates", plots.plot_estimates(base, exponent=False)),
+                 ("exponent-beta", plots.plot_exponent_beta(base))])
+
+
+def fig_7_27(runs):
+    from . import plots
+    r = runs("hc-7.4.3")
+    s = r.signals
+    a = _after(r, 0.05)
+    pen = s["x_slave"] - r.scenario.environment.position
+    j = np.flatnonzero(a)[np.argmin(pen[a])]
+    m = r.scenario.estimator.min_penetration
+    kept = bool(pen[j] >= m)
+    return Item(
+        "fig-7.27", "Logarithmic method: a minimum penetration is kept (fig. 7.27)",
+        "hc-7.4.3",
+        thesis={"minimum_penetration_kept": True},
+        palpate={"min_penetration_setting_m": m, "lowest_penetration_um": _r(pen[j] * 1e6, 1),
+                 "at_time_s": _r(s["time"][j], 4)},
+        match=kept, criterion="the penetration stays above estimator.min_penetration",
+        explanation=("" if kept else
+                     f"The slave lifts off once ({pen[j] * 1e6:.0f} µm at {s['time'][j]:.3f} s) "
+                     "and the contact rings at about 10 Hz: estimator.min_penetration only "
+                     "stops the updates below 0.1 mm; keeping the penetration needs an "
+                     "operator force that never falls below the contact force of 0.1 mm "
+                     "(a biased sine, i.e. a piecewise operator profile, not done)."),
+        figures=[("penetration", plots.plot_penetration(r))])
+
+
+def fig_7_28(runs):
+    from . import plots
+    from .conditions import THRESHOLD_4_33, conditions
+    r = runs("hc-7.4.3")
+    c = conditions(r.signals, r.summary["estimator"]["truth"])["cond_4_33"]
+    a = _after(r, 0.5)
+    frac = float(np.nanmean(c[a] > THRESHOLD_4_33))
+    early = float(np.nanmax(c[~a & np.isfinite(c)])) if np.isfinite(c[~a]).any() else None
+    return Item(
+        "fig-7.28", "Condition (4.33) verified except briefly at the start (fig. 7.28)",
+        "hc-7.4.3",
+        thesis={"violated": "only briefly at the beginning"},
+        palpate={"violated_fraction_after_0.5s": _r(frac, 4),
+                 "max_in_first_0.5s": _r(early, 4)},
+        match=bool(frac < 0.01), criterion="|lambda x_dot / k| < 0.1 on > 99 % of the samples "
+        "from 0.5 s after contact",
+        figures=[("condition-4.33", plots.plot_condition_4_33(r))])
+
+
+def rupture_1_3_2(runs):
+    from . import plots
+    r = runs("rupture-1.3.2")
+    ev = [e for e in r.summary["events"] if e["type"] == "rupture"]
+    from .plots import material_regimes
+    reg = material_regimes(r)
+    onset = next((t0 for t0, _, n in reg if n == "broken"), None)
+    env = r.summary.get("environment", {})
+    pal = {"rupture_onset_s": _r(onset, 4),
+           "rupture_detected_s": _r(ev[0]["reported_time"], 4) if ev else None,
+           "max_penetration_mm": _r(env.get("max_penetration", float("nan")) * 1e3, 3),
+           "ultimate_depth_mm": _r((r.scenario.environment.ultimate_depth
+                                   - 0.0) * 1e3, 3)}
+    delay = (ev[0]["reported_time"] - onset) if ev and onset is not None else None
+    past = env.get("max_penetration", float("inf")) - r.scenario.environment.ultimate_depth
+    pal["detection_delay_ms"] = _r(delay * 1e3, 2) if delay is not None else None
+    pal["travel_past_rupture_mm"] = _r(past * 1e3, 3)
+    ok = delay is not None and delay <= 0.010 and past <= 0.002
+    return Item(
+        "rupture-1.3.2", "Elastic, plastic, breaking (§1.3.2, figs 1.7-1.8) in the loop",
+        "rupture-1.3.2",
+        thesis={"regimes": ["elastic", "plastic", "breaking"],
+                "goal": "detect the rupture within 10 ms, stop within 2 mm past it"},
+        palpate=pal, match=bool(ok),
+        criterion="rupture detected within 10 ms of its onset and the slave stopped within "
+                  "2 mm past the rupture point",
+        explanation=("" if ok else
+                     "Not done: the countermeasure of the loop is triggered by the stiffness "
+                     "drop only, not by the rupture event, so the force-controlled slave flies "
+                     "into the broken material (the rupture is detected "
+                     + (f"{delay * 1e3:.1f} ms after its onset" if delay is not None else
+                        "late") + ")."),
+        figures=[("rupture", plots.plot_rupture(r))])
+
+
+#: The items in thesis order.
+ITEMS = {
+    "fig-5.2": fig_5_2, "table-5.2": table_5_2, "table-6.1": table_6_1,
+    "fig-7.4": fig_7_4, "fig-7.5": fig_7_5, "fig-7.6": fig_7_6, "fig-7.9": fig_7_9,
+    "fig-7.10": fig_7_10, "fig-7.11": fig_7_11, "fig-7.12": fig_7_12, "fig-7.15": fig_7_15,
+    "fig-7.16": fig_7_16, "fig-7.19": fig_7_19, "fig-7.25": fig_7_25, "fig-7.27": fig_7_27,
+    "fig-7.28": fig_7_28, "rupture-1.3.2": rupture_1_3_2,
+}
+
+#: Thesis numbers that another item covers.
+ALIASES = {"fig-5.1": "fig-5.2", "fig-5.7": "table-5.2", "fig-5.8": "table-5.2",
+           "fig-5.9": "table-5.2", "fig-6.2": "table-6.1", "fig-7.17": "fig-7.16",
+           "fig-7.18": "fig-7.16", "fig-7.20": "fig-7.19", "fig-7.26": "fig-7.25",
+           "rupture": "rupture-1.3.2", "fig-1.7": "rupture-1.3.2", "fig-1.8": "rupture-1.3.2"}
+
+
+def normalise_id(text: str) -> str:
+    """``7.15`` / ``fig-7.15`` / ``Fig 7.15`` / ``table-5.2`` -> the item id."""
+    from .errors import PalpateInputError
+    t = text.strip().lower().replace(" ", "-").replace("_", "-")
+    if t and t[0].isdigit():
+        t = "fig-" + t
+    t = t.replace("figure-", "fig-")
+    if t in ITEMS:
+        return t
+    if t in ALIASES:
+        return ALIASES[t]
+    raise PalpateInputError(f"--only {text!r}: unknown thesis item (known: "
+                            + ", ".join(list(ITEMS) + list(ALIASES)) + ")")
+
+
+def run_items(only=None, directory=None, formats=("png", "svg")) -> list[Item]:
+    """Run the items (all, or the ids in ``only``); write their figures into ``directory``."""
+    from .plots import save_figure
+    ids = list(ITEMS) if not only else list(dict.fromkeys(normalise_id(o) for o in only))
+    runs = _Runs()
+    out = []
+    for i in ids:
+        item = ITEMS[i](runs)
+        if not item.match and not item.explanation:
+            raise AssertionError(f"thesis item {i} does not match and has no explanation")
+        if directory is not None:
+            d = Path(directory)
+            d.mkdir(parents=True, exist_ok=True)
+            for name, fig in item.figures:
+                item.files += [str(p) for p in save_figure(fig, d / f"{i}-{name}", formats)]
+        out.append(item)
+    return out
+
+
+def write_html(items, path) -> Path:
+    """``thesis.html``: one section per item (thesis against palpate, match, explanation,
+    figures embedded as PNG), self-contained."""
+    import html as _h
+    import json
+    from .io import atomic_path, json_default
+    from .report import figure_png, img_tag, render_html
+    n_match = sum(1 for it in items if it.match)
+    rows = "".join(
+        f"<tr><td>{_h.escape(it.id)}</td><td>{_h.escape(it.title)}</td>"
+        f"<td class=\"{'match' if it.match else 'nomatch'}\">"
+        f"{'match' if it.match else 'differs'}</td></tr>" for it in items)
+    sections = [("Overview", f"<p>{n_match} of {len(items)} items match.</p>"
+                 f"<table><tr><th>id</th><th>content</th><th>result</th></tr>{rows}</table>")]
+    for it in items:
+        figs = "".join(f"<figure>{img_tag(figure_png(fig), name)}<figcaption>"
+                       f"{_h.escape(it.id)} {_h.escape(name)}</figcaption></figure>"
+                       for name, fig in it.figures)
+        body = (f"<p>preset <code>{_h.escape(it.preset)}</code>; criterion: "
+                f"{_h.escape(it.criterion)}; "
+                f"<span class=\"{'match' if it.match else 'nomatch'}\">"
+                f"{'match' if it.match else 'differs'}</span></p>"
+                "<table><tr><th>thesis</th><th>palpate</th></tr><tr>"
+                f"<td><pre>{_h.escape(json.dumps(it.thesis, indent=1, default=json_default))}</pre></td>"
+                f"<td><pre>{_h.escape(json.dumps(it.palpate, indent=1, default=json_default))}</pre></td>"
+                "</tr></table>"
+                + (f"<p>{_h.escape(it.explanation)}</p>" if it.explanation else "") + figs)
+        sections.append((f"{it.id}: {it.title}", body))
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        tmp.write_text(render_html("palpate: reproduction of the thesis", sections),
+                       encoding="utf-8")
+    return path
