@@ -180,7 +180,7 @@ def mark_transients(ax, t, y, lim, max_labels=2):
         if sel.any():  # (an empty unclipped line would stretch the layout to the origin)
             ax.plot(t[peaks[sel]], edge[sel] + shift, marker, color=COLORS["event"], ms=3.5,
                     clip_on=False, zorder=5, label="_transient")
-    order = np.argsort(-np.abs(y[peaks]))[:max_labels]
+    order = np.argsort(-np.abs(y[peaks] - 0.5 * (lim[0] + lim[1])))[:max_labels]
     for j in order:
         k = peaks[j]
         ax.annotate(f"{y[k]:.3g}", (t[k], edge[j]), xytext=(3, -8 if up[j] else 2),
