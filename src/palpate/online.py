@@ -109,7 +109,10 @@ class OnlinePipeline:
             d = sc.deformation
             self.deformation = DeformationDetector(
                 sample_rate=1.0 / self.T, settle_time=d.settle_time, tolerance=d.tolerance,
-                drop_fraction=d.drop_fraction, hold_time=d.hold_time)
+                drop_fraction=d.drop_fraction, hold_time=d.hold_time,
+                rupture_fraction=d.rupture_fraction, rupture_depth=d.rupture_depth,
+                rupture_hold_time=d.rupture_hold_time)
+            self._cm_on = d.countermeasure_on
             p[L.P_COUNTERMEASURE] = _COUNTERMEASURE[d.countermeasure]
             p[L.P_COUNTERMEASURE_FORCE] = d.limit_force
         self.countermeasure_time = None
@@ -240,10 +243,15 @@ class OnlinePipeline:
             valid = trace[:, L.TR_CONTACT] != 0.0
             res = self.deformation.process(t, x_meas, f, rows_k, valid)
             self.events.extend(res.events)
-            if res.trigger.any() and self.p[L.P_COUNTERMEASURE] != 0 \
+            when = []
+            if self._cm_on in ("deformation", "both") and res.trigger.any():
+                when.append(float(t[np.argmax(res.trigger)]))
+            if self._cm_on in ("rupture", "both"):
+                when += [e["reported_time"] for e in res.events if e["type"] == "rupture"]
+            if when and self.p[L.P_COUNTERMEASURE] != 0 \
                     and self.p[L.P_COUNTERMEASURE_ACTIVE] == 0.0:
                 self.p[L.P_COUNTERMEASURE_ACTIVE] = 1.0
-                self.countermeasure_time = float(t[np.argmax(res.trigger)])
+                self.countermeasure_time = min(when)
 
     def summarize(self, summary: dict, state: np.ndarray) -> None:
         """Complete a run's summary with the estimator's final values and the detectors."""

@@ -286,6 +286,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
                               choices=("none", "hold", "limit", "retract")),
         "limit_force": Key(1.0, "float", "operator force limit / retract force [N]",
                            check=_non_negative),
+        "countermeasure_on": Key("deformation", "choice",
+                                 "what starts the countermeasure: the stiffness drop "
+                                 "(plastic deformation), the rupture, or the first of both",
+                                 choices=("deformation", "rupture", "both")),
+        "rupture_fraction": Key(0.5, "float",
+                                "rupture: the force fell by more than this fraction of its "
+                                "peak", check=_unit_interval),
+        "rupture_depth": Key(1e-4, "float",
+                             "rupture: ... while the slave is this far beyond the peak [m]",
+                             check=_non_negative),
+        "rupture_hold_time": Key(0.005, "float", "rupture: ... for this long [s]",
+                                 check=_positive),
     },
 }
 

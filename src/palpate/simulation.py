@@ -297,11 +297,21 @@ def summarize(sc: Scenario, sig: dict, state: np.ndarray) -> dict:
              "exponent": env.exponent if env.model == "hunt-crossley" else 1.0}
     estimate = {"stiffness": _clean(state[L.S_EK]), "damping": _clean(state[L.S_ELAMBDA]),
                 "exponent": _clean(state[L.S_EN])}
+    # Convergence is counted from the true contact (first logged row with a positive contact
+    # force; known in simulation), so that a false or late trigger cannot shift it.  The
+    # exponent has a convergence time only where it is estimated (not for Kelvin-Voigt nor a
+    # fixed stage 2).
+    in_contact = np.flatnonzero(sig["f_contact"] > 0.0)
+    true_contact = float(t[in_contact[0]]) if in_contact.size else None
+    keys = [("stiffness", "k_hat"), ("damping", "lambda_hat")]
+    if env.model == "hunt-crossley" and sc.estimator.method != "kelvin-voigt" and \
+            not (sc.estimator.stage2 == "fixed"
+                 and sc.estimator.method in ("double-stage", "double-stage-rls")):
+        keys.append(("exponent", "n_hat"))
     conv = {}
-    if triggered:
-        after = t >= state[L.S_TIME_C]
-        for key, col in (("stiffness", "k_hat"), ("damping", "lambda_hat"),
-                         ("exponent", "n_hat")):
+    if true_contact is not None:
+        after = t >= true_contact
+        for key, col in keys:
             conv[key] = _converge_time(t[after], sig[col][after], truth[key])
     settled = t >= sc.simulation.transient_time
     tracking = sig["x_master"][settled] - sig["x_slave"][settled]
@@ -311,6 +321,9 @@ def summarize(sc: Scenario, sig: dict, state: np.ndarray) -> dict:
         if len(x) == 0:
             return {"rms": None, "max_abs": None}
         return {"rms": _clean(np.sqrt(np.mean(x * x))), "max_abs": _clean(np.max(np.abs(x)))}
+
+    # the estimator's own error F - F_hat, in contact only (before contact it is held at 0)
+    est_err = sig["f_error"][t >= true_contact] if true_contact is not None else np.empty(0)
 
     contact_time = _clean(state[L.S_TIME_C]) if triggered else None
     position = _clean(state[L.S_EX_ENV]) if triggered else None
@@ -325,11 +338,15 @@ def summarize(sc: Scenario, sig: dict, state: np.ndarray) -> dict:
         "contact": contact,
         "estimate": estimate,
         "estimator": {"method": sc.estimator.method, "truth": truth,
+                      "true_contact_time": true_contact,
                       "converge_time_2pct": conv, "final_force_error": _clean(final_err),
+                      "force_error": stats(est_err),
                       "final_beta": _clean(state[L.S_BETA])},
         "events": [],
         "disturbance": {"master": _clean(state[L.S_EFM_DIS]),
                         "slave": _clean(state[L.S_EFS_DIS])},
         "tracking_error": stats(tracking),
+        # the bilateral force error F_M - F_S (operator against environment, after
+        # simulation.transient_time): transparency, not the estimator's error
         "force_error": stats(transparency),
     }

@@ -532,12 +532,16 @@ def rupture_1_3_2(runs):
         palpate=pal, match=bool(ok),
         criterion="rupture detected within 10 ms of its onset and the slave stopped within "
                   "2 mm past the rupture point",
-        explanation=("" if ok else
-                     "Not done: the countermeasure of the loop is triggered by the stiffness "
-                     "drop only, not by the rupture event, so the force-controlled slave flies "
-                     "into the broken material (the rupture is detected "
-                     + (f"{delay * 1e3:.1f} ms after its onset" if delay is not None else
-                        "late") + ")."),
+        explanation=(("Not a thesis number: the thesis describes the three regimes but "
+                      "simulates no rupture. " if ok else "")
+                     + "The rupture (force fallen by 30 % from its peak while the slave moved "
+                     "20 µm beyond it, for 1 ms) starts the countermeasure "
+                     "(deformation.countermeasure_on = rupture; retract with 6 N); the "
+                     "decision reaches the loop at the next 10 ms block. The plastic "
+                     "deformation before it is detected too, but does not stop the press."
+                     + ("" if ok else " The criterion is not met here: the detection took "
+                        + (f"{delay * 1e3:.1f} ms" if delay is not None else "too long")
+                        + f" and the slave travelled {past * 1e3:.2f} mm past the rupture.")),
         figures=[("rupture", plots.plot_rupture(r))])
 
 

@@ -234,13 +234,16 @@ def mark_events(ax, view: RunView, window=None, label=True, which=None):
         if not lo <= t <= hi:
             continue
         ax.axvline(t, color=COLORS["event"], lw=0.6, ls=":", zorder=1)
+        k = 0
         if label:
-            # stagger labels that would overlap
-            k = sum(1 for d in done if abs(d - t) < 0.15 * (hi - lo))
+            # the lowest row free of the labels nearby (a label spans ~15 % of the width)
+            busy = {r for d, r in done if abs(d - t) < 0.18 * (hi - lo)}
+            while k in busy:
+                k += 1
             ax.annotate(name, (t, 1.0), xycoords=("data", "axes fraction"),
                         xytext=(2, -7 - 7 * k), textcoords="offset points", fontsize=5.5,
                         color=COLORS["event"], rotation=0, va="top")
-        done.append(t)
+        done.append((t, k))
 
 
 def unit_of_stiffness(view: RunView, n=None):

@@ -251,7 +251,11 @@ def plot_rupture(run, ax=None, window=None):
     v = as_view(run)
     fig, axes = new_axes(ax, nrows=3, height=1.1)
     s, t = v.signals, v.t
-    window = window or contact_window(v, before=0.05)
+    if window is None:
+        window = contact_window(v, before=0.05)
+        cm = (v.summary.get("countermeasure") or {}).get("time")
+        if cm is not None:   # the press and what follows the countermeasure
+            window = (window[0], min(window[1], cm + 0.25 * (cm - window[0])))
     sel = in_window(t, window)
     a, b, c = axes
     a.plot(t[sel], s["f_contact"][sel], color=COLORS["slave"], label="contact force $F_S$")
