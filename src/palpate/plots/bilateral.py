@@ -51,7 +51,8 @@ def plot_initial_transient(run, ax=None, window=None):
     in the thesis' sign convention of (7.1)) and the RFOB (the external force alone, (7.2)).
     The listing logs the master DOB as ``eFm_dob = −(F_M + F_M^dist)`` (its sign follows the
     master motor's force, which opposes the operator's); it is drawn here negated so that
-    F_M^DOB = F_M + F_M^dist as in (7.1).  Two axes.
+    F_M^DOB = F_M + F_M^dist as in (7.1).  The slave's forces are compressive-positive
+    (design.md §2), so its DOB is F_S + F_S^dist with F_S^dist = −FSDIS.  Two axes.
     """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.35)
@@ -69,7 +70,9 @@ def plot_initial_transient(run, ax=None, window=None):
     a.plot(t[sel], s["f_master_rfob"][sel], "--", color=COLORS["third"], label="$F_M^{RFOB}$")
     b.plot(t[sel], s["f_contact"][sel], color=COLORS["slave"], label="$F_S$")
     if "f_slave_disturbance" in s:
-        b.plot(t[sel], -s["f_slave_disturbance"][sel], color=COLORS["second"],
+        # the slave's forces are compressive-positive (design.md §2): FSDIS = +1 N pushes
+        # the slave towards the environment, i.e. -1 N in this convention
+        b.plot(t[sel], s["f_slave_disturbance"][sel], color=COLORS["second"],
                label="$F_S^{dist}$ (identified)")
     b.plot(t[sel], s["f_slave_dob"][sel], color=COLORS["event"], lw=0.9, label="$F_S^{DOB}$")
     b.plot(t[sel], s["f_slave_rfob"][sel], "--", color=COLORS["third"], label="$F_S^{RFOB}$")

@@ -153,6 +153,11 @@ def plot_conditions(run, ax=None, window=None):
                label="$|\\delta k + \\delta\\lambda \\dot x|$")
     a.semilogy(t[sel], c["rhs_4_28"][sel], color=COLORS["slave"],
                label="$|\\epsilon_1 / x^n|$")
+    both = np.concatenate([c["lhs_4_28"][sel], c["rhs_4_28"][sel]])
+    both = both[np.isfinite(both) & (both > 0)]
+    if both.size:  # robust limits in decades
+        lo, hi = np.percentile(np.log10(both), [1, 99.5])
+        a.set_ylim(10 ** (lo - 0.3), 10 ** (hi + 0.3))
     a.set_ylabel(f"(4.28) [{unit_of_stiffness(v)}]")
     b.plot(t[sel], c["x_delta_n"][sel], color=COLORS["estimate"], label="$x^{\\delta n}$")
     b.axhline(1.0, color=COLORS["truth"], ls="--", lw=0.8, label="1")
