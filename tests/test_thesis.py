@@ -19,7 +19,8 @@ def test_every_simulated_item_is_present(table):
     items, _ = table
     assert {"fig-5.2", "table-5.2", "table-6.1", "fig-7.4", "fig-7.5", "fig-7.6", "fig-7.9",
             "fig-7.10", "fig-7.11", "fig-7.12", "fig-7.15", "fig-7.16", "fig-7.19",
-            "fig-7.25", "fig-7.27", "fig-7.28", "rupture-1.3.2"} <= set(items)
+            "fig-7.25", "fig-7.27", "fig-7.28", "rupture-1.3.2", "fig-3.4", "fig-3.5",
+            "fig-4.1"} <= set(items)
     for it in items.values():
         assert set(it) >= {"id", "thesis", "palpate", "match", "explanation", "figures"}
         assert it["thesis"] and it["palpate"]
@@ -91,3 +92,13 @@ def test_only_and_bad_id(tmp_path):
     res = subprocess.run([sys.executable, "-m", "palpate", "thesis", "--only", "fig-9.9",
                           "-o", str(tmp_path)], capture_output=True, text=True)
     assert res.returncode == 2 and "fig-9.9" in res.stderr
+
+
+def test_model_items_against_closed_forms(table):
+    items = table[0]
+    kv = items["fig-3.4"]["palpate"]["restitution"]
+    assert kv[0] == pytest.approx(items["fig-3.4"]["thesis"]["restitution_3_7"], abs=1e-6)
+    assert kv[0] == pytest.approx(kv[1], abs=1e-6)          # independent of the speed (3.7)
+    hc = items["fig-3.5"]
+    assert hc["match"] and hc["palpate"]["restitution"][0] > hc["palpate"]["restitution"][1]
+    assert items["fig-4.1"]["palpate"]["beta_at_alpha3"] == pytest.approx(0.975, abs=1e-9)
