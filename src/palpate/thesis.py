@@ -377,7 +377,11 @@ def fig_7_11(runs):
                      "0.998 means a force error of 1.98 N, just below alpha3; palpate's start "
                      "(K0 = 3000 N/m, D0 = 10 N s/m; the thesis does not give its initial "
                      "values) errs by more than 2 N at first, so beta goes down to "
-                     "1 - alpha1 = 0.95. Settling to 1 is reproduced."),
+                     "1 - alpha1 = 0.95. With alpha2 = 500/N, beta changes from 0.999 to "
+                     "0.95 within a few mN of alpha3, so any dip between them pins the "
+                     "initial force error to 2 N +- 0.01 N (starts closer to the truth, e.g. "
+                     "K0 = 2000 N/m, D0 = 100 N s/m, dip only to 0.9998). Settling to 1 is "
+                     "reproduced."),
         figures=[("beta", plots.plot_beta(r))])
 
 
