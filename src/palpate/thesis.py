@@ -415,8 +415,8 @@ def fig_7_15(runs):
         listing.append(q.summary["estimate"])
     ok = all(_rel(f["stiffness"], 1e4) < 0.02 and _rel(f["damping"], 1e3) < 0.02
              for f in finals)
-    first = runs("hc-7.15", estimator__initial_stiffness=_STARTS[0][0],
-                 estimator__initial_damping=_STARTS[0][1])
+    first, *others = [runs("hc-7.15", estimator__initial_stiffness=k0,
+                           estimator__initial_damping=l0) for k0, l0 in _STARTS]
     return Item(
         "fig-7.15", "First stage only, n fixed: k and lambda correct from any start "
         "(fig. 7.15)", "hc-7.15",
@@ -438,7 +438,7 @@ def fig_7_15(runs):
                      "the damping column absorbs the lag. The true force with P0 = 1e8 "
                      "(estimator.force_signal = true) also gives lambda within 0.5 %; P0 = "
                      "100 alone leaves lambda barely moved from its start."),
-        figures=[("estimates", plots.plot_estimates(first, exponent=False))])
+        figures=[("estimates", plots.plot_estimates(first, exponent=False, compare=others))])
 
 
 def fig_7_16(runs):
@@ -519,7 +519,10 @@ def fig_7_25(runs):
     ok = all(_rel(f["stiffness"], 1e4) < 0.05 and _rel(f["damping"], 1e3) < 0.10
              and _rel(f["exponent"], 1.2) < 0.02 for f in finals)
     base = runs("hc-7.4.3")
+    others = [runs("hc-7.4.3", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
+                   estimator__initial_exponent=n0) for k0, l0, n0 in starts[1:]]
     lam_bias = max(_rel(f["damping"], 1e3) for f in finals)
+    long_est = runs("hc-7.4.3", simulation__steps=400000).summary["estimate"]
     return Item(
         "fig-7.25", "Logarithmic method: convergence regardless of the start (figs 7.25, "
         "7.26)", "hc-7.4.3",
@@ -527,13 +530,17 @@ def fig_7_25(runs):
         palpate={"starts": [list(s) for s in starts],
                  "stiffness": [_sig(f["stiffness"]) for f in finals],
                  "damping": [_sig(f["damping"]) for f in finals],
-                 "exponent": [_sig(f["exponent"]) for f in finals]},
+                 "exponent": [_sig(f["exponent"]) for f in finals],
+                 "at_40s": {k: _sig(v) for k, v in long_est.items()}},
         match=bool(ok),
-        criterion="from three starts: k within 5 %, lambda within 10 %, n within 2 %",
-        explanation=(f"lambda is biased by up to {100 * lam_bias:.1f} % (the same from every "
-                     "start): the ln F regression sees the RFOB's lagged force, and the "
-                     "damping term is a small part of F." if lam_bias > 0.02 else ""),
-        figures=[("estimates", plots.plot_estimates(base, exponent=False)),
+        criterion="from three starts: k within 5 %, lambda within 10 %, n within 2 % at 10 s",
+        explanation=(f"After 10 s lambda is still {100 * lam_bias:.1f} % high, the same from "
+                     "every start: it is converging, slowly (beta stays near 1 once the "
+                     "force error is small, and the damping term is a small part of F). "
+                     f"Continued to 40 s: k = {long_est['stiffness']:.0f}, lambda = "
+                     f"{long_est['damping']:.1f}, n = {long_est['exponent']:.4f}."
+                     if lam_bias > 0.02 else ""),
+        figures=[("estimates", plots.plot_estimates(base, exponent=True, compare=others)),
                  ("exponent-beta", plots.plot_exponent_beta(base))])
 
 

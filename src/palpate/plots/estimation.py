@@ -24,7 +24,14 @@ def _estimate_panel(a, v, t, sel, col, key, label, unit):
     # limits from the converged part: after the first 20 % of the contact window
     tw = t[sel]
     late = sel & (t >= tw[0] + 0.2 * (tw[-1] - tw[0])) if tw.size else sel
-    set_robust_ylim(a, t[sel], [y[late]], lo=1, hi=99, include=(truth,), mark=False)
+    lim = set_robust_ylim(a, t[sel], [y[late]], lo=1, hi=99, include=(truth,), mark=False)
+    if lim is not None and truth:
+        # at least +-3 % of the truth: a converged estimate shows as converged, not as
+        # wobbles magnified to fill the axes
+        c, half = 0.5 * (lim[0] + lim[1]), 0.5 * (lim[1] - lim[0])
+        half = max(half, 0.03 * abs(truth))
+        a.set_ylim(c - half, c + half)
+    a.ticklabel_format(axis="y", useOffset=False)
     from ._common import mark_transients
     mark_transients(a, t[sel], y[sel], a.get_ylim())
     a.set_ylabel(f"{label} [{unit}]")
@@ -32,13 +39,15 @@ def _estimate_panel(a, v, t, sel, col, key, label, unit):
 
 
 @figure_function
-def plot_estimates(run, ax=None, window=None, exponent=None):
+def plot_estimates(run, ax=None, window=None, exponent=None, compare=()):
     """Estimated parameters against the truth (dashed), in a window around contact.
 
     Kelvin-Voigt: K̂ [N/m], D̂ [N s/m] (fig. 7.10).  Hunt-Crossley: k̂ [N/m^n],
     λ̂ [N s/m^(n+1)] (figs 7.15, 7.16, 7.25) and n̂ [-] when the exponent is estimated
     (``exponent=None``: decided from the run).  The y limits come from the percentiles of
-    the converged part; the transients outside them are marked at the edges.
+    the converged part; the transients outside them are marked at the edges.  ``compare``:
+    more runs of the same scenario from other initial values, drawn thinner on the same axes
+    (figs 7.15, 7.25: "from any start").
     """
     v = as_view(run)
     if exponent is None:
@@ -55,6 +64,27 @@ def plot_estimates(run, ax=None, window=None, exponent=None):
                     "$\\hat D$" if kv else "$\\hat\\lambda$", unit_of_damping(v))
     if exponent:
         _estimate_panel(axes[2], v, t, sel, "n_hat", "exponent", "$\\hat n$", "-")
+    styles = ("--", ":", "-.")
+    for j, other in enumerate(compare):
+        o = as_view(other)
+        to = o.t
+        so = in_window(to, window)
+        k0 = o.get("estimator.initial_stiffness")
+        l0 = o.get("estimator.initial_damping")
+        for a, col in zip(axes, ("k_hat", "lambda_hat", "n_hat")[:rows]):
+            a.plot(to[so], o.signals[col][so], styles[j % 3], lw=0.8,
+                   color=(COLORS["slave"], COLORS["second"], COLORS["third"])[j % 3],
+                   label=f"from $k_0$={k0:g}, $\\lambda_0$={l0:g}")
+    if compare:
+        k0 = v.get("estimator.initial_stiffness")
+        l0 = v.get("estimator.initial_damping")
+        for a in axes:
+            lines = [ln for ln in a.get_lines() if ln.get_label().startswith("estimate")]
+            for ln in lines:
+                ln.set_label(f"from $k_0$={k0:g}, $\\lambda_0$={l0:g}")
+            if a.get_legend() is not None:
+                a.get_legend().remove()
+        legend(axes[0], ncol=2, fontsize=5.5)
     axes[rows - 1].set_xlabel("time [s]")
     axes[0].set_xlim(*window)
     mark_events(axes[0], v, window)

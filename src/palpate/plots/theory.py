@@ -86,9 +86,11 @@ def plot_dither_bode(mass=1.0, stiffness=1e5, damping=1e3, ax=None, dither_frequ
         att = attenuation(mass, dither_frequency, stiffness, damping)
         for axis in (a, b):
             axis.axvline(dither_frequency, color=COLORS["event"], lw=0.6, ls=":")
+        g_d, _ = frequency_response(mass, dither_frequency, stiffness, damping, contact=True)
+        a.plot([dither_frequency], [20 * np.log10(g_d)], "o", color=COLORS["event"], ms=3)
         a.annotate(f"$f_d$ = {dither_frequency:g} Hz: ×{att:.3f} (−{100 * (1 - att):.1f} %)",
-                   (dither_frequency, 0.05), xycoords=("data", "axes fraction"), fontsize=6,
-                   xytext=(3, 0), textcoords="offset points", color=COLORS["event"])
+                   (dither_frequency, 20 * np.log10(g_d)), fontsize=6, xytext=(5, 2),
+                   textcoords="offset points", color=COLORS["event"])
     a.set_ylabel("gain [dB re (m/s$^2$)/N]")
     b.set_ylabel("phase [deg]")
     b.set_xlabel("frequency [Hz]")
