@@ -2,7 +2,8 @@
 
 Public classes over the streaming kernels of :mod:`palpate.core.detection`; each ``process``
 call handles one block of loop samples (any length) and returns a result dataclass, and
-``events`` accumulates the events as dicts.  All quantities in SI units (design.md §2).
+``events`` accumulates the events as dicts.  All quantities in SI units, signs as
+docs/contracts.md ("Units and signs").
 
 * :class:`ThresholdContactDetector` — force threshold with arm time (§5.1, Appendix A).
 * :class:`DitherContactDetector` — dither (5.1) + Goertzel (5.3) attenuation of the slave
@@ -21,7 +22,7 @@ import numpy as np
 __all__ = [
     "goertzel", "sliding_goertzel",
     "ThresholdContactDetector", "DitherContactDetector", "DeformationDetector",
-    "ContactResult", "DeformationResult",
+    "ContactResult", "DeformationResult", "CONTACT_DETECTORS",
 ]
 
 
@@ -176,6 +177,9 @@ class ThresholdContactDetector(_ContactBase):
     """
 
     method = "threshold"
+    #: ``contact.*`` scenario keys -> constructor keywords (in the loop the kernel's own trigger
+    #: runs with them, :func:`palpate.core.detection.threshold.threshold_crossed`).
+    scenario_keys = {"force_threshold": "threshold", "arm_time": "arm_time"}
 
     def __init__(self, threshold=0.1, arm_time=0.3, release=None, release_samples=1, rearm=False):
         from .core import detection as K
@@ -274,6 +278,13 @@ class DitherContactDetector(_ContactBase):
     """
 
     method = "dither"
+    #: ``contact.*`` scenario keys -> constructor keywords.
+    scenario_keys = {"analysis_rate": "analysis_rate", "dither_frequency": "dither_frequency",
+                     "dither_amplitude": "dither_amplitude", "window": "window",
+                     "dither_start": "start_time", "contact_fraction": "contact_fraction",
+                     "contact_windows": "contact_windows", "release_fraction": "release_fraction",
+                     "release_windows": "release_windows", "amplification": "amplification",
+                     "phase_threshold": "phase_threshold"}
 
     def __init__(self, loop_rate=1e4, analysis_rate=200.0, dither_frequency=10.0,
                  dither_amplitude=0.1, window=20, start_time=0.5, skip_windows=1,
@@ -327,7 +338,7 @@ class DitherContactDetector(_ContactBase):
 
     def _flag(self):
         from .core import detection as K
-        return self.state[K.DS_CONTACT]
+        return self.state[K.DT_CONTACT]
 
     def dither(self, t):
         """Dither force (5.1) ``A_d sin(omega_d (t - start_time))`` for ``t >= start_time``, N."""
@@ -340,14 +351,14 @@ class DitherContactDetector(_ContactBase):
     def magnitude_free(self):
         """Learned free-motion raw magnitude |X| (NaN until learned)."""
         from .core import detection as K
-        return float(self.state[K.DS_MAG_FREE])
+        return float(self.state[K.DT_MAG_FREE])
 
     @property
     def magnitude_contact(self):
         """Mean raw magnitude over the windows of the last contact (NaN before)."""
         from .core import detection as K
-        n = self.state[K.DS_CMAG_N]
-        return float(self.state[K.DS_CMAG_SUM] / n) if n > 0 else float("nan")
+        n = self.state[K.DT_CMAG_N]
+        return float(self.state[K.DT_CMAG_SUM] / n) if n > 0 else float("nan")
 
     def process(self, t, x, a, f=None) -> ContactResult:
         """Process one block of loop samples.
@@ -367,17 +378,17 @@ class DitherContactDetector(_ContactBase):
         ev = _contact_events(out)
         for e in ev:
             if e["type"] == "contact":
-                e["coarse_time"] = float(self.state[K.DS_EVENT_COARSE_TIME])
+                e["coarse_time"] = float(self.state[K.DT_EVENT_COARSE_TIME])
         self.events.extend(ev)
         mag = out[:, K.C_MAGNITUDE]
         ph = out[:, K.C_PHASE]
-        dphi = np.angle(np.exp(1j * (ph - self.state[K.DS_PHASE_FREE])))
+        dphi = np.angle(np.exp(1j * (ph - self.state[K.DT_PHASE_FREE])))
         return ContactResult(flag=out[:, K.C_FLAG] != 0, magnitude=mag,
                              magnitude_amplitude=mag * (2.0 / self.window), phase=ph,
                              phase_difference=dphi, events=ev)
 
     def summary(self, true_position=None) -> dict:
-        """Summary fields ``contact.*`` of issue 4.
+        """Summary fields ``contact.*`` of a run.
 
         ``magnitude_free`` / ``magnitude_contact`` are raw |X| (thesis Table 5.2 convention),
         ``*_amplitude`` the same as ``2|X|/N`` (m/s^2); ``reduction = 1 - contact/free``.
@@ -391,6 +402,11 @@ class DitherContactDetector(_ContactBase):
         if true_position is not None and s["position"] is not None:
             s["position_error"] = s["position"] - float(true_position)
         return s
+
+
+#: Contact detectors by ``contact.method`` name.
+CONTACT_DETECTORS: dict[str, type] = {cls.method: cls for cls in (ThresholdContactDetector,
+                                                                   DitherContactDetector)}
 
 
 @dataclass(frozen=True)
