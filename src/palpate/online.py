@@ -39,13 +39,7 @@ class OnlinePipeline:
         self.events: list[dict] = []
         self.detected_reference = sc.estimator.penetration_reference == "detected"
         self.estimator = estimator_from_scenario(sc)
-        self.force_signal = sc.estimator.force_signal
-        if self.force_signal != "rfob" and self.estimator is None:
-            raise ScenarioError("key 'estimator.force_signal' = "
-                                f"'{self.force_signal}' needs a library estimator "
-                                "(estimator.method other than 'double-stage'; "
-                                "'double-stage-rls' is the listing's estimator outside "
-                                "the kernel)")
+        self.force_signal = sc.estimator.force_signal  # (the in-loop estimator's: kernel)
         self._force_rng = np.random.default_rng([sc.simulation.seed, 12])
         self.delay = float(sc.estimator.observer_delay) if sc.estimator.observer_matched else 0.0
         self._inertia = None

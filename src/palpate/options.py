@@ -25,7 +25,7 @@ LOOP_ALIASES = {"double-stage-rls": "double-stage"}
 IN_KERNEL_ESTIMATOR_KEYS = frozenset({
     "forgetting", "forgetting_factor", "alpha1", "alpha2", "alpha3", "initial_stiffness",
     "initial_damping", "initial_exponent", "initial_covariance", "exponent_initial_covariance",
-    "stage1", "stage2"})
+    "stage1", "stage2", "force_signal"})
 #: ``estimator.*`` keys read by the loop itself, for any method / for library methods.
 _LOOP_KEYS = frozenset({"method", "penetration_reference"})
 _LIBRARY_LOOP_KEYS = frozenset({"observer_matched", "observer_delay", "inertia_compensation",

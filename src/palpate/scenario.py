@@ -74,7 +74,53 @@ def _exponent(v):
 
 STAGES = _codes.STAGES
 ENVIRONMENT_MODELS = _codes.ENVIRONMENT_MODELS
-OPERATOR_PROFILES = _codes.OPERATOR_PROFILES
+#: ``operator.profile``: the kernel's profiles, and "piecewise" (``operator.segments``), which
+#: the driver turns into the kernel's interpolation table (as "from-file").
+OPERATOR_PROFILES = _codes.OPERATOR_PROFILES + ("piecewise",)
+SEGMENT_SHAPES = ("constant", "sine", "ramp")
+
+
+def check_segments(key: str, value) -> list:
+    """Validate ``operator.segments``: a list of tables ``{shape, duration, force, amplitude,
+    frequency}``; every segment but the last needs a ``duration`` > 0.  Returns plain dicts
+    with the defaults filled in (ScenarioError naming ``key[i].field`` otherwise)."""
+    if not isinstance(value, list) or not value or \
+            not all(isinstance(v, dict) for v in value):
+        raise ScenarioError(f"key '{key}' must be a non-empty array of tables, e.g. "
+                            "[{shape = \"constant\", duration = 2.0, force = 10.0}, "
+                            "{shape = \"sine\", force = 6.0, amplitude = 5.0, "
+                            "frequency = 1.0}]")
+    out = []
+    allowed = ("shape", "duration", "force", "amplitude", "frequency")
+    for i, seg in enumerate(value):
+        name = f"{key}[{i}]"
+        bad = sorted(set(seg) - set(allowed))
+        if bad:
+            raise ScenarioError(f"unknown key '{name}.{bad[0]}' (allowed: {', '.join(allowed)})")
+        shape = seg.get("shape", "constant")
+        if shape not in SEGMENT_SHAPES:
+            raise ScenarioError(f"key '{name}.shape' must be one of "
+                                f"{', '.join(SEGMENT_SHAPES)}; got {shape!r}")
+        d = {"shape": shape}
+        for field, default in (("duration", None), ("force", 0.0), ("amplitude", 0.0),
+                               ("frequency", 0.0)):
+            v = seg.get(field, default)
+            if v is not None:
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or \
+                        not math.isfinite(float(v)):
+                    raise ScenarioError(f"key '{name}.{field}' must be a finite number, "
+                                        f"got {v!r}")
+                v = float(v)
+            d[field] = v
+        if d["duration"] is None and i < len(value) - 1:
+            raise ScenarioError(f"key '{name}.duration' is needed (only the last segment "
+                                "may run to the end)")
+        if d["duration"] is not None and d["duration"] <= 0:
+            raise ScenarioError(f"key '{name}.duration' must be > 0, got {d['duration']!r}")
+        if d["frequency"] < 0:
+            raise ScenarioError(f"key '{name}.frequency' must be >= 0")
+        out.append(d)
+    return out
 
 
 def _estimator_methods() -> tuple:
@@ -150,6 +196,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
                                           "capture the DOB at the last standstill sample "
                                           "(listing) or average it (section 7.2)",
                                           choices=_codes.IDENTIFICATION_MODES),
+        "hold_during_identification": Key(False, "bool",
+                                          "hold both motors at their start position during "
+                                          "the standstill identification (section 7.2; off "
+                                          "in the listing, whose motors drift)"),
         "disturbance_average_from": Key(0.05, "float",
                                         "start of the averaging window [s]",
                                         check=_non_negative),
@@ -165,6 +215,10 @@ SCHEMA: dict[str, dict[str, Key]] = {
                           check=_non_negative),
         "ramp_time": Key(1.0, "float", "duration of the 'ramp' profile [s]", check=_positive),
         "file": Key("", "path", "CSV of time [s], force [N] for the 'from-file' profile"),
+        "segments": Key(None, "segments",
+                        "'piecewise' profile: array of {shape = constant|sine|ramp, "
+                        "duration [s], force [N] (level, sine mean or ramp end), "
+                        "amplitude [N], frequency [Hz]}, from operator.start_time"),
         "hand_damping": Key(0.0, "float",
                             "damping of the operator's hand holding the master [N s/m] "
                             "(0: an ideal force source, as the listing)",
@@ -255,8 +309,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "force_signal": Key("rfob", "choice",
                             "force the estimator sees: the slave RFOB (listing), a force "
                             "sensor (true force + plant.force_noise) or the true contact "
-                            "force (library methods)",
-                            choices=("rfob", "measured", "true")),
+                            "force", choices=_codes.FORCE_SIGNALS),
     },
     "contact": {
         "method": Key("threshold", "choice", "contact detection",
@@ -341,6 +394,8 @@ def _coerce(key: str, spec: Key, value: Any) -> Any:
     elif kind == "bool":
         if not isinstance(value, bool):
             raise ScenarioError(f"key '{key}' must be true or false, got {value!r}")
+    elif kind == "segments":
+        return None if value is None else check_segments(key, value)
     elif kind in ("str", "path", "choice"):
         if not isinstance(value, str):
             raise ScenarioError(f"key '{key}' must be a string, got {value!r}")
@@ -443,6 +498,11 @@ def _toml_value(v) -> str:
         return "true" if v else "false"
     if isinstance(v, (int, float)):
         return repr(v)
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()
+                               if x is not None) + "}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     s = str(v).replace("\\", "\\\\").replace('"', '\\"')
     return f'"{s}"'
 
@@ -497,6 +557,9 @@ def _build(name: str, raw: dict, description: str, base_dir: Path | None,
             env[k] = v
     if values["operator"]["start_time"] is None:
         values["operator"]["start_time"] = values["controller"]["disturbance_identification_time"]
+    if values["operator"]["profile"] == "piecewise" and not values["operator"]["segments"]:
+        raise ScenarioError("key 'operator.segments' must list the segments when "
+                            "operator.profile is 'piecewise'")
     if values["operator"]["profile"] == "from-file" and not values["operator"]["file"]:
         raise ScenarioError("key 'operator.file' must name a CSV when operator.profile "
                             "is 'from-file'")

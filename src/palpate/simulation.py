@@ -54,7 +54,9 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
     p[L.P_IDENTIFICATION_TIME] = ct.disturbance_identification_time
     p[L.P_IDENTIFICATION_MODE] = C.code(C.IDENTIFICATION_MODES, ct.disturbance_identification)
     p[L.P_IDENTIFICATION_FROM] = ct.disturbance_average_from
-    p[L.P_OPERATOR_PROFILE] = C.code(C.OPERATOR_PROFILES, op.profile)
+    # "piecewise" runs as the kernel's table profile (see _operator_table)
+    p[L.P_OPERATOR_PROFILE] = C.PROFILE_FROM_FILE if op.profile == "piecewise" else \
+        C.code(C.OPERATOR_PROFILES, op.profile)
     p[L.P_OPERATOR_FORCE] = op.force
     p[L.P_OPERATOR_FREQUENCY] = op.frequency
     p[L.P_OPERATOR_START_TIME] = op.start_time
@@ -90,6 +92,9 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
     p[L.P_NOISE_ENABLED] = float(pl.current_noise > 0 or pl.force_noise > 0)
     p[L.P_NONIDEAL_PLANT] = float(pl.coulomb_friction > 0 or pl.viscous_friction > 0
                                   or pl.ripple_amplitude > 0)
+    if est.method == IN_KERNEL_METHOD:  # library methods take the force in palpate.online
+        p[L.P_FORCE_SIGNAL] = C.code(C.FORCE_SIGNALS, est.force_signal)
+    p[L.P_IDENTIFICATION_HOLD] = float(ct.hold_during_identification)
     return p
 
 
@@ -108,8 +113,41 @@ def initial_state(sc: Scenario) -> np.ndarray:
     return s
 
 
+def piecewise_table(segments, sample_time, end_time):
+    """The interpolation table ``(t, F)`` of a piecewise operator profile, time from the
+    profile's start [s], sampled at ``sample_time`` so that the kernel's linear interpolation
+    is exact on the loop's sample instants.
+
+    Segments (``operator.segments``): "constant" holds ``force``; "sine" is
+    ``force + amplitude sin(2 pi frequency (t - t_start))``; "ramp" goes linearly from the
+    previous segment's last value to ``force``.  The last segment without a duration runs to
+    ``end_time``.
+    """
+    ts, fs = [], []
+    t0, last = 0.0, 0.0
+    for i, seg in enumerate(segments):
+        dur = seg["duration"] if seg["duration"] is not None else max(end_time - t0, sample_time)
+        n = max(int(round(dur / sample_time)), 1)
+        u = np.arange(n + (1 if i == len(segments) - 1 else 0)) * sample_time
+        if seg["shape"] == "constant":
+            f = np.full(u.shape, seg["force"])
+        elif seg["shape"] == "sine":
+            f = seg["force"] + seg["amplitude"] * np.sin(2.0 * np.pi * seg["frequency"] * u)
+        else:
+            f = last + (seg["force"] - last) * np.minimum(u / dur, 1.0)
+        ts.append(t0 + u)
+        fs.append(f)
+        last = seg["force"] if seg["shape"] != "sine" else \
+            seg["force"] + seg["amplitude"] * np.sin(2.0 * np.pi * seg["frequency"] * dur)
+        t0 += n * sample_time
+    return np.concatenate(ts), np.concatenate(fs)
+
+
 def _operator_table(sc: Scenario):
     op = sc.operator
+    if op.profile == "piecewise":
+        T = sc.simulation.sample_time
+        return piecewise_table(op.segments, T, sc.simulation.steps * T - op.start_time)
     if op.profile != "from-file":
         return np.zeros(1), np.zeros(1)
     from .io import read_force_profile

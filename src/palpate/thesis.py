@@ -257,68 +257,75 @@ def table_6_1(runs):
 
 
 # ------------------------------------------------------------------------------ chapter 7
+def _segments_times(r):
+    """(end of the constant segment, end of the run) of the piecewise profile [s]."""
+    op = r.scenario.operator
+    return op.start_time + op.segments[0]["duration"], float(r.signals["time"][-1])
+
+
 def fig_7_4(runs):
     from . import plots
-    r = runs("table-7.3")
-    s = r.signals
-    a = _after(r, 0.5)
+    r = runs("bilateral-7.4")
+    s, t = r.signals, r.signals["time"]
+    t_sine, t_end = _segments_times(r)
     e = s["f_operator"] - s["f_contact"]
-    ftrack = r.summary["force_error"]
+    const = (t > t_sine - 0.5) & (t <= t_sine)       # the last 0.5 s of the constant force
+    sine = t > t_sine + 0.5
+    e_const = float(np.max(np.abs(e[const])))
+    e_sine = _rms(e[sine])
+    F = r.scenario.operator.segments[0]["force"]
     return Item(
-        "fig-7.4", "Bilateral control: forces and the master-slave force error (fig. 7.4)",
-        "table-7.3",
-        thesis={"force_error": "zero after a short transient under a constant force; a "
-                "small error persists under the sine", "F_CMD": 10.0},
-        palpate={"force_error_rms": _r(ftrack["rms"], 4),
-                 "force_error_max_abs": _r(ftrack["max_abs"], 4),
-                 "force_error_rms_in_contact": _r(_rms(e[a]), 4),
-                 "rms_over_F_CMD": _r(_rms(e[a]) / r.scenario.operator.force, 4)},
-        match=bool(_rms(e[a]) < 0.05 * r.scenario.operator.force),
-        criterion="in contact, the rms of F_M - F_S is below 5 % of F_CMD",
-        explanation=("Fig. 7.4 starts with a constant force, then a sine; the listing's "
-                     "profile (approach force 0.001 F_CMD until contact, then the sine) has "
-                     "no constant segment, and no piecewise operator profile exists yet. "
-                     "The error peaks when the sine turns (the force loop's finite gain, "
-                     "K_F = 1), as the thesis says."),
+        "fig-7.4", "Bilateral control: forces and the master-slave force error under a "
+        "constant force, then a sine (fig. 7.4)", "bilateral-7.4",
+        thesis={"force_error_constant": "reaches zero after a short transient",
+                "force_error_sine": "a small error persists"},
+        palpate={"force_error_max_constant_N": _r(e_const, 6),
+                 "force_error_rms_sine_N": _r(e_sine, 4),
+                 "force_error_rms_sine_over_F": _r(e_sine / F, 4)},
+        match=bool(e_const < 0.01 and 0.0 < e_sine < 0.05 * F),
+        criterion="|F_M - F_S| < 0.01 N at the end of the constant segment; under the sine "
+                  "an rms error above 0 and below 5 % of the force",
+        explanation=("The error under the sine comes from the force loop's finite gain "
+                     "(K_F = 1), as the thesis says; the sine's amplitude (5 N about 10 N, "
+                     "1 Hz) is palpate's choice, the thesis does not give it."),
         figures=[("forces", plots.plot_forces(r))])
 
 
 def fig_7_5(runs):
     from . import plots
-    r = runs("table-7.3")
-    s = r.signals
-    t = s["time"]
-    i = int(np.searchsorted(t, r.scenario.controller.disturbance_identification_time + 0.02))
-    dob = -s["f_master_dob"][i]
-    rfob = s["f_master_rfob"][i]
+    r = runs("bilateral-7.4")
+    s, t = r.signals, r.signals["time"]
+    t_sine, _ = _segments_times(r)
+    i = int(np.searchsorted(t, t_sine - 0.01))
+    dob, rfob = -s["f_master_dob"][i], s["f_master_rfob"][i]
     dist = r.summary["disturbance"]
+    ok = abs(dob - 12.0) < 0.01 and abs(rfob - 10.0) < 0.01 and abs(-dist["master"] - 2) < 1e-3
     return Item(
         "fig-7.5", "Initial transient: DOB = F + F_dist (7.1), RFOB = F (7.2) (fig. 7.5)",
-        "table-7.3",
+        "bilateral-7.4",
         thesis={"master_dob": 12.0, "master_rfob": 10.0, "master_disturbance": 2.0,
                 "F_M": 10.0},
-        palpate={"master_disturbance": _r(-dist["master"], 6),
+        palpate={"master_dob": _r(dob, 6), "master_rfob": _r(rfob, 6),
+                 "master_disturbance": _r(-dist["master"], 6),
                  "slave_disturbance": _r(-dist["slave"], 6),
-                 "master_dob_minus_rfob": _r(dob - rfob, 6),
-                 "F_M_at_identification_end": _r(s["f_operator"][i], 4),
+                 "F_M": _r(s["f_operator"][i], 6),
                  "logged_f_master_dob_sign": "-(F_M + F_M_dist)"},
-        match=bool(abs((dob - rfob) - 2.0) < 1e-3 and abs(-dist["master"] - 2.0) < 1e-3),
-        criterion="identified master disturbance 2 N and DOB - RFOB = 2 N (7.1, 7.2)",
-        explanation=("The decomposition (7.1)-(7.2) holds to 1e-6 N. The listing's operator "
-                     "force is 0.001 F_CMD = 0.01 N before contact, not the thesis' 10 N, "
-                     "so the levels differ from 12 N / 10 N; and the listing logs the "
-                     "master DOB with the opposite sign, eFm_dob = -(F_M + F_M_dist): the "
+        match=bool(ok), criterion="master DOB 12 N and RFOB 10 N within 0.01 N under the "
+        "constant 10 N, disturbance 2 N",
+        explanation=("The listing logs the master DOB with the opposite sign, eFm_dob = "
+                     "-(F_M + F_M_dist) (the master motor's force opposes the operator's); the "
                      "figure draws -eFm_dob."),
-        figures=[("initial-transient", plots.plot_initial_transient(r))])
+        figures=[("initial-transient", plots.plot_initial_transient(
+            r, window=(0.0, r.scenario.operator.start_time + 0.5)))])
 
 
 def fig_7_6(runs):
     from . import plots
-    r = runs("table-7.3")
+    r = runs("bilateral-7.4")
     tr = r.summary["tracking_error"]
     return Item(
         "fig-7.6", "Bilateral control: master and slave positions overlap (fig. 7.6)",
-        "table-7.3",
+        "bilateral-7.4",
         thesis={"positions": "overlap after a short transition"},
         palpate={"tracking_error_rms_um": _r(tr["rms"] * 1e6, 3),
                  "tracking_error_max_um": _r(tr["max_abs"] * 1e6, 3)},
@@ -406,13 +413,16 @@ _STARTS = ((1e3, 1e2), (3e4, 3e3), (1e2, 1e4))
 
 def fig_7_15(runs):
     from . import plots
-    finals, listing = [], []
+    finals, listing, true_force = [], [], []
     for k0, l0 in _STARTS:
         r = runs("hc-7.15", estimator__initial_stiffness=k0, estimator__initial_damping=l0)
         finals.append(r.summary["estimate"])
         q = runs("hc-7.15", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
                  estimator__method="double-stage", estimator__initial_covariance=100.0)
         listing.append(q.summary["estimate"])
+        q = runs("hc-7.15", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
+                 estimator__method="double-stage", estimator__force_signal="true")
+        true_force.append(q.summary["estimate"])
     ok = all(_rel(f["stiffness"], 1e4) < 0.02 and _rel(f["damping"], 1e3) < 0.02
              for f in finals)
     first, *others = [runs("hc-7.15", estimator__initial_stiffness=k0,
@@ -426,6 +436,8 @@ def fig_7_15(runs):
                  "damping": [_sig(f["damping"]) for f in finals],
                  "listing_in_kernel_stiffness": [_sig(f["stiffness"]) for f in listing],
                  "listing_in_kernel_damping": [_sig(f["damping"]) for f in listing],
+                 "in_kernel_true_force_P0_1e8_damping": [_sig(f["damping"]) for f in
+                                                         true_force],
                  "configuration": "estimator.method=double-stage-rls, stage2=fixed, "
                                   "initial_exponent=1.2, initial_covariance=1e8, "
                                   "observer_matched=true"},
@@ -435,9 +447,10 @@ def fig_7_15(runs):
                      "itself (in-kernel estimator on the RFOB, GAMMA = 100) gets k right but "
                      "lambda = " + ", ".join(f"{f['damping']:.0f}" for f in listing)
                      + ": the RFOB's low-pass lags the force behind x^n and x^n x_dot, and "
-                     "the damping column absorbs the lag. The true force with P0 = 1e8 "
-                     "(estimator.force_signal = true) also gives lambda within 0.5 %; P0 = "
-                     "100 alone leaves lambda barely moved from its start."),
+                     "the damping column absorbs the lag. The listing's in-kernel estimator "
+                     "fed the true force (estimator.force_signal = true) with P0 = 1e8 gives "
+                     "lambda = " + ", ".join(f"{f['damping']:.1f}" for f in true_force)
+                     + "; P0 = 100 alone leaves lambda barely moved from its start."),
         figures=[("estimates", plots.plot_estimates(first, exponent=False, compare=others))])
 
 
@@ -446,17 +459,17 @@ def fig_7_16(runs):
     finals, errs = [], []
     starts = ((1e3, 1e2, 1.5), (3e4, 3e3, 1.0), (1e2, 1e4, 2.0))
     for k0, l0, n0 in starts:
-        r = runs("hc-7.4.2", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
+        r = runs("hc-7.16", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
                  estimator__initial_exponent=n0)
         finals.append(r.summary["estimate"])
         errs.append(_rms(r.signals["f_error"][_after(r)]))
     ks = [f["stiffness"] for f in finals]
     spread = (max(ks) - min(ks)) / 1e4
-    base = runs("hc-7.4.2")
+    base = runs("hc-7.16")
     ok = spread > 0.1 and max(errs) < 1.0
     return Item(
         "fig-7.16", "Double stage: the converged values depend on the start, the estimated "
-        "force still fits (figs 7.16-7.18)", "hc-7.4.2",
+        "force still fits (figs 7.16-7.18)", "hc-7.16",
         thesis={"converged_values": "depend greatly on k0, lambda0",
                 "estimated_force": "corresponds to the environment force"},
         palpate={"starts": [list(s) for s in starts], "stiffness": [_sig(k) for k in ks],
@@ -475,7 +488,7 @@ def fig_7_19(runs):
     from . import plots
     from .conditions import conditions
     out = {}
-    for name, preset in (("correct", "hc-7.19"), ("incorrect", "hc-7.4.2")):
+    for name, preset in (("correct", "hc-7.19"), ("incorrect", "hc-7.16")):
         r = runs(preset)
         c = conditions(r.signals, r.summary["estimator"]["truth"])
         late = r.signals["time"] >= r.signals["time"][-1] - 1.0
@@ -505,7 +518,7 @@ def fig_7_19(runs):
                      out["incorrect"]["x_delta_n_final"] > 2 else
                      "Computed from the logged rows with the true parameters."),
         figures=[("correct", plots.plot_conditions(runs("hc-7.19"))),
-                 ("incorrect", plots.plot_conditions(runs("hc-7.4.2")))])
+                 ("incorrect", plots.plot_conditions(runs("hc-7.16")))])
 
 
 def fig_7_25(runs):
@@ -513,19 +526,19 @@ def fig_7_25(runs):
     starts = ((1e3, 1e2, 1.5), (3e4, 3e3, 1.0), (1e2, 1e4, 2.0))
     finals = []
     for k0, l0, n0 in starts:
-        r = runs("hc-7.4.3", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
+        r = runs("hc-7.25", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
                  estimator__initial_exponent=n0)
         finals.append(r.summary["estimate"])
     ok = all(_rel(f["stiffness"], 1e4) < 0.05 and _rel(f["damping"], 1e3) < 0.10
              and _rel(f["exponent"], 1.2) < 0.02 for f in finals)
-    base = runs("hc-7.4.3")
-    others = [runs("hc-7.4.3", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
+    base = runs("hc-7.25")
+    others = [runs("hc-7.25", estimator__initial_stiffness=k0, estimator__initial_damping=l0,
                    estimator__initial_exponent=n0) for k0, l0, n0 in starts[1:]]
     lam_bias = max(_rel(f["damping"], 1e3) for f in finals)
-    long_est = runs("hc-7.4.3", simulation__steps=400000).summary["estimate"]
+    long_est = runs("hc-7.25", simulation__steps=400000).summary["estimate"]
     return Item(
         "fig-7.25", "Logarithmic method: convergence regardless of the start (figs 7.25, "
-        "7.26)", "hc-7.4.3",
+        "7.26)", "hc-7.25",
         thesis={"stiffness": 1e4, "damping": 1e3, "exponent": 1.2},
         palpate={"starts": [list(s) for s in starts],
                  "stiffness": [_sig(f["stiffness"]) for f in finals],
@@ -555,7 +568,7 @@ def _lowest_penetration(r):
 def fig_7_27(runs):
     from . import plots
     r = runs("hc-7.27")
-    q = runs("hc-7.4.3")
+    q = runs("hc-7.25")
     m = r.scenario.estimator.min_penetration
     low, at = _lowest_penetration(r)
     low_q, at_q = _lowest_penetration(q)
@@ -570,9 +583,10 @@ def fig_7_27(runs):
                  "listing_operator_at_time_s": _r(at_q, 4),
                  "estimate": {k: _sig(v) for k, v in r.summary["estimate"].items()}},
         match=bool(kept), criterion="the penetration stays above estimator.min_penetration",
-        explanation=("With the listing's ideal force-source operator (hc-7.4.3) the contact "
-                     f"rings at about 9 Hz and the slave lifts off once ({low_q * 1e6:.0f} µm "
-                     f"at {at_q:.3f} s); an operator hand damping of 10 N s/m (preset "
+        explanation=("With the listing's ideal force-source operator (hc-7.25) the contact "
+                     "rings at about 9 Hz and the penetration dips to "
+                     f"{low_q * 1e6:.0f} µm at {at_q:.3f} s; an operator hand damping of "
+                     "10 N s/m (preset "
                      "hc-7.27, a departure: the thesis states none) removes the ringing, and "
                      f"the penetration stays above {m * 1e3:g} mm (lowest "
                      f"{low * 1e6:.0f} µm)." + ("" if kept else " It still falls below.")),
@@ -583,14 +597,14 @@ def fig_7_27(runs):
 def fig_7_28(runs):
     from . import plots
     from .conditions import THRESHOLD_4_33, conditions
-    r = runs("hc-7.4.3")
+    r = runs("hc-7.25")
     c = conditions(r.signals, r.summary["estimator"]["truth"])["cond_4_33"]
     a = _after(r, 0.5)
     frac = float(np.nanmean(c[a] > THRESHOLD_4_33))
     early = float(np.nanmax(c[~a & np.isfinite(c)])) if np.isfinite(c[~a]).any() else None
     return Item(
         "fig-7.28", "Condition (4.33) verified except briefly at the start (fig. 7.28)",
-        "hc-7.4.3",
+        "hc-7.25",
         thesis={"violated": "only briefly at the beginning"},
         palpate={"violated_fraction_after_0.5s": _r(frac, 4),
                  "max_in_first_0.5s": _r(early, 4)},

@@ -44,6 +44,12 @@ PENETRATION_REFERENCES = ("true-position", "detected")
 REF_TRUE_POSITION = 0
 REF_DETECTED = 1
 
+#: ``estimator.force_signal``: the force the estimator sees.
+FORCE_SIGNALS = ("rfob", "measured", "true")
+FS_RFOB = 0
+FS_MEASURED = 1
+FS_TRUE = 2
+
 #: ``controller.disturbance_identification``.
 IDENTIFICATION_MODES = ("last-sample", "average")
 ID_LAST_SAMPLE = 0

@@ -64,6 +64,8 @@ PARAM_NAMES = (
     "countermeasure_force",    # force limit for 2 [N]
     "countermeasure_active",   # set by the driver when the deformation detector fires
     "hand_damping",            # damping of the operator's hand on the master [N s/m]
+    "force_signal",            # codes.FORCE_SIGNALS: force the in-loop estimator sees
+    "identification_hold",     # 1: hold both motors at 0 during the standstill identification
 )
 
 # --- generated: slots PARAM_NAMES P_ N_PARAMS ---
@@ -123,7 +125,9 @@ P_COUNTERMEASURE = 52
 P_COUNTERMEASURE_FORCE = 53
 P_COUNTERMEASURE_ACTIVE = 54
 P_HAND_DAMPING = 55
-N_PARAMS = 56
+P_FORCE_SIGNAL = 56
+P_IDENTIFICATION_HOLD = 57
+N_PARAMS = 58
 # --- end generated ---
 
 #: Loop-carried state of the closed-loop kernel (``state`` array).

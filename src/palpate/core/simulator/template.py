@@ -14,7 +14,8 @@ import math
 from numba import njit
 
 from .. import layout as L
-from ..codes import (FF_ERROR, MODEL_HUNT_CROSSLEY, PROFILE_APPENDIX_A, STAGE_STANDARD)
+from ..codes import (FF_ERROR, FS_MEASURED, FS_RFOB, FS_TRUE, MODEL_HUNT_CROSSLEY,
+                     PROFILE_APPENDIX_A, STAGE_STANDARD)
 from ..detection.threshold import threshold_crossed
 from ..environment import contact_force
 from ..jit import INLINE, PI
@@ -124,9 +125,12 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
     hand_b = p[L.P_HAND_DAMPING]
     hand = hand_b != 0.0
     do_trace = trace.shape[0] > 0
+    force_signal = int(p[L.P_FORCE_SIGNAL])
+    id_hold = p[L.P_IDENTIFICATION_HOLD] != 0.0
     if not SW_EXTRAS:  # compile-time: the listing's configuration, no option can be on
         quantized = noisy = nonideal = slave_dither = external = detected_ref = False
-        cm_active = do_trace = hand = False
+        cm_active = do_trace = hand = id_hold = False
+        force_signal = FS_RFOB
 
     # --- state ---------------------------------------------------------------------------
     # --- generated: load L.STATE_NAMES s L.S_ L.STATE_KINDS ---
@@ -199,6 +203,12 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
         # --- controller (2.7, 2.8) ----------------------------------------------------------
         Fm_ref, Fs_ref = controller(Kf, Ka, Kv, Kp, Mn, ddx_com_res, ddx_dif_res, dx_dif_res,
                                     x_dif_res, eFm_dob, eFs_dob)
+        if id_hold and time < t_id:
+            # hold both motors at the start position during the standstill identification:
+            # the common mode of bilateral control is force-controlled and would keep the
+            # drift the observers' start-up transient leaves (x_ENV = 0 of section 7.4)
+            Fm_ref -= Mn * (Kp * xm_res + Kv * (Ddxm_res if SW_PD else dxm_res))
+            Fs_ref -= Mn * (Kp * xs_res + Kv * (Ddxs_res if SW_PD else dxs_res))
         if slave_dither and time >= sd_t0:
             # (5.1): the dither is part of the current reference, so the observers see it
             Fs_ref += sd_amp * math.sin(2 * PI * sd_f * (time - sd_t0))
@@ -277,11 +287,17 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
                 deltaX = xs_meas - ex_env
         elif xs_meas > X_ENV:
             deltaX = xs_meas - X_ENV
-        contact = deltaX > 0 and eFs_ext > 0 and (trigger or not detected_ref)
+        # the force the estimator sees: the RFOB (listing), a force sensor or the truth
+        f_est = eFs_ext
+        if force_signal == FS_TRUE:
+            f_est = -Fs
+        elif force_signal == FS_MEASURED:
+            f_est = -Fs + noise[k, 2] if noisy else -Fs
+        contact = deltaX > 0 and f_est > 0 and (trigger or not detected_ref)
         # --- double-stage estimator (4.24, 4.27) with forgetting (4.23) --------------------
         if contact:
             ek, elambda, en, r11, r12, r22, r, beta, eF, eF_err = listing_double_stage(
-                SW_STAGE1, SW_STAGE2, SW_FORGETTING == FF_ERROR, deltaX, Ddxs_temp, eFs_ext,
+                SW_STAGE1, SW_STAGE2, SW_FORGETTING == FF_ERROR, deltaX, Ddxs_temp, f_est,
                 ek, elambda, en, r11, r12, r22, r, beta, alpha1, alpha2, alpha3)
         # --- shift registers and feedback signals -----------------------------------------
         ddxm_res = ddxm_temp
