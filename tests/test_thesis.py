@@ -37,13 +37,20 @@ def test_table_5_2_reduction(table):
 def test_bilateral_force_and_position_errors(table):
     items = table[0]
     f = items["fig-7.4"]
-    assert f["match"] and f["palpate"]["rms_over_F_CMD"] < 0.05
-    d = items["fig-7.5"]
-    assert d["match"] and abs(d["palpate"]["master_dob_minus_rfob"] - 2.0) < 1e-3
+    assert f["match"] and f["palpate"]["force_error_max_constant_N"] < 0.01   # "reaches zero"
+    assert 0 < f["palpate"]["force_error_rms_sine_over_F"] < 0.05            # "a small error"
+    d = items["fig-7.5"]                                   # (7.1), (7.2): 12 N and 10 N
+    assert d["match"] and abs(d["palpate"]["master_dob"] - 12.0) < 0.01
+    assert abs(d["palpate"]["master_rfob"] - 10.0) < 0.01
     assert abs(d["palpate"]["master_disturbance"] - 2.0) < 1e-3
     assert abs(d["palpate"]["slave_disturbance"] - 1.0) < 1e-3
     p = items["fig-7.6"]
     assert p["match"] and p["palpate"]["tracking_error_max_um"] < 100
+
+
+def test_minimum_penetration_kept(table):
+    it = table[0]["fig-7.27"]
+    assert it["match"] and it["palpate"]["lowest_penetration_um"] >= 100
 
 
 def test_log_method_from_any_start(table):
@@ -63,6 +70,8 @@ def test_fig_7_15_configuration(table):
         assert abs(k - 1e4) < 200 and abs(lam - 1e3) < 20
     # the listing's own estimator biases lambda negative: shown side by side
     assert all(lam < 0 for lam in it["palpate"]["listing_in_kernel_damping"])
+    assert all(abs(lam - 1e3) < 10 for lam in
+               it["palpate"]["in_kernel_true_force_P0_1e8_damping"])
     assert "observer" in it["explanation"]
 
 
