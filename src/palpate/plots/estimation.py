@@ -94,11 +94,12 @@ def plot_estimates(run, ax=None, window=None, exponent=None, compare=()):
 @figure_function
 def plot_beta(run, ax=None, window=None):
     """The forgetting factor β of (4.23) during the estimation (fig. 7.11); its minimum is
-    marked and written."""
+    marked and written.  Default window: 0.1 s before to 1 s after contact, where β dips and
+    settles (pass ``window`` for the whole run)."""
     v = as_view(run)
     fig, (a,) = new_axes(ax, nrows=1, height=1.4)
     t, beta = v.t, v.signals["beta"]
-    window = window or contact_window(v)
+    window = window or contact_window(v, after=1.0)
     sel = in_window(t, window)
     a.plot(t[sel], beta[sel], color=COLORS["estimate"], label="$\\beta$")
     if sel.any():
