@@ -49,6 +49,13 @@ def test_report_is_self_contained(report):
     # scenario echoed, summary and estimates present
     assert "environment.stiffness" in text and "estimator.method" in text
     assert "Estimates" in text and "truth" in text and "contact.time" in text
+    # the estimates table carries the standard deviations of the library estimator
+    est = text[text.index("<h2>Estimates</h2>"):text.index("<h2>Summary</h2>")]
+    rows = re.findall(r"<tr><td>(stiffness|damping|exponent)</td>(.*?)</tr>", est)
+    assert [r[0] for r in rows] == ["stiffness", "damping", "exponent"]
+    for _, cells in rows:
+        est_v, std_v, _truth = re.findall(r'<td class="num">([^<]*)</td>', cells)
+        assert float(std_v) > 0 and float(std_v) < abs(float(est_v))
 
 
 def test_report_of_a_csv_and_of_generic_columns(tmp_path):

@@ -209,6 +209,9 @@ class OnlinePipeline:
                                    "exponent": _f(tr.exponent[-1])}
             summary["estimator"]["final_force_error"] = _f(tr.error[-1])
             summary["estimator"]["final_beta"] = _f(tr.beta[-1])
+            # sigma^2 P of the final estimate (an approximation under forgetting; None where
+            # the estimator has no covariance)
+            summary["estimator"]["std"] = {k: _f(v) for k, v in self.estimator.std.items()}
         if self.contact is not None:
             c = self.contact.summary(true_position=self.sc.environment.position)
             summary["contact"] = {k: _f(v) if isinstance(v, float) else v for k, v in c.items()}

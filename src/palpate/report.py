@@ -115,9 +115,12 @@ _STD_KEYS = ("std", "standard_deviation", "parameters_std")
 def _estimates(summary: dict):
     est = summary.get("estimate") or summary.get("parameters") or {}
     std = {}
-    for key in _STD_KEYS:
-        if isinstance(summary.get(key), dict):
-            std = summary[key]
+    for where in (summary, summary.get("estimator") or {}):
+        for key in _STD_KEYS:
+            if isinstance(where.get(key), dict):
+                std = where[key]
+                break
+        if std:
             break
     truth = (summary.get("estimator") or {}).get("truth") or {}
     rows = []
