@@ -5,11 +5,12 @@
 signals) and writes a single HTML file that opens offline: no script, no external style
 sheet, font or image; the figures are embedded as base64 PNG.  It holds
 
-* the scenario (or the recording description) echoed key by key;
-* the summary table (every field of the run or identification summary, flattened);
-* the estimates with their standard deviations where the summary has them;
+* the estimates with their standard deviations where the summary has them, and the truth;
+* the recording description, and the summary table (every field of the run or
+  identification summary, flattened);
 * the figures that apply (:func:`palpate.plots.applicable_kinds`), or, for other signal
-  tables, one time plot per column.
+  tables, one time plot per column;
+* the scenario echoed key by key, other metadata, and the list of columns.
 """
 from __future__ import annotations
 
@@ -31,7 +32,8 @@ color:#222;line-height:1.4}
 h1{font-size:1.5em;margin-bottom:.2em}h2{font-size:1.15em;border-bottom:1px solid #ccc;
 margin-top:1.6em}
 table{border-collapse:collapse;font-size:.85em;margin:.5em 0}
-td,th{border:1px solid #ddd;padding:.15em .6em;text-align:left;vertical-align:top}
+td,th{border:1px solid #ddd;padding:.15em .6em;text-align:left;vertical-align:top;
+max-width:36em;overflow-wrap:anywhere}
 th{background:#f3f3f3}td.num{text-align:right;font-family:monospace}
 figure{display:inline-block;margin:.6em .8em .6em 0;vertical-align:top}
 figure img{width:26em;max-width:100%;height:auto;border:1px solid #eee}
@@ -172,26 +174,26 @@ def build_report(signals: dict, metadata: dict, title: str | None = None,
     recording = metadata.get("recording")
     name = summary.get("scenario") or (recording or {}).get("path") or Path(source).stem
     title = title or f"palpate report: {name}"
-    sections = []
+    head, tail = [], []
+    est = _estimates(summary)
+    if est:
+        head.append(("Estimates", _table(est, head=("parameter", "estimate", "std",
+                                                    "truth"))))
     if scenario:
         rows = [(f"{sec}.{k}", v) for sec, keys in scenario.items() if isinstance(keys, dict)
                 for k, v in keys.items()]
-        sections.append(("Scenario", _table(rows)))
+        tail.append(("Scenario", _table(rows)))
     if recording:
-        sections.append(("Recording", _table(_flatten(recording))))
+        head.append(("Recording", _table(_flatten(recording))))
     other = {k: v for k, v in metadata.items()
              if k not in ("scenario", "recording", "summary", "identification")}
     if other:
-        sections.append(("Metadata", _table(_flatten(other))))
-    est = _estimates(summary)
-    if est:
-        sections.append(("Estimates", _table(est, head=("parameter", "estimate", "std",
-                                                        "truth"))))
+        tail.append(("Metadata", _table(_flatten(other))))
     if summary:
-        sections.append(("Summary", _table(_flatten(summary))))
+        head.append(("Summary", _table(_flatten(summary))))
     n = len(next(iter(signals.values()))) if signals else 0
-    sections.append(("Signals", f"<p>{n} rows; columns: "
-                     f"{html.escape(', '.join(signals))}</p>"))
+    tail.append(("Signals", f"<p>{n} rows; columns: "
+                 f"{html.escape(', '.join(signals))}</p>"))
     figs = []
     if {"time", "x_master", "x_slave", "f_operator", "f_contact"} <= set(signals):
         view = plots.as_view((signals, metadata))
@@ -213,8 +215,7 @@ def build_report(signals: dict, metadata: dict, title: str | None = None,
         items.append(f"<figure>{img_tag(figure_png(fig), kind)}"
                      f"<figcaption><b>{html.escape(kind)}</b>: "
                      f"{html.escape(' '.join(doc.split()))}</figcaption></figure>")
-    if items:
-        sections.append(("Figures", "\n".join(items)))
+    sections = head + ([("Figures", "\n".join(items))] if items else []) + tail
     return render_html(title, sections, subtitle=str(source))
 
 
