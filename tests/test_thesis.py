@@ -20,7 +20,7 @@ def test_every_simulated_item_is_present(table):
     assert {"fig-5.2", "table-5.2", "table-6.1", "fig-7.4", "fig-7.5", "fig-7.6", "fig-7.9",
             "fig-7.10", "fig-7.11", "fig-7.12", "fig-7.15", "fig-7.16", "fig-7.19",
             "fig-7.25", "fig-7.27", "fig-7.28", "rupture-1.3.2", "fig-3.4", "fig-3.5",
-            "fig-4.1"} <= set(items)
+            "fig-4.1", "sec-7.4"} <= set(items)
     for it in items.values():
         assert set(it) >= {"id", "thesis", "palpate", "match", "explanation", "figures"}
         assert it["thesis"] and it["palpate"]
@@ -46,6 +46,13 @@ def test_bilateral_force_and_position_errors(table):
     assert abs(d["palpate"]["slave_disturbance"] - 1.0) < 1e-3
     p = items["fig-7.6"]
     assert p["match"] and p["palpate"]["tracking_error_max_um"] < 100
+
+
+def test_x_env_zero_with_the_hold(table):
+    it = table[0]["sec-7.4"]
+    assert it["match"]
+    assert abs(it["palpate"]["held"]["slave_disturbance"] - 1.0) < 1e-3
+    assert it["palpate"]["listing_without_hold"]["slave_disturbance"] < 0   # the drift
 
 
 def test_minimum_penetration_kept(table):

@@ -43,6 +43,11 @@ class Item:
                 "figures": list(self.files)}
 
 
+def _plots():
+    from . import plots
+    return plots
+
+
 class _Runs:
     """Simulations shared between items (one run per preset and overrides)."""
 
@@ -332,6 +337,37 @@ def fig_7_6(runs):
         match=bool(tr["max_abs"] < 1e-4),
         criterion="|x_M - x_S| below 0.1 mm after the transient",
         figures=[("positions", plots.plot_positions(r))])
+
+
+def sec_7_4(runs):
+    listing = runs("kv-7.10", controller__hold_during_identification=False)
+    held = runs("kv-7.10")
+    d0, d1 = listing.summary["disturbance"], held.summary["disturbance"]
+    e0, e1 = listing.summary["estimate"], held.summary["estimate"]
+    ok = abs(d1["master"] + 2.0) < 1e-3 and abs(d1["slave"] + 1.0) < 1e-3 and \
+        _rel(e1["stiffness"], 1e3) < 0.02
+    return Item(
+        "sec-7.4", "x_ENV = 0 (section 7.4): the disturbances identified at standstill, then "
+        "the estimation from the first motion", "kv-7.10",
+        thesis={"x_env": 0.0, "master_disturbance": 2.0, "slave_disturbance": 1.0},
+        palpate={"held": {"master_disturbance": _r(-d1["master"], 5),
+                          "slave_disturbance": _r(-d1["slave"], 5),
+                          "stiffness": _sig(e1["stiffness"]), "damping": _sig(e1["damping"])},
+                 "listing_without_hold": {"master_disturbance": _r(-d0["master"], 5),
+                                          "slave_disturbance": _r(-d0["slave"], 5),
+                                          "stiffness": _sig(e0["stiffness"]),
+                                          "damping": _sig(e0["damping"])}},
+        match=bool(ok), criterion="with controller.hold_during_identification: disturbances "
+        "2 N and 1 N within 1 mN, K within 2 %",
+        explanation=("The listing's motors drift during the standstill (the common mode is "
+                     "force-controlled and keeps the velocity of the observers' start-up "
+                     "transient), so at x_ENV = 0 the slave presses into the surface and its "
+                     "DOB reads the contact force as disturbance "
+                     f"({-d0['slave']:+.3f} N instead of 1 N). Holding both motors at 0 during "
+                     "the identification (a scenario key, off in appendix-a) makes the "
+                     "thesis' setup work."),
+        figures=[("held", _plots().plot_positions(held, window=(0.0, 0.6))),
+                 ("listing-drift", _plots().plot_positions(listing, window=(0.0, 0.6)))])
 
 
 def fig_7_9(runs):
@@ -656,7 +692,8 @@ def rupture_1_3_2(runs):
 ITEMS = {
     "fig-3.4": fig_3_4, "fig-3.5": fig_3_5, "fig-4.1": fig_4_1,
     "fig-5.2": fig_5_2, "table-5.2": table_5_2, "table-6.1": table_6_1,
-    "fig-7.4": fig_7_4, "fig-7.5": fig_7_5, "fig-7.6": fig_7_6, "fig-7.9": fig_7_9,
+    "fig-7.4": fig_7_4, "fig-7.5": fig_7_5, "fig-7.6": fig_7_6, "sec-7.4": sec_7_4,
+    "fig-7.9": fig_7_9,
     "fig-7.10": fig_7_10, "fig-7.11": fig_7_11, "fig-7.12": fig_7_12, "fig-7.15": fig_7_15,
     "fig-7.16": fig_7_16, "fig-7.19": fig_7_19, "fig-7.25": fig_7_25, "fig-7.27": fig_7_27,
     "fig-7.28": fig_7_28, "rupture-1.3.2": rupture_1_3_2,
