@@ -39,6 +39,8 @@ class OnlinePipeline:
         self.events: list[dict] = []
         self.detected_reference = sc.estimator.penetration_reference == "detected"
         self.estimator = estimator_from_scenario(sc)
+        self.force_signal = sc.estimator.force_signal  # (the in-loop estimator's: kernel)
+        self._force_rng = np.random.default_rng([sc.simulation.seed, 12])
         self.delay = float(sc.estimator.observer_delay) if sc.estimator.observer_matched else 0.0
         self._inertia = None
         if sc.estimator.observer_matched and sc.estimator.inertia_compensation \
@@ -55,6 +57,7 @@ class OnlinePipeline:
         self.deformation = deformation_detector_from_scenario(sc, 1.0 / self.T)
         if self.deformation is not None:
             d = sc.deformation
+            self._cm_on = d.countermeasure_on
             p[L.P_COUNTERMEASURE] = C.code(C.COUNTERMEASURES, d.countermeasure)
             p[L.P_COUNTERMEASURE_FORCE] = d.limit_force
         self.countermeasure_time = None
@@ -100,6 +103,18 @@ class OnlinePipeline:
         y, self._lp_state = lfilter([0.0, alpha], [1.0, alpha - 1.0], coef * da,
                                     zi=self._lp_state)
         return f - y
+
+    def _estimator_force(self, f, trace):
+        """The force the estimator sees (``estimator.force_signal``): the RFOB (with the
+        inertia compensation of the observer-matched mode), a force sensor (the true contact
+        force plus ``plant.force_noise`` white noise) or the true contact force."""
+        if self.force_signal == "rfob":
+            return self._compensated(f, trace)
+        true = trace[:, L.TR_F_CONTACT]
+        if self.force_signal == "true":
+            return true
+        sd = self.sc.plant.force_noise
+        return true + sd * self._force_rng.standard_normal(true.shape[0]) if sd > 0 else true
 
     def _delayed(self, delta, v):
         """Delay the regressor signals by ``estimator.observer_delay`` samples (fractional:
@@ -155,7 +170,7 @@ class OnlinePipeline:
             else:
                 # the listing's penetration deltaX, as the in-kernel estimator sees it
                 delta = trace[:, L.TR_PENETRATION]
-            tr = self.estimator.trace(*self._delayed(delta, v), self._compensated(f, trace))
+            tr = self.estimator.trace(*self._delayed(delta, v), self._estimator_force(f, trace))
             self.final = tr
             k_est = tr.stiffness
             rows = np.arange((i0 + self.count - 1) // self.count * self.count, i0 + n,
@@ -175,10 +190,15 @@ class OnlinePipeline:
             valid = trace[:, L.TR_CONTACT] != 0.0
             res = self.deformation.process(t, x_meas, f, rows_k, valid)
             self.events.extend(res.events)
-            if res.trigger.any() and self.p[L.P_COUNTERMEASURE] != 0 \
+            when = []
+            if self._cm_on in ("deformation", "both") and res.trigger.any():
+                when.append(float(t[np.argmax(res.trigger)]))
+            if self._cm_on in ("rupture", "both"):
+                when += [e["reported_time"] for e in res.events if e["type"] == "rupture"]
+            if when and self.p[L.P_COUNTERMEASURE] != 0 \
                     and self.p[L.P_COUNTERMEASURE_ACTIVE] == 0.0:
                 self.p[L.P_COUNTERMEASURE_ACTIVE] = 1.0
-                self.countermeasure_time = float(t[np.argmax(res.trigger)])
+                self.countermeasure_time = min(when)
 
     def summarize(self, summary: dict, state: np.ndarray) -> None:
         """Complete a run's summary with the estimator's final values and the detectors."""
@@ -189,6 +209,9 @@ class OnlinePipeline:
                                    "exponent": _f(tr.exponent[-1])}
             summary["estimator"]["final_force_error"] = _f(tr.error[-1])
             summary["estimator"]["final_beta"] = _f(tr.beta[-1])
+            # sigma^2 P of the final estimate (an approximation under forgetting; None where
+            # the estimator has no covariance)
+            summary["estimator"]["std"] = {k: _f(v) for k, v in self.estimator.std.items()}
         if self.contact is not None:
             c = self.contact.summary(true_position=self.sc.environment.position)
             summary["contact"] = {k: _f(v) if isinstance(v, float) else v for k, v in c.items()}

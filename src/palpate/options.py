@@ -25,10 +25,11 @@ LOOP_ALIASES = {"double-stage-rls": "double-stage"}
 IN_KERNEL_ESTIMATOR_KEYS = frozenset({
     "forgetting", "forgetting_factor", "alpha1", "alpha2", "alpha3", "initial_stiffness",
     "initial_damping", "initial_exponent", "initial_covariance", "exponent_initial_covariance",
-    "stage1", "stage2"})
+    "stage1", "stage2", "force_signal"})
 #: ``estimator.*`` keys read by the loop itself, for any method / for library methods.
 _LOOP_KEYS = frozenset({"method", "penetration_reference"})
-_LIBRARY_LOOP_KEYS = frozenset({"observer_matched", "observer_delay", "inertia_compensation"})
+_LIBRARY_LOOP_KEYS = frozenset({"observer_matched", "observer_delay", "inertia_compensation",
+                                "force_signal"})
 
 
 def estimator_methods() -> tuple:
@@ -122,8 +123,10 @@ def contact_detector_from_scenario(sc, loop_rate: float):
 #: ``deformation.*`` keys -> :class:`palpate.detection.DeformationDetector` keywords; the
 #: countermeasure keys act on the loop.
 DEFORMATION_KEYS = {"settle_time": "settle_time", "tolerance": "tolerance",
-                    "drop_fraction": "drop_fraction", "hold_time": "hold_time"}
-_DEFORMATION_LOOP_KEYS = {"enabled", "countermeasure", "limit_force"}
+                    "drop_fraction": "drop_fraction", "hold_time": "hold_time",
+                    "rupture_fraction": "rupture_fraction", "rupture_depth": "rupture_depth",
+                    "rupture_hold_time": "rupture_hold_time"}
+_DEFORMATION_LOOP_KEYS = {"enabled", "countermeasure", "limit_force", "countermeasure_on"}
 
 
 def deformation_detector_from_scenario(sc, sample_rate: float):

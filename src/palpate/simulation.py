@@ -56,7 +56,6 @@ PARAM_KEYS = {
 #: Kernel parameters holding the code (:mod:`palpate.core.codes`) of a scenario choice.
 PARAM_CODES = {
     "identification_mode": ("controller.disturbance_identification", C.IDENTIFICATION_MODES),
-    "operator_profile": ("operator.profile", C.OPERATOR_PROFILES),
     "environment_model": ("environment.model", C.ENVIRONMENT_MODELS),
     "forgetting_law": ("estimator.forgetting", C.FORGETTING_LAWS),
     "stage1": ("estimator.stage1", C.STAGES), "stage2": ("estimator.stage2", C.STAGES),
@@ -82,7 +81,14 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
         actual_force_constant=kt,
         noise_enabled=pl.current_noise > 0 or pl.force_noise > 0,
         nonideal_plant=pl.coulomb_friction > 0 or pl.viscous_friction > 0
-        or pl.ripple_amplitude > 0)
+        or pl.ripple_amplitude > 0,
+        # "piecewise" runs as the kernel's table profile (see _operator_table)
+        operator_profile=C.PROFILE_FROM_FILE if sc.operator.profile == "piecewise"
+        else C.code(C.OPERATOR_PROFILES, sc.operator.profile),
+        # library methods take the force in palpate.online
+        force_signal=C.code(C.FORCE_SIGNALS, sc.estimator.force_signal)
+        if sc.estimator.method == IN_KERNEL_METHOD else 0,
+        identification_hold=sc.controller.hold_during_identification)
     if sc.estimator.method != IN_KERNEL_METHOD:
         # a library estimator replaces the in-loop one's outputs, which never feed back: one
         # compiled kernel serves every library configuration
@@ -106,8 +112,41 @@ def initial_state(sc: Scenario) -> np.ndarray:
     return s
 
 
+def piecewise_table(segments, sample_time, end_time):
+    """The interpolation table ``(t, F)`` of a piecewise operator profile, time from the
+    profile's start [s], sampled at ``sample_time`` so that the kernel's linear interpolation
+    is exact on the loop's sample instants.
+
+    Segments (``operator.segments``): "constant" holds ``force``; "sine" is
+    ``force + amplitude sin(2 pi frequency (t - t_start))``; "ramp" goes linearly from the
+    previous segment's last value to ``force``.  The last segment without a duration runs to
+    ``end_time``.
+    """
+    ts, fs = [], []
+    t0, last = 0.0, 0.0
+    for i, seg in enumerate(segments):
+        dur = seg["duration"] if seg["duration"] is not None else max(end_time - t0, sample_time)
+        n = max(int(round(dur / sample_time)), 1)
+        u = np.arange(n + (1 if i == len(segments) - 1 else 0)) * sample_time
+        if seg["shape"] == "constant":
+            f = np.full(u.shape, seg["force"])
+        elif seg["shape"] == "sine":
+            f = seg["force"] + seg["amplitude"] * np.sin(2.0 * np.pi * seg["frequency"] * u)
+        else:
+            f = last + (seg["force"] - last) * np.minimum(u / dur, 1.0)
+        ts.append(t0 + u)
+        fs.append(f)
+        last = seg["force"] if seg["shape"] != "sine" else \
+            seg["force"] + seg["amplitude"] * np.sin(2.0 * np.pi * seg["frequency"] * dur)
+        t0 += n * sample_time
+    return np.concatenate(ts), np.concatenate(fs)
+
+
 def _operator_table(sc: Scenario):
     op = sc.operator
+    if op.profile == "piecewise":
+        T = sc.simulation.sample_time
+        return piecewise_table(op.segments, T, sc.simulation.steps * T - op.start_time)
     if op.profile != "from-file":
         return np.zeros(1), np.zeros(1)
     from .io import read_force_profile
@@ -292,11 +331,21 @@ def summarize(sc: Scenario, sig: dict, state: np.ndarray) -> dict:
              "exponent": env.exponent if env.model == "hunt-crossley" else 1.0}
     estimate = {"stiffness": _clean(state[L.S_EK]), "damping": _clean(state[L.S_ELAMBDA]),
                 "exponent": _clean(state[L.S_EN])}
+    # Convergence is counted from the true contact (first logged row with a positive contact
+    # force; known in simulation), so that a false or late trigger cannot shift it.  The
+    # exponent has a convergence time only where it is estimated (not for Kelvin-Voigt nor a
+    # fixed stage 2).
+    in_contact = np.flatnonzero(sig["f_contact"] > 0.0)
+    true_contact = float(t[in_contact[0]]) if in_contact.size else None
+    keys = [("stiffness", "k_hat"), ("damping", "lambda_hat")]
+    if env.model == "hunt-crossley" and sc.estimator.method != "kelvin-voigt" and \
+            not (sc.estimator.stage2 == "fixed"
+                 and sc.estimator.method in ("double-stage", "double-stage-rls")):
+        keys.append(("exponent", "n_hat"))
     conv = {}
-    if triggered:
-        after = t >= state[L.S_TIME_C]
-        for key, col in (("stiffness", "k_hat"), ("damping", "lambda_hat"),
-                         ("exponent", "n_hat")):
+    if true_contact is not None:
+        after = t >= true_contact
+        for key, col in keys:
             conv[key] = _converge_time(t[after], sig[col][after], truth[key])
     settled = t >= sc.simulation.transient_time
     tracking = sig["x_master"][settled] - sig["x_slave"][settled]
@@ -306,6 +355,9 @@ def summarize(sc: Scenario, sig: dict, state: np.ndarray) -> dict:
         if len(x) == 0:
             return {"rms": None, "max_abs": None}
         return {"rms": _clean(np.sqrt(np.mean(x * x))), "max_abs": _clean(np.max(np.abs(x)))}
+
+    # the estimator's own error F - F_hat, in contact only (before contact it is held at 0)
+    est_err = sig["f_error"][t >= true_contact] if true_contact is not None else np.empty(0)
 
     contact_time = _clean(state[L.S_TIME_C]) if triggered else None
     position = _clean(state[L.S_EX_ENV]) if triggered else None
@@ -320,11 +372,15 @@ def summarize(sc: Scenario, sig: dict, state: np.ndarray) -> dict:
         "contact": contact,
         "estimate": estimate,
         "estimator": {"method": sc.estimator.method, "truth": truth,
+                      "true_contact_time": true_contact,
                       "converge_time_2pct": conv, "final_force_error": _clean(final_err),
+                      "force_error": stats(est_err),
                       "final_beta": _clean(state[L.S_BETA])},
         "events": [],
         "disturbance": {"master": _clean(state[L.S_EFM_DIS]),
                         "slave": _clean(state[L.S_EFS_DIS])},
         "tracking_error": stats(tracking),
+        # the bilateral force error F_M - F_S (operator against environment, after
+        # simulation.transient_time): transparency, not the estimator's error
         "force_error": stats(transparency),
     }

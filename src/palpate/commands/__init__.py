@@ -16,4 +16,6 @@ COMMANDS = (
     "db",
     "reproduce",
     "sweep",
+    "report",
+    "thesis",
 )
