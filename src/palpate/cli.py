@@ -6,7 +6,10 @@ code 2 and one line on stderr naming the file, key, row or column.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
+import signal
 import sys
 
 from .errors import PalpateInputError
@@ -34,17 +37,48 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that every atomic writer removes its temporary
+    file on the way out."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
+    previous = None
     try:
-        return args.func(args)
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (e.g. called from a worker): leave it alone
+        pass
+    try:
+        rc = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handlers below
+        return rc
     except PalpateInputError as exc:
         sys.stderr.write(f"{PROG}: error: {exc}\n")
         return 2
+    except Terminated:
+        sys.stderr.write(f"{PROG}: terminated\n")
+        return 143
     except KeyboardInterrupt:
         sys.stderr.write(f"{PROG}: interrupted\n")
         return 130
+    except BrokenPipeError:
+        # the reader went away (e.g. ``palpate scenarios | head``): stop quietly
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return 141
+    finally:
+        if previous is not None:
+            with contextlib.suppress(ValueError):
+                signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -18,3 +18,20 @@ class ScenarioError(PalpateInputError):
 
 class RecordingError(PalpateInputError):
     """A recording cannot be read or has a missing or malformed column."""
+
+
+class DivergenceError(RuntimeError):
+    """The closed loop diverged (a non-finite or absurd loop state): raised by
+    ``palpate.simulate(..., strict=True)``.
+
+    Attributes
+    ----------
+    run : palpate.Run
+        The run up to the divergence (``run.diverged`` holds ``time``, ``step``, ``signal``).
+    """
+
+    def __init__(self, run):
+        self.run = run
+        d = run.diverged
+        super().__init__(f"the simulation diverged at t = {d['time']:.6g} s (step {d['step']}): "
+                         f"{d['signal']} is not finite or absurdly large")

@@ -17,20 +17,120 @@ import numpy as np
 
 from .errors import PalpateInputError, RecordingError
 
-__all__ = ["write_signals", "read_signals", "read_force_profile", "atomic_path"]
+__all__ = ["write_signals", "read_signals", "read_force_profile", "atomic_path", "SignalWriter",
+           "check_output_path", "check_output_dir", "read_text"]
+
+
+#: Largest text input read (scenario TOML, force profile CSV), bytes.
+MAX_TEXT_BYTES = 64 * 2**20
+#: Rows buffered by :class:`SignalWriter` before a Parquet row group / CSV append.
+CHUNK_ROWS = 65536
+
+
+def read_text(path: str | Path, what: str, error=PalpateInputError,
+              limit: int = MAX_TEXT_BYTES) -> str:
+    """Read a UTF-8 text file of at most ``limit`` bytes (``/dev/zero`` and other endless or
+    huge files are refused after ``limit + 1`` bytes); ``error`` names the file otherwise."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(limit + 1)
+    except IsADirectoryError:
+        raise error(f"{path}: cannot read {what}: it is a directory") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+    if len(data) > limit:
+        raise error(f"{path}: {what} is larger than {limit // 2**20} MiB")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[:exc.start].count(b"\n") + 1
+        raise error(f"{path}: {what} is not UTF-8 text (byte {exc.start}, line {line})") \
+            from None
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _real_target(path: Path) -> Path:
+    """The file a write to ``path`` must replace: a symlink is written through."""
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
+
+
+def check_output_path(path: str | Path, option: str = "-o") -> Path:
+    """Check before any work that ``path`` can be written (PalpateInputError otherwise):
+    known format, not empty, not a directory, its directory exists and is writable, and the
+    name is acceptable to the file system (a temporary file is created and removed)."""
+    if str(path) == "":
+        raise PalpateInputError(f"{option}: empty path (give a file name, e.g. run.parquet)")
+    path = Path(path)
+    _format_of(path)
+    target = _real_target(path)
+    if target.is_dir():
+        raise PalpateInputError(f"{path}: is a directory ({option} needs a file name)")
+    parent = target.parent
+    if not parent.exists():
+        raise PalpateInputError(f"{path}: directory {parent} does not exist")
+    if not parent.is_dir():
+        raise PalpateInputError(f"{path}: {parent} is not a directory")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=_tmp_prefix(target), suffix=".tmp", dir=parent)
+    except OSError as exc:
+        raise PalpateInputError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    os.close(fd)
+    os.unlink(tmp)
+    return path
+
+
+def check_output_dir(path: str | Path, option: str = "--figures") -> Path:
+    """Check before any work that ``path`` is (or can be made) a writable directory; nothing
+    is created."""
+    if str(path) == "":
+        raise PalpateInputError(f"{option}: empty path (give a directory)")
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise PalpateInputError(f"{path}: is not a directory ({option} needs a directory)")
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise PalpateInputError(f"{path}: {probe} is not a directory")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise PalpateInputError(f"{path}: directory {probe} is not writable")
+    return path
+
+
+def _tmp_prefix(target: Path) -> str:
+    return f".{target.name[:64]}."
 
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path):
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success."""
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+
+    The temporary file is removed on any error, including KeyboardInterrupt and SystemExit
+    (the command line turns SIGTERM into one).  The result gets the mode a plain ``open``
+    would give (0666 minus the umask), and a symlink at ``path`` is written through (its
+    target is replaced, the link kept).
+    """
     path = Path(path)
-    if not path.parent.exists():
-        raise PalpateInputError(f"{path}: directory {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    target = _real_target(path)
+    if not target.parent.exists():
+        raise PalpateInputError(f"{path}: directory {target.parent} does not exist")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=_tmp_prefix(target), suffix=".tmp", dir=target.parent)
+    except OSError as exc:
+        raise PalpateInputError(f"{path}: cannot write: {exc.strerror or exc}") from None
     os.close(fd)
     try:
         yield Path(tmp)
-        os.replace(tmp, path)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
@@ -47,6 +147,106 @@ def _format_of(path: Path) -> str:
                             "(allowed: .parquet, .csv, .tsv)")
 
 
+class SignalWriter:
+    """Write signals to Parquet, CSV or TSV in chunks, atomically, in bounded memory.
+
+    ``write(chunk)`` takes ``{name: 1-D array}`` with the same names every time; rows are
+    buffered up to :data:`CHUNK_ROWS` and written as one Parquet row group or one CSV append.
+    ``close(metadata)`` writes the rest and ``metadata`` (Parquet: JSON under the schema key
+    ``palpate``), then renames the temporary file onto the target.  Used as a context
+    manager, an exception removes the temporary file and leaves no output behind.
+    """
+
+    def __init__(self, path: str | Path, names):
+        self.path = Path(path)
+        self.fmt = _format_of(self.path)
+        self.names = list(names)
+        self._ctx = atomic_path(self.path)
+        self._tmp = self._ctx.__enter__()
+        self._buf: list[dict] = []
+        self._rows = 0
+        self._writer = None
+        self._fh = None
+        self.rows_written = 0
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if kind is not None:
+            self.abort(kind, exc, tb)
+        elif self._ctx is not None:
+            self.close()
+        return False
+
+    def write(self, chunk: dict) -> None:
+        n = len(chunk[self.names[0]]) if self.names else 0
+        if n == 0:
+            return
+        self._buf.append({k: np.array(chunk[k], dtype=np.float64) for k in self.names})
+        self._rows += n
+        if self._rows >= CHUNK_ROWS:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._buf:
+            return
+        cols = {k: np.concatenate([b[k] for b in self._buf]) for k in self.names}
+        self._buf, self._rows = [], 0
+        if self.fmt == "parquet":
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+            table = pa.table(cols)
+            if self._writer is None:
+                self._writer = pq.ParquetWriter(self._tmp, table.schema)
+            self._writer.write_table(table)
+        else:
+            delim = "," if self.fmt == "csv" else "\t"
+            if self._fh is None:
+                self._fh = open(self._tmp, "w", encoding="utf-8")
+                self._fh.write(delim.join(self.names) + "\n")
+            data = np.column_stack([cols[k] for k in self.names])
+            np.savetxt(self._fh, data, fmt="%.17g", delimiter=delim)
+        self.rows_written += len(cols[self.names[0]]) if self.names else 0
+
+    def close(self, metadata: dict | None = None) -> Path:
+        try:
+            self._flush()
+            if self.fmt == "parquet":
+                import pyarrow as pa
+                import pyarrow.parquet as pq
+                if self._writer is None:  # no rows: an empty table with the columns
+                    schema = pa.schema([(k, pa.float64()) for k in self.names])
+                    self._writer = pq.ParquetWriter(self._tmp, schema)
+                if metadata:
+                    self._writer.add_key_value_metadata(
+                        {"palpate": json.dumps(metadata, default=json_default)})
+                self._writer.close()
+            else:
+                if self._fh is None:
+                    self._fh = open(self._tmp, "w", encoding="utf-8")
+                    self._fh.write(("," if self.fmt == "csv" else "\t").join(self.names) + "\n")
+                self._fh.close()
+        except BaseException as exc:
+            self.abort(type(exc), exc, exc.__traceback__)
+            raise
+        ctx, self._ctx = self._ctx, None
+        ctx.__exit__(None, None, None)
+        return self.path
+
+    def abort(self, kind=None, exc=None, tb=None) -> None:
+        """Drop the temporary file (nothing is left behind)."""
+        for h in (self._writer, self._fh):
+            with contextlib.suppress(Exception):
+                if h is not None:
+                    h.close()
+        self._writer = self._fh = None
+        if self._ctx is not None:
+            ctx, self._ctx = self._ctx, None
+            with contextlib.suppress(BaseException):
+                ctx.__exit__(kind or RuntimeError, exc or RuntimeError("aborted"), tb)
+
+
 def write_signals(path: str | Path, signals: dict, metadata: dict | None = None) -> Path:
     """Write signals (name -> 1-D array) as Parquet, CSV or TSV, atomically.
 
@@ -54,24 +254,13 @@ def write_signals(path: str | Path, signals: dict, metadata: dict | None = None)
     JSON in the schema metadata under ``palpate``; CSV/TSV write ``%.17g`` so that values
     round-trip exactly.
     """
-    path = Path(path)
-    fmt = _format_of(path)
-    with atomic_path(path) as tmp:
-        if fmt == "parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-            table = pa.table({k: np.asarray(v) for k, v in signals.items()})
-            if metadata:
-                table = table.replace_schema_metadata(
-                    {"palpate": json.dumps(metadata, default=json_default)})
-            pq.write_table(table, tmp)
-        else:
-            delim = "," if fmt == "csv" else "\t"
-            names = list(signals)
-            data = np.column_stack([np.asarray(signals[n], dtype=float) for n in names])
-            np.savetxt(tmp, data, fmt="%.17g", delimiter=delim, header=delim.join(names),
-                       comments="")
-    return path
+    with SignalWriter(path, list(signals)) as w:
+        names = list(signals)
+        n = len(signals[names[0]]) if names else 0
+        for a in range(0, max(n, 1), CHUNK_ROWS):
+            w.write({k: np.asarray(signals[k])[a:a + CHUNK_ROWS] for k in names})
+        w.close(metadata)
+    return Path(path)
 
 
 def read_signals(path: str | Path) -> tuple[dict, dict]:
@@ -81,7 +270,8 @@ def read_signals(path: str | Path) -> tuple[dict, dict]:
     if fmt == "parquet":
         import pyarrow.parquet as pq
         table = pq.read_table(path)
-        meta = table.schema.metadata or {}
+        meta = dict(table.schema.metadata or {})
+        meta.update(pq.read_metadata(path).metadata or {})  # key-value pairs of the footer
         md = json.loads(meta[b"palpate"]) if b"palpate" in meta else {}
         return {n: table.column(n).to_numpy() for n in table.column_names}, md
     delim = "," if fmt == "csv" else "\t"
@@ -111,10 +301,7 @@ def read_force_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         Naming the file, row and column of the first bad value.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise RecordingError(f"{path}: cannot read force profile: {exc.strerror}") from None
+    text = read_text(path, "force profile", RecordingError)
     t, f = [], []
     for row_no, row in enumerate(csv.reader(text.splitlines()), start=1):
         if not row or all(not c.strip() for c in row):

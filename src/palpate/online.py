@@ -130,8 +130,10 @@ class OnlinePipeline:
     def active(self) -> bool:
         return any(x is not None for x in (self.estimator, self.contact, self.deformation))
 
-    def process(self, i0: int, n: int, trace: np.ndarray, log: np.ndarray, s: np.ndarray):
-        """Run the estimator and detectors on one block and update ``log`` rows and ``s``."""
+    def process(self, i0: int, n: int, trace: np.ndarray, log: np.ndarray, s: np.ndarray,
+                row_base: int = 0):
+        """Run the estimator and detectors on one block and update ``log`` rows and ``s``;
+        ``log[0]`` is global row ``row_base`` (the driver may stream the log block by block)."""
         t = trace[:, L.TR_TIME]
         x_meas = trace[:, L.TR_X_SLAVE_MEASURED]
         v = trace[:, L.TR_V_SLAVE_PD]
@@ -162,7 +164,7 @@ class OnlinePipeline:
                              self.count)
             if rows.size:
                 k = rows - i0
-                r = rows // self.count
+                r = rows // self.count - row_base
                 log[r, L.L_K_HAT] = tr.stiffness[k]
                 log[r, L.L_LAMBDA_HAT] = tr.damping[k]
                 log[r, L.L_N_HAT] = tr.exponent[k]

@@ -1,10 +1,39 @@
-"""``palpate simulate SCENARIO``: run the closed loop on a preset or a TOML scenario."""
+"""``palpate simulate SCENARIO``: run the closed loop on a preset or a TOML scenario.
+
+Everything that can be refused is refused before the first step (scenario keys, the output
+path, the figures folder, the memory a run held in memory would need).  With ``-o`` the log is
+streamed to the file block by block, so the run needs bounded memory whatever its length.  A
+run that diverges keeps what it has: the output is written with ``"diverged"`` in its
+summary (Parquet metadata), one line goes to stderr and the exit code is 3.
+"""
 from __future__ import annotations
 
+import shutil
+import sys
 from pathlib import Path
 
 from ..errors import PalpateInputError
 from .common import add_set_option, parse_overrides, print_json
+
+#: Exit code of a run that diverged (design.md §5).
+EXIT_DIVERGED = 3
+
+
+def _memory(text: str) -> int:
+    """``--max-memory`` value: bytes, or with a K/M/G/T suffix (powers of 1024)."""
+    import argparse
+    t = text.strip().upper().removesuffix("B").removesuffix("I")
+    scale = 1
+    if t and t[-1] in "KMGT":
+        scale = 1024 ** ("KMGT".index(t[-1]) + 1)
+        t = t[:-1]
+    try:
+        v = float(t)
+    except ValueError:
+        v = float("nan")
+    if not (v > 0 and v * scale < 2**63):
+        raise argparse.ArgumentTypeError(f"invalid size {text!r} (e.g. 4G, 512M, 1e9)")
+    return int(v * scale)
 
 
 def register(sub) -> None:
@@ -12,38 +41,69 @@ def register(sub) -> None:
     sim.add_argument("scenario", help="a TOML file or a preset name (see 'palpate scenarios')")
     add_set_option(sim)
     sim.add_argument("-o", "--output", metavar="RUN", help="write the signals to RUN.parquet, "
-                     "RUN.csv or RUN.tsv")
+                     "RUN.csv or RUN.tsv (streamed: any run length in bounded memory)")
     sim.add_argument("--figures", metavar="DIR", help="write figures (PNG) into DIR")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON on stdout")
     sim.add_argument("--no-progress", action="store_true", help="never show a progress bar")
+    sim.add_argument("--max-memory", type=_memory, metavar="SIZE",
+                     help="memory budget of the signals held in memory (default: half the "
+                     "available RAM), e.g. 2G")
     sim.set_defaults(func=run)
 
 
+def _fmt(x, spec=".6g"):
+    return "n/a" if x is None else format(x, spec)
+
+
 def run(args) -> int:
+    from ..io import SignalWriter, check_output_dir, check_output_path
     from ..scenario import load_scenario
     from ..simulation import simulate
+    from ..core import layout as L
 
     scenario = load_scenario(args.scenario, parse_overrides(args.overrides))
-    out = Path(args.output) if args.output else None
-    if out is not None:
-        from ..io import _format_of
-        _format_of(out)
-        if not out.parent.exists():
-            raise PalpateInputError(f"{out}: directory {out.parent} does not exist")
-    result = simulate(scenario, progress=False if args.no_progress else None)
-    if out is not None:
-        from ..io import write_signals
-        write_signals(out, result.signals,
-                      metadata={"scenario": scenario.to_dict(), "summary": result.summary})
-    if args.figures:
-        from .. import plots
-        plots.write_run_figures(result, args.figures)
+    out = None if args.output is None else check_output_path(args.output, "-o")
+    figures = None if args.figures is None else check_output_dir(args.figures, "--figures")
+    # the figures and the text line need the signals in memory; -o alone streams them
+    keep = figures is not None
+    writer = None if out is None else SignalWriter(out, L.LOG_NAMES)
+    created = None
+    try:
+        result = simulate(scenario, progress=False if args.no_progress else None,
+                          sink=None if writer is None else writer.write, keep_signals=keep
+                          if writer is not None else True, max_memory=args.max_memory)
+        if figures is not None:
+            from .. import plots
+            if not figures.exists():
+                created = figures
+            plots.write_run_figures(result, figures)
+        if writer is not None:
+            try:
+                writer.close(metadata={"scenario": scenario.to_dict(), "summary": result.summary})
+            except OSError as exc:
+                raise PalpateInputError(f"{out}: cannot write: {exc.strerror or exc}") from None
+    except BaseException as exc:
+        if writer is not None:
+            writer.abort()
+        if created is not None:
+            shutil.rmtree(created, ignore_errors=True)
+        if isinstance(exc, OSError) and not isinstance(exc, PalpateInputError):
+            raise PalpateInputError(f"{getattr(exc, 'filename', None) or out}: cannot write: "
+                                    f"{exc.strerror or exc}") from None
+        raise
+    s = result.summary
     if args.json:
-        print_json(result.summary)
+        print_json(s)
     elif out is None:
-        s = result.summary
         est = s["estimate"]
-        print(f"{s['scenario']}: {s['steps']} steps; contact at "
-              f"{s['contact']['time']} s, {s['contact']['position']} m; "
-              f"k={est['stiffness']:.6g} lambda={est['damping']:.6g} n={est['exponent']:.6g}")
+        c = s["contact"]
+        print(f"{s['scenario']}: {s['steps']} steps; contact at {_fmt(c['time'])} s, "
+              f"{_fmt(c['position'])} m; k={_fmt(est['stiffness'])} "
+              f"lambda={_fmt(est['damping'])} n={_fmt(est['exponent'])}")
+    if result.diverged is not None:
+        d = result.diverged
+        sys.stderr.write(f"palpate: diverged: {d['signal']} is not finite or absurdly large at "
+                         f"t = {d['time']:.6g} s (step {d['step']}); the run stops there"
+                         + (f", {out} holds it up to there" if out is not None else "") + "\n")
+        return EXIT_DIVERGED
     return 0

@@ -11,14 +11,13 @@ The state variables are loaded from and stored into ``s`` by code generated from
 """
 import math
 
-from numba import njit
-
 from .. import layout as L
 from ..codes import (FF_ERROR, MODEL_HUNT_CROSSLEY, PROFILE_APPENDIX_A, STAGE_STANDARD)
 from ..detection.threshold import threshold_crossed
 from ..environment import contact_force
-from ..jit import INLINE, PI
+from ..jit import PI
 from ..rls.double_stage import listing_double_stage
+from .divergence import block_check  # the per-block hook (a variant may replace it)
 from .sections import (controller, countermeasure, dob, friction, listing_operator, motor,
                        operator_force, pseudo_derivative, quantize, rfob)
 
@@ -31,13 +30,6 @@ SW_FORGETTING = FF_ERROR
 SW_PD = True
 SW_PROFILE = PROFILE_APPENDIX_A
 SW_EXTRAS = False
-
-
-@njit(**INLINE)
-def block_check(p, s, log, row0, row):
-    """Called once at the end of every block with the stored state; a variant kernel may
-    replace it (e.g. to flag a diverged state in a slot of ``s``).  Does nothing here."""
-    return None
 
 
 def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
