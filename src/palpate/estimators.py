@@ -97,13 +97,56 @@ class EstimatorTrace:
     monitors: tuple = field(default=())
 
 
+def _series(name, a):
+    """One input block as contiguous float64 (converted once, so each kernel compiles for one
+    signature); TypeError for non-numeric input, ValueError for more than one dimension."""
+    arr = np.asarray(a)
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(f"{name} must be real numbers, got {type(a).__name__} "
+                        f"of dtype {arr.dtype}")
+    if arr.ndim > 1:
+        raise ValueError(f"{name} must be one-dimensional (one sample per element), "
+                         f"got shape {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=np.float64).reshape(-1)
+
+
 def _as_block(x, v, f):
-    x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
-    v = np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
-    f = np.ascontiguousarray(f, dtype=np.float64).reshape(-1)
+    x, v, f = _series("x", x), _series("v", v), _series("f", f)
     if not (x.shape == v.shape == f.shape):
         raise ValueError(f"x, v and f must have the same length, got {x.size}, {v.size}, {f.size}")
     return x, v, f
+
+
+_REAL = (int, float, np.integer, np.floating)
+
+
+def _scalar(name, value) -> float:
+    """One sample as a Python float; TypeError for anything that is not a real number."""
+    if isinstance(value, _REAL):
+        return float(value)
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "biuf":
+        return float(value)
+    raise TypeError(f"{name} must be a real number, got {type(value).__name__} {value!r:.40}")
+
+
+#: Options that may be infinite (an open bound); every other numeric option must be finite.
+_MAY_BE_INFINITE = frozenset({"min_exponent", "max_exponent", "max_trace"})
+#: Largest initial covariance: beyond it P psi psi^T P overflows and no update survives.
+MAX_INITIAL_COVARIANCE = 1e100
+#: Largest sliding window (samples): its ring buffer takes 32 bytes a sample.
+MAX_WINDOW = 10_000_000
+
+
+def _check_numeric_options(cls_name, opts):
+    """Every numeric option is a real number, finite unless it is an open bound."""
+    for k, v in opts.items():
+        if v is None or isinstance(v, str):
+            continue
+        arr = np.asarray(v)
+        if arr.dtype.kind not in "biuf":
+            raise TypeError(f"{cls_name}: option {k}={v!r} must be a number")
+        if np.any(np.isnan(arr)) or (k not in _MAY_BE_INFINITE and not np.all(np.isfinite(arr))):
+            raise ValueError(f"{cls_name}: option {k}={v!r} must be finite")
 
 
 def _choice(name, value, table):
@@ -158,6 +201,7 @@ class Estimator:
                              f"{unknown[0]!r}; allowed options: " + ", ".join(sorted(self._defaults)))
         opts = dict(self._defaults)
         opts.update(options)
+        _check_numeric_options(type(self).__name__, opts)
         self.options = opts
         prm = np.zeros(_k.PARAM_SIZE)
         prm[_k.M_METHOD] = self._code
@@ -171,8 +215,9 @@ class Estimator:
         # covariance
         if "initial_covariance" in opts:
             c = np.broadcast_to(np.asarray(opts["initial_covariance"], dtype=float), (p,))
-            if not np.all(np.isfinite(c)) or np.any(c <= 0):
-                raise ValueError("option initial_covariance must be positive and finite")
+            if not np.all(np.isfinite(c)) or np.any(c <= 0) or np.any(c > MAX_INITIAL_COVARIANCE):
+                raise ValueError(f"option initial_covariance={opts['initial_covariance']!r} "
+                                 f"must be positive and at most {MAX_INITIAL_COVARIANCE:g}")
             prm[_k.M_P0:_k.M_P0 + p] = c
         self._configure_covariance(opts, prm)
         # forgetting and anti-windup
@@ -207,10 +252,15 @@ class Estimator:
             G = float(G)
             if not G > 0:
                 raise ValueError(f"option observer_cutoff={G!r} must be positive (rad/s) or None")
+            if disc != _c.OBS_EXACT and not G * T < 1.0:
+                raise ValueError(f"option observer_cutoff={G!r} must be below 1/sample_time "
+                                 f"= {1.0 / T:g} rad/s for the Euler discretisations")
             prm[_k.M_OBS] = disc
             prm[_k.M_OBSA] = -math.expm1(-G * T) if disc == _c.OBS_EXACT else G * T
         prm[_k.M_RESET] = _choice("covariance_reset", opts["covariance_reset"], _RESET)
         prm[_k.M_RESETGAP] = float(opts["reset_gap"])
+        if not prm[_k.M_RESETGAP] >= 0:
+            raise ValueError(f"option reset_gap={opts['reset_gap']!r} must be >= 0 (samples)")
         self._prm = prm
         self._state = np.zeros(_k.STATE_SIZE)
         nbuf = int(prm[_k.M_WIN]) if self._code == _c.SW else 1
@@ -239,7 +289,9 @@ class Estimator:
     def update(self, x, v, f):
         """Process one sample and return theta (internal parameters, shape (p,)).
 
-        A thin call into one compiled kernel (no input checks: pass Python or NumPy floats).
+        A thin call into one compiled kernel; the inputs are converted to float once (so the
+        kernel compiles for one signature), anything else is a TypeError.  A non-finite or
+        absurd sample is skipped and counted in :attr:`rejected`.
 
         Parameters
         ----------
@@ -250,6 +302,8 @@ class Estimator:
         f : float
             Contact force (N).
         """
+        if not (type(x) is float and type(v) is float and type(f) is float):
+            x, v, f = _scalar("x", x), _scalar("v", v), _scalar("f", f)
         self._update_one(self._state, self._prm, self._buf, x, v, f, self._row)
         return self._theta_view.copy()
 
@@ -308,6 +362,12 @@ class Estimator:
         :func:`palpate.core.rls.update_one` / :func:`~palpate.core.rls.update_block` from other
         numba code (e.g. a simulator loop).  Mutating them mutates the estimator."""
         return self._state, self._prm, self._buf, self._row
+
+    @property
+    def rejected(self) -> int:
+        """Input samples skipped because x, v or f was not finite or absurdly large
+        (:data:`palpate.core.samples.SAMPLE_LIMIT`); they changed nothing."""
+        return int(self._state[_k.S_NSKIP])
 
     @property
     def rejected_updates(self) -> int:
@@ -523,6 +583,8 @@ class NormalizedGradient(_RegressionMixin, Estimator):
             raise ValueError(f"option step_size={mu!r} must be in (0, 2)")
         prm[_k.M_MU] = mu
         prm[_k.M_EPS] = float(opts["regularization"])
+        if not prm[_k.M_EPS] > 0:
+            raise ValueError(f"option regularization={opts['regularization']!r} must be > 0")
         return p, th
 
     @property
@@ -548,9 +610,10 @@ class SlidingWindowLS(_RegressionMixin, Estimator):
 
     def _configure(self, opts, prm):
         p, th = self._model(opts, prm)
-        w = int(opts["window"])
-        if w < p or w != opts["window"]:
-            raise ValueError(f"option window={opts['window']!r} must be an integer >= {p}")
+        w0 = opts["window"]
+        if not (float(w0).is_integer() and p <= w0 <= MAX_WINDOW):
+            raise ValueError(f"option window={w0!r} must be an integer in [{p}, {MAX_WINDOW}]")
+        w = int(w0)
         prm[_k.M_WIN] = w
         return p, th
 
@@ -658,7 +721,8 @@ def step(s: EstimatorState, x: float, v: float, f: float) -> tuple[EstimatorStat
     """Pure one-sample update: returns ``(new_state, theta)``; ``s`` is left untouched."""
     st = s.state.copy()
     buf = s.buf.copy()
-    _k.update_one(st, s.prm, buf, float(x), float(v), float(f), np.zeros(_k.TRACE_COLS))
+    _k.update_one(st, s.prm, buf, _scalar("x", x), _scalar("v", v), _scalar("f", f),
+                  np.zeros(_k.TRACE_COLS))
     return s._replace(state=st, buf=buf), st[:s.p].copy()
 
 

@@ -10,11 +10,12 @@ estimator runs with and passes on to a library estimator.
 from __future__ import annotations
 
 import inspect
+import re
 
 from .errors import ScenarioError
 
 __all__ = ["estimator_from_scenario", "contact_detector_from_scenario",
-           "deformation_detector_from_scenario", "estimator_methods", "IN_KERNEL_METHOD",
+           "deformation_detector_from_scenario", "validate_scenario", "estimator_methods", "IN_KERNEL_METHOD",
            "IN_KERNEL_ESTIMATOR_KEYS"]
 
 #: ``estimator.method`` of the listing's estimator inside the loop (no library object).
@@ -48,11 +49,29 @@ def _check_given(sc, section: str, takes, label: str, since: str | None = "metho
                             f"(it takes: {', '.join(sorted(takes))})")
 
 
-def _build(cls, options: dict, label: str):
+_NAMED = re.compile(r"(?:^|\boption )(?P<kw>[a-z_0-9]+)(?:=| must| has)")
+
+
+def _build(cls, options: dict, label: str, keys: dict | None = None):
+    """``cls(**options)``; a refused option becomes a ScenarioError naming its scenario key
+    (``keys``: constructor keyword -> dotted scenario key)."""
     try:
         return cls(**options)
     except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{label}: {exc}") from None
+        msg = str(exc).replace("loop_rate", "the loop rate 1/simulation.sample_time")
+        m = _NAMED.search(msg.partition(": ")[2] if msg.startswith(cls.__name__) else msg)
+        if keys and m and m.group("kw") in keys:
+            raise ScenarioError(f"key '{keys[m.group('kw')]}' ({label}): {msg}") from None
+        raise ScenarioError(f"{label}: {msg}") from None
+
+
+def validate_scenario(sc) -> None:
+    """Build (and drop) everything ``sc`` configures beside the loop, so that every constraint
+    an estimator or detector would raise on later is a ScenarioError naming its key now."""
+    rate = 1.0 / sc.simulation.sample_time
+    estimator_from_scenario(sc)
+    contact_detector_from_scenario(sc, rate)
+    deformation_detector_from_scenario(sc, rate)
 
 
 def estimator_from_scenario(sc):
@@ -85,11 +104,13 @@ def estimator_from_scenario(sc):
     _check_given(sc, "estimator", (takes & set(sc.values["estimator"])) | _LOOP_KEYS
                  | _LIBRARY_LOOP_KEYS, f"estimator.method '{method}'")
     opts = {k: v for k, v in sc.values["estimator"].items() if k in takes and v is not None}
-    if "window" in opts:
+    if "window" in opts and float(opts["window"]).is_integer():
         opts["window"] = int(opts["window"])
     opts["sample_time"] = sc.simulation.sample_time
     opts["observer_cutoff"] = sc.controller.dob_cutoff if est.observer_matched else None
-    return _build(cls, opts, f"estimator.method '{method}'")
+    keys = {k: f"estimator.{k}" for k in opts}
+    keys.update(sample_time="simulation.sample_time", observer_cutoff="controller.dob_cutoff")
+    return _build(cls, opts, f"estimator.method '{method}'", keys)
 
 
 def _keyword_options(cls, section: dict, keys: dict) -> dict:
@@ -116,7 +137,8 @@ def contact_detector_from_scenario(sc, loop_rate: float):
     if method == "threshold":
         return None
     opts = _keyword_options(cls, sc.values["contact"], cls.scenario_keys)
-    return _build(cls, dict(opts, loop_rate=loop_rate), f"contact.method '{method}'")
+    keys = {kw: f"contact.{key}" for key, kw in cls.scenario_keys.items()}
+    return _build(cls, dict(opts, loop_rate=loop_rate), f"contact.method '{method}'", keys)
 
 
 #: ``deformation.*`` keys -> :class:`palpate.detection.DeformationDetector` keywords; the
@@ -137,5 +159,6 @@ def deformation_detector_from_scenario(sc, sample_rate: float):
     _check_given(sc, "deformation", set(DEFORMATION_KEYS) | _DEFORMATION_LOOP_KEYS,
                  "the deformation detector", since=None)
     opts = _keyword_options(DeformationDetector, sc.values["deformation"], DEFORMATION_KEYS)
+    keys = {kw: f"deformation.{key}" for key, kw in DEFORMATION_KEYS.items()}
     return _build(DeformationDetector, dict(opts, sample_rate=sample_rate),
-                  "deformation detector")
+                  "deformation detector", keys)

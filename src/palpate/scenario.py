@@ -72,6 +72,42 @@ def _exponent(v):
     return None if v > 0 else "must be > 0"
 
 
+def _at_most(limit, what=""):
+    def check(v):
+        if not v <= limit:
+            return f"must be at most {limit:g}{what}"
+        return None
+    return check
+
+
+def _positive_at_most(limit, what=""):
+    def check(v):
+        return _positive(v) or _at_most(limit, what)(v)
+    return check
+
+
+def _open_unit_interval(v):
+    return None if 0 < v < 1 else "must be in (0, 1)"
+
+
+#: Largest simulation.steps: 1e12 steps (3 years of loop time at 10 kHz).
+MAX_STEPS = 10**12
+#: Longest learning/holding time of the deformation detector (its rings hold that many seconds).
+MAX_DETECTOR_TIME = 100.0
+
+
+def _steps(v):
+    if v < 1:
+        return "must be >= 1"
+    return None if v <= MAX_STEPS else f"must be at most {MAX_STEPS:.0e}"
+
+
+def _window(v):
+    if not (float(v).is_integer() and 1 <= v <= 1e7):
+        return "must be an integer number of samples in [1, 10000000]"
+    return None
+
+
 STAGES = _codes.STAGES
 ENVIRONMENT_MODELS = _codes.ENVIRONMENT_MODELS
 OPERATOR_PROFILES = _codes.OPERATOR_PROFILES
@@ -97,10 +133,11 @@ ENVIRONMENT_DEFAULTS = {
 SCHEMA: dict[str, dict[str, Key]] = {
     "simulation": {
         "sample_time": Key(1e-4, "float", "T, sample time [s]", check=_positive),
-        "steps": Key(100000, "int", "STEP, number of time steps", check=_at_least_one),
+        "steps": Key(100000, "int", "STEP, number of time steps", check=_steps),
         "log_every": Key(10, "int", "COUNT, log one row every this many steps",
                          check=_at_least_one),
-        "seed": Key(0, "int", "seed of the noise generators (numpy default_rng)"),
+        "seed": Key(0, "int", "seed of the noise generators (numpy default_rng)",
+                    check=_non_negative),
         "transient_time": Key(0.5, "float",
                               "tracking/transparency figures are taken after this time [s]",
                               check=_non_negative),
@@ -220,9 +257,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "initial_damping": Key(1e2, "float", "LINIT"),
         "initial_exponent": Key(1.5, "float", "NINIT"),
         "initial_covariance": Key(100.0, "float", "GAMMA, initial diagonal of P",
-                                  check=_positive),
+                                  check=_positive_at_most(1e100)),
         "exponent_initial_covariance": Key(0.001, "float", "r, initial covariance of n",
-                                           check=_positive),
+                                           check=_positive_at_most(1e100)),
         "stage1": Key("standard", "choice", "KL_EST", choices=STAGES),
         "stage2": Key("standard", "choice", "N_EST", choices=STAGES),
         "penetration_reference": Key("true-position", "choice",
@@ -249,7 +286,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "measurement_noise": Key(None, "float-or-none", "Kalman RLS: force noise variance [N^2]",
                                  check=_positive),
         "window": Key(None, "float-or-none", "sliding-window LS: window length [samples]",
-                      check=_at_least_one),
+                      check=_window),
         "anti_windup": Key(None, "choice", "covariance anti-windup (library methods; "
                            "default: the estimator's)", choices=_codes.ANTI_WINDUP),
     },
@@ -286,11 +323,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "deformation": {
         "enabled": Key(False, "bool", "watch the stiffness estimate for plastic deformation"),
         "drop_fraction": Key(0.5, "float", "flag a stiffness drop by more than this fraction",
-                             check=_unit_interval),
+                             check=_open_unit_interval),
         "hold_time": Key(0.02, "float", "the drop must persist this long [s]",
-                         check=_non_negative),
+                         check=_positive_at_most(MAX_DETECTOR_TIME, " s")),
         "settle_time": Key(0.2, "float", "window to learn the converged elastic stiffness [s]",
-                           check=_positive),
+                           check=_positive_at_most(MAX_DETECTOR_TIME, " s")),
         "tolerance": Key(0.05, "float", "stability tolerance of the elastic estimate",
                          check=_unit_interval),
         "countermeasure": Key("none", "choice", "action when deformation is detected",
@@ -432,9 +469,11 @@ def _toml_value(v) -> str:
 
 def parse_value(text: str):
     """Parse the VALUE of ``--set KEY=VALUE`` as TOML; a bare word stays a string."""
+    if _toml_depth(text) > MAX_TOML_DEPTH:
+        raise ScenarioError(f"value {text[:40]!r}...: nested more than {MAX_TOML_DEPTH} levels")
     try:
         return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError):
         return text
 
 
@@ -483,7 +522,10 @@ def _build(name: str, raw: dict, description: str, base_dir: Path | None,
     if values["operator"]["profile"] == "from-file" and not values["operator"]["file"]:
         raise ScenarioError("key 'operator.file' must name a CSV when operator.profile "
                             "is 'from-file'")
-    return Scenario(name, values, description, base_dir, explicit=raw, layers=layers)
+    sc = Scenario(name, values, description, base_dir, explicit=raw, layers=layers)
+    from .options import validate_scenario
+    validate_scenario(sc)  # every detector/estimator constraint now, with its key named
+    return sc
 
 
 def _preset_files() -> dict[str, Any]:
@@ -499,11 +541,35 @@ def presets() -> dict[str, str]:
     return out
 
 
+#: Largest scenario file (bytes) and deepest nesting of tables/arrays in it.
+MAX_SCENARIO_BYTES = 1 * 2**20
+MAX_TOML_DEPTH = 32
+
+
+def _toml_depth(text: str) -> int:
+    """An upper bound of the nesting depth of brackets/braces (strings not parsed)."""
+    depth = best = 0
+    for ch in text:
+        if ch in "[{":
+            depth += 1
+            if depth > best:
+                best = depth
+                if best > MAX_TOML_DEPTH:
+                    return best
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+    return best
+
+
 def _read_toml(text: str, origin: str) -> dict:
+    if _toml_depth(text) > MAX_TOML_DEPTH:
+        raise ScenarioError(f"{origin}: TOML nested more than {MAX_TOML_DEPTH} levels deep")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{origin}: malformed TOML: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{origin}: TOML nested too deeply") from None
 
 
 def load_scenario(path_or_preset: str | Path = "appendix-a", overrides: dict | None = None,
@@ -547,10 +613,8 @@ def _load_raw(path_or_preset, _depth=0):
         if not path.suffix and not path.exists():
             raise ScenarioError(f"unknown scenario '{text_name}': not a preset "
                                 f"({', '.join(sorted(files))}) nor a TOML file")
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ScenarioError(f"{path}: cannot read scenario: {exc.strerror}") from None
+        from .io import read_text
+        text = read_text(path, "scenario", ScenarioError, limit=MAX_SCENARIO_BYTES)
         origin, base_dir, name = str(path), path.parent, path.stem
     doc = _read_toml(text, origin)
     description = doc.pop("description", "")

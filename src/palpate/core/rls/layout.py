@@ -39,6 +39,7 @@ STATE_NAMES = (
     "hcm:8",     # observer-matched HC moments A0, A1, B0, B1 and their previous inputs
     "hcm_n",     # exponent the HC moments were built with
     "scr:24",    # scratch of the sliding-window solve (scale 3, factor 9, inverse 9, work 3)
+    "nskip",     # number of input samples skipped (non-finite or absurd x, v or f)
 )
 # --- generated: slots STATE_NAMES S_ STATE_SIZE ---
 S_TH = 0
@@ -67,7 +68,8 @@ S_BACK = 48
 S_HCM = 55
 S_HCM_N = 63
 S_SCR = 64
-STATE_SIZE = 88
+S_NSKIP = 88
+STATE_SIZE = 89
 # --- end generated ---
 
 #: Read-only parameters.

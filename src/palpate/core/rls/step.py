@@ -6,18 +6,39 @@ from numba import njit
 
 from ..codes import DS, GN
 from ..jit import INLINE_NONRT, JIT_NONRT
+from ..samples import usable
 from .common import physical, reset_covariance
 from .double_stage import step_double_stage
 from .gauss_newton import step_gauss_newton
 from .linear import step_linear
 from .layout import (M_METHOD, M_MINF, M_MINPEN, M_RESET, M_RESETGAP, M_T, S_BACK, S_BETA, S_ERR,
-    S_FHAT, S_GAP, S_MON, S_NREJ, S_P, S_S2, S_STARTED, S_T, S_TH, TRACE_COLS, T_BETA, T_C428,
+    S_FHAT, S_GAP, S_MON, S_NREJ, S_NSKIP, S_P, S_S2, S_STARTED, S_T, S_TH, TRACE_COLS, T_BETA, T_C428,
     T_C429, T_C433, T_C434, T_ERR, T_FHAT, T_K, T_LAM, T_N, T_UPD)
 
 
 @njit(**INLINE_NONRT)
 def step(state, prm, buf, x, v, f, row):
-    """Process one sample (filters always run; parameters updated only where the gate passes)."""
+    """Process one sample (filters always run; parameters updated only where the gate passes).
+
+    A non-finite or absurd sample (:func:`palpate.core.samples.usable`) is skipped before it
+    reaches any filter or gate, counted in ``S_NSKIP``, and leaves the state as it was.
+    """
+    if not (usable(x) and usable(v) and usable(f)):
+        state[S_NSKIP] += 1.0
+        if state[S_MON] != 0.0:
+            k, lam, n = physical(state, prm)
+            row[T_K] = k
+            row[T_LAM] = lam
+            row[T_N] = n
+            row[T_FHAT] = state[S_FHAT]
+            row[T_ERR] = state[S_ERR]
+            row[T_BETA] = state[S_BETA]
+            row[T_UPD] = 0.0
+            row[T_C428] = 0.0
+            row[T_C429] = 0.0
+            row[T_C433] = 0.0
+            row[T_C434] = 0.0
+        return False
     method = int(prm[M_METHOD])
     gate = x > prm[M_MINPEN] and f > prm[M_MINF]
     if gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0 and state[S_GAP] >= prm[M_RESETGAP]:
