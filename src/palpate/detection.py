@@ -348,6 +348,12 @@ class DitherContactDetector(_ContactBase):
                                                        * (tt - self.start_time)), 0.0)
 
     @property
+    def rejected(self) -> int:
+        """Samples with a non-finite or absurd t, x, a or f (the last usable values stood in)."""
+        from .core import detection as K
+        return int(self.state[K.DT_REJECTED])
+
+    @property
     def magnitude_free(self):
         """Learned free-motion raw magnitude |X| (NaN until learned)."""
         from .core import detection as K
@@ -503,6 +509,12 @@ class DeformationDetector:
         self.events: list = []
 
     @property
+    def rejected(self) -> int:
+        """Samples skipped for a non-finite or absurd t, x, f or (while valid) k."""
+        from .core import detection as K
+        return int(self.state[K.DFS_REJECTED])
+
+    @property
     def reference(self):
         """Learned elastic stiffness k_ref (N/m), NaN while not learned."""
         from .core import detection as K
@@ -581,7 +593,11 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
         The onset and the slave position there (linearly interpolated); None when no onset is
         found (e.g. no free-motion samples, or the force is not above the band at the end).
     """
-    t, f, x = (np.asarray(a, dtype=float) for a in (t, f, x))
+    t = _series("t", t)
+    f, x = _series("f", f, t.shape[0]), _series("x", x, t.shape[0])
+    good = np.isfinite(t) & np.isfinite(f) & np.isfinite(x)
+    if not good.all():  # one bad sample costs one sample
+        t, f, x = t[good], f[good], x[good]
     free = t < baseline_until
     if free.sum() < 10:
         return None

@@ -29,13 +29,14 @@ import numpy as np
 import numba as nb
 
 from .jit import INLINE, JIT
+from .samples import usable
 
 __all__ = [
     "goertzel_blocks", "goertzel_stream", "sliding_goertzel",
     "decimate_mean", "decimate_pick",
     "goertzel_step", "goertzel_output", "decimate_step",
     "GS_S1", "GS_S2", "GS_COUNT", "GS_START", "GS_SAMPLE", "GS_SIZE",
-    "SG_POS", "SG_COUNT", "SG_SAMPLE", "SG_ACC_RE", "SG_ACC_IM", "SG_HEADER",
+    "SG_POS", "SG_COUNT", "SG_SAMPLE", "SG_ACC_RE", "SG_ACC_IM", "SG_REJECTED", "SG_HEADER",
     "DM_ACC", "DM_COUNT", "DM_SIZE",
 ]
 
@@ -65,6 +66,7 @@ SLIDING_STATE_NAMES = (
     "sample",  # stream index of the next sample
     "acc_re",  # running sum of x[m] cos(omega m) over the last N samples
     "acc_im",  # running sum of -x[m] sin(omega m)
+    "rejected",  # non-finite or absurd samples, counted as 0 (they leave with the window)
 )
 # --- generated: slots SLIDING_STATE_NAMES SG_ SG_HEADER ---
 SG_POS = 0
@@ -72,7 +74,8 @@ SG_COUNT = 1
 SG_SAMPLE = 2
 SG_ACC_RE = 3
 SG_ACC_IM = 4
-SG_HEADER = 5
+SG_REJECTED = 5
+SG_HEADER = 6
 # --- end generated ---
 
 #: State of :func:`decimate_mean`.
@@ -198,6 +201,9 @@ def sliding_goertzel(x, omega, N, state, out):
     ``omega*m mod 2 pi`` (no recursive rotation, so no growth/decay of rounding errors), and
     returns ``X_n = A_n exp(j omega (n-N+1))``, the value of :func:`goertzel_blocks` on the window
     ending at sample n.  Before N samples have been seen the window is zero-padded on the left.
+    A non-finite or absurd sample (:func:`palpate.core.samples.usable`) counts as 0 and is
+    counted in ``state[SG_REJECTED]``: the outputs stay finite and are exact again once it has
+    left the window (N samples later).
 
     Parameters
     ----------
@@ -215,6 +221,9 @@ def sliding_goertzel(x, omega, N, state, out):
     for i in range(x.shape[0]):
         ph = np.fmod(omega * n, _TWO_PI)
         xn = x[i]
+        if not usable(xn):  # one bad sample: counted as 0, gone after N samples
+            xn = 0.0
+            state[SG_REJECTED] += 1.0
         ar += xn * np.cos(ph)
         ai -= xn * np.sin(ph)
         if cnt == N:

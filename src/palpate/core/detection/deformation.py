@@ -9,9 +9,10 @@ import numpy as np
 import numba as nb
 
 from ..jit import JIT
+from ..samples import usable
 from .layout import (DFS_ARMED, DFS_AVG_N, DFS_AVG_SUM, DFS_EV_BEFORE, DFS_EV_POS, DFS_EV_TIME,
     DFS_FLAG, DFS_LEARNED, DFS_PEAK_F, DFS_PEAK_X, DFS_PENDING, DFS_PEND_COUNT, DFS_PREV_VALID,
-    DFS_RCOUNT, DFS_REF, DFS_RPOS, DFS_RUN, DFS_RUN_POS, DFS_RUN_TIME, DFS_RUPTURED, DFS_RUP_POS,
+    DFS_RCOUNT, DFS_REF, DFS_REJECTED, DFS_RPOS, DFS_RUN, DFS_RUN_POS, DFS_RUN_TIME, DFS_RUPTURED, DFS_RUP_POS,
     DFS_RUP_RUN, DFS_RUP_TIME, DFS_SINCE_CHECK, DF_AFTER, DF_AVERAGE, DF_CHECK, DF_DROP_FRACTION,
     DF_HOLD, DF_MIN_STIFFNESS, DF_NPARAMS, DF_NSTATE, DF_RELEARN, DF_RUPTURE_DEPTH,
     DF_RUPTURE_FRACTION, DF_RUPTURE_HOLD, DF_RUPTURE_MIN_FORCE, DF_SETTLE, DF_TOLERANCE, DO_EVENT,
@@ -56,7 +57,14 @@ def deformation_detector_process(params, state, ring, t, x, f, k, valid, out):
     for i in range(t.shape[0]):
         _clear_do(out, i)
         ki = k[i]
-        ok = valid[i] != 0.0 and ki == ki
+        if not (usable(t[i]) and usable(x[i]) and usable(f[i])) or (
+                valid[i] != 0.0 and not usable(ki)):
+            # one bad sample costs one sample: skipped, the state kept as it was
+            state[DFS_REJECTED] += 1.0
+            out[i, DO_REFERENCE] = state[DFS_REF] if state[DFS_LEARNED] != 0.0 else NAN
+            out[i, DO_FLAG] = state[DFS_FLAG]
+            continue
+        ok = valid[i] != 0.0
         if not ok:
             if state[DFS_PREV_VALID] != 0.0:
                 state[DFS_RCOUNT] = 0.0

@@ -11,6 +11,7 @@ import numpy as np
 import numba as nb
 
 from ..jit import INLINE, JIT
+from ..samples import usable
 from ..goertzel import decimate_step, goertzel_output, goertzel_step
 from .change_point import hinge_change_point
 from .layout import (C_EVENT, C_EVENT_POSITION, C_EVENT_TIME, C_FLAG, C_MAGNITUDE, C_NCOLS,
@@ -21,6 +22,7 @@ from .layout import (C_EVENT, C_EVENT_POSITION, C_EVENT_TIME, C_FLAG, C_MAGNITUD
     DT_DEC_CNT, DT_EVENT_COARSE_TIME, DT_EVENT_POSITION, DT_EVENT_TIME, DT_FREE_IM, DT_FREE_N,
     DT_FREE_RE, DT_FREE_SUM, DT_GCNT, DT_HIGH_RUN, DT_LEARNED, DT_LOW_RUN, DT_MAG, DT_MAG_FREE,
     DT_PHASE, DT_PHASE_FREE, DT_RUN_FIRST, DT_S1, DT_S2, DT_SAMPLE, DT_STARTED, DT_WIN,
+    DT_A_LAST, DT_REJECTED,
     EVENT_CONTACT, EVENT_NONE, EVENT_RELEASE, RING_FORCE, RING_NCOLS, RING_POSITION, RING_TIME)
 
 NAN = np.nan
@@ -157,16 +159,36 @@ def dither_detector_process(params, state, ring, t, x, a, f, out):
         out[i, C_EVENT] = EVENT_NONE
         out[i, C_EVENT_TIME] = NAN
         out[i, C_EVENT_POSITION] = NAN
-        if state[DT_STARTED] == 0.0 and t[i] >= params[DP_START_TIME]:
+        ti = t[i]
+        if not usable(ti):  # a sample without a time: skipped
+            state[DT_REJECTED] += 1.0
+            out[i, C_FLAG] = state[DT_CONTACT]
+            out[i, C_MAGNITUDE] = state[DT_MAG]
+            out[i, C_PHASE] = state[DT_PHASE]
+            continue
+        ai, xi, fi = a[i], x[i], f[i]
+        if not (usable(ai) and usable(xi) and usable(fi)):
+            # one bad sample costs one sample: the last usable values stand in for it, so the
+            # window grid and the free level are untouched
+            state[DT_REJECTED] += 1.0
+            prev = _ring_index(state[DT_SAMPLE] - 1.0, L)
+            if not usable(ai):
+                ai = state[DT_A_LAST]
+            if not usable(xi):
+                xi = ring[prev, RING_POSITION] if state[DT_SAMPLE] > 0.0 else 0.0
+            if not usable(fi):
+                fi = ring[prev, RING_FORCE] if state[DT_SAMPLE] > 0.0 else 0.0
+        state[DT_A_LAST] = ai
+        if state[DT_STARTED] == 0.0 and ti >= params[DP_START_TIME]:
             state[DT_STARTED] = 1.0
         if state[DT_STARTED] != 0.0:
             s = state[DT_SAMPLE]
             r = _ring_index(s, L)
-            ring[r, RING_TIME] = t[i]
-            ring[r, RING_POSITION] = x[i]
-            ring[r, RING_FORCE] = f[i]
+            ring[r, RING_TIME] = ti
+            ring[r, RING_POSITION] = xi
+            ring[r, RING_FORCE] = fi
             state[DT_SAMPLE] = s + 1.0
-            acc, cnt, ready, y = decimate_step(state[DT_DEC_ACC], state[DT_DEC_CNT], a[i], D)
+            acc, cnt, ready, y = decimate_step(state[DT_DEC_ACC], state[DT_DEC_CNT], ai, D)
             state[DT_DEC_ACC] = acc
             state[DT_DEC_CNT] = cnt
             if ready:
@@ -184,8 +206,8 @@ def dither_detector_process(params, state, ring, t, x, a, f, out):
                         nev += 1
                     elif ev == EVENT_RELEASE:
                         out[i, C_EVENT] = EVENT_RELEASE
-                        out[i, C_EVENT_TIME] = t[i]
-                        out[i, C_EVENT_POSITION] = x[i]
+                        out[i, C_EVENT_TIME] = ti
+                        out[i, C_EVENT_POSITION] = xi
                         nev += 1
         out[i, C_FLAG] = state[DT_CONTACT]
         out[i, C_MAGNITUDE] = state[DT_MAG]

@@ -109,6 +109,8 @@ DITHER_STATE_NAMES = (
     "run_first",         # index of the first attenuated window of the current run
     "event_time", "event_position", "event_coarse_time",  # last contact
     "cmag_sum", "cmag_n",  # mean in-contact magnitude
+    "a_last",            # last usable acceleration (stands in for a bad sample)
+    "rejected",          # samples with a non-finite or absurd input
 )
 # --- generated: slots DITHER_STATE_NAMES DT_ DP_NSTATE ---
 DT_STARTED = 0
@@ -137,7 +139,9 @@ DT_EVENT_POSITION = 22
 DT_EVENT_COARSE_TIME = 23
 DT_CMAG_SUM = 24
 DT_CMAG_N = 25
-DP_NSTATE = 26
+DT_A_LAST = 26
+DT_REJECTED = 27
+DP_NSTATE = 28
 # --- end generated ---
 
 #: Columns of the dither detector's ring of the last loop samples.
@@ -193,6 +197,7 @@ DEFORMATION_STATE_NAMES = (
     "prev_valid",
     "ev_time", "ev_pos", "ev_before",  # drop being reported
     "armed",                          # rupture detection armed (reference learned)
+    "rejected",                       # samples with a non-finite or absurd input, skipped
 )
 # --- generated: slots DEFORMATION_STATE_NAMES DFS_ DF_NSTATE ---
 DFS_RPOS = 0
@@ -219,7 +224,8 @@ DFS_EV_TIME = 20
 DFS_EV_POS = 21
 DFS_EV_BEFORE = 22
 DFS_ARMED = 23
-DF_NSTATE = 24
+DFS_REJECTED = 24
+DF_NSTATE = 25
 # --- end generated ---
 
 #: Columns of ``out`` of the deformation detector, float64[n, DO_NCOLS].
