@@ -16,3 +16,7 @@ INLINE_NONRT = dict(JIT_NONRT, inline="always")
 
 #: The listing's value of pi (``#define PI 3.14159265358979323846``).
 PI = 3.14159265358979323846
+
+from .numba_cache import install as _install_cache_guard
+
+_install_cache_guard()  # a damaged cache file is a cache miss, reported once
