@@ -57,7 +57,10 @@ def _umask() -> int:
 
 def _real_target(path: Path) -> Path:
     """The file a write to ``path`` must replace: a symlink is written through."""
-    return Path(os.path.realpath(path)) if path.is_symlink() else path
+    try:
+        return Path(os.path.realpath(path)) if path.is_symlink() else path
+    except OSError as exc:
+        raise PalpateInputError(f"{path}: cannot write: {exc.strerror or exc}") from None
 
 
 def check_output_path(path: str | Path, option: str = "-o") -> Path:
@@ -76,6 +79,12 @@ def check_output_path(path: str | Path, option: str = "-o") -> Path:
         raise PalpateInputError(f"{path}: directory {parent} does not exist")
     if not parent.is_dir():
         raise PalpateInputError(f"{path}: {parent} is not a directory")
+    try:
+        name_max = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        name_max = 255
+    if len(os.fsencode(target.name)) > name_max:
+        raise PalpateInputError(f"{path}: file name longer than {name_max} bytes")
     try:
         fd, tmp = tempfile.mkstemp(prefix=_tmp_prefix(target), suffix=".tmp", dir=parent)
     except OSError as exc:
@@ -183,6 +192,9 @@ class SignalWriter:
         n = len(chunk[self.names[0]]) if self.names else 0
         if n == 0:
             return
+        if not self._buf and n >= CHUNK_ROWS:  # big enough: written as it is, no copy
+            self._write_rows({k: np.asarray(chunk[k], dtype=np.float64) for k in self.names})
+            return
         self._buf.append({k: np.array(chunk[k], dtype=np.float64) for k in self.names})
         self._rows += n
         if self._rows >= CHUNK_ROWS:
@@ -191,8 +203,14 @@ class SignalWriter:
     def _flush(self) -> None:
         if not self._buf:
             return
-        cols = {k: np.concatenate([b[k] for b in self._buf]) for k in self.names}
+        if len(self._buf) == 1:
+            cols = self._buf[0]
+        else:
+            cols = {k: np.concatenate([b[k] for b in self._buf]) for k in self.names}
         self._buf, self._rows = [], 0
+        self._write_rows(cols)
+
+    def _write_rows(self, cols: dict) -> None:
         if self.fmt == "parquet":
             import pyarrow as pa
             import pyarrow.parquet as pq
