@@ -588,14 +588,19 @@ def test_inputs_are_validated():
     e = HuntCrossleyLog()
     with pytest.raises(ValueError, match="same length"):
         e.update_many([1e-3, 2e-3], [0.0], [1.0, 2.0])
-    th = e.update_many([1e-3], [0.0], [np.nan])  # NaN force: the gate fails, nothing leaks
+    th = e.update_many([1e-3], [0.0], [np.nan])  # NaN force: skipped, nothing leaks
     assert np.all(np.isfinite(th))
-    th = e.update(np.inf, 0.0, 1.0)  # log(inf): the candidate is rejected, P restarts
-    assert np.all(np.isfinite(th)) and e.rejected_updates == 1
+    th = e.update(np.inf, 0.0, 1.0)  # an infinite sample is skipped before any filter
+    assert np.all(np.isfinite(th)) and e.rejected == 2 and e.rejected_updates == 0
     np.testing.assert_array_equal(e.P, HuntCrossleyLog().P)
     ds = HuntCrossleyDoubleStage()
-    ds.update(1e-3, 1e308, 1e308)
-    assert ds.rejected_updates == 1 and all(map(math.isfinite, ds.parameters.values()))
+    ds.update(1e-3, 1e308, 1e308)  # absurd: skipped (issue 8, tests/test_robustness.py)
+    assert ds.rejected == 1 and all(map(math.isfinite, ds.parameters.values()))
+    # a usable sample whose update overflows is a rejected candidate: theta kept, P restarts
+    ds.update(1e-3, 9e11, 9e11)
+    ds.update(1e-3, -9e11, 9e11)
+    assert all(map(math.isfinite, ds.parameters.values()))
+    assert np.all(np.isfinite(ds.P))
 
 
 def test_kernel_arrays_allow_calls_from_numba_code():
