@@ -550,3 +550,19 @@ def test_damaged_numba_cache_reported_once_and_bypassed(tmp_path):
 def test_version():
     proc = subprocess.run(CLI + ["--version"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and proc.stdout.strip() == f"palpate {palpate.__version__}"
+
+
+def test_detector_inputs_typed():
+    from palpate.detection import ThresholdContactDetector, sliding_goertzel
+    with pytest.raises(TypeError):
+        sliding_goertzel(["a", "b"], 200, 10, 20)
+    with pytest.raises(ValueError, match="one-dimensional"):
+        ThresholdContactDetector().process(np.zeros((3, 2)), np.zeros(3), np.zeros(3))
+
+
+@pytest.mark.parametrize("preset", ["kv-7.4.1", "dither-5.2.2", "clay-6.2", "hc-7.4.3"])
+def test_shown_preset_loads_back(tmp_path, preset):
+    # every key is given in a full dump; the ones at their default are not errors
+    p = tmp_path / "s.toml"
+    p.write_text(load_scenario(preset).to_toml())
+    assert load_scenario(p).to_dict() == load_scenario(preset).to_dict()

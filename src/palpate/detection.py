@@ -43,7 +43,15 @@ def _num(name, value, lo=None, hi=None, lo_open=False, hi_open=False, integer=Fa
 
 
 def _series(name, x, n=None):
-    a = np.ascontiguousarray(np.asarray(x, dtype=np.float64).ravel())
+    """One input series as contiguous float64: TypeError for non-numeric input, ValueError for
+    more than one dimension or the wrong length."""
+    raw = np.asarray(x)
+    if raw.dtype.kind not in "biuf":
+        raise TypeError(f"{name} must be real numbers, got {type(x).__name__} of dtype "
+                        f"{raw.dtype}")
+    if raw.ndim > 1:
+        raise ValueError(f"{name} must be one-dimensional, got shape {raw.shape}")
+    a = np.ascontiguousarray(raw, dtype=np.float64).reshape(-1)
     if n is not None and a.shape[0] != n:
         raise ValueError(f"{name} must have {n} samples, got {a.shape[0]}")
     return a

@@ -42,8 +42,12 @@ def estimator_methods() -> tuple:
 
 def _check_given(sc, section: str, takes, label: str, since: str | None = "method") -> None:
     """ScenarioError naming the first key of ``[section]`` given (where ``section.since`` was
-    given, or later) but not taken."""
-    bad = sorted(sc.given(section, since) - set(takes))
+    given, or later) but not taken.  A key given at its schema default changes nothing and
+    is not an error (a full dump, ``Scenario.to_toml()``, loads back)."""
+    from .scenario import SCHEMA
+    vals = sc.values[section]
+    bad = sorted(k for k in sc.given(section, since) - set(takes)
+                 if vals[k] != SCHEMA[section][k].default)
     if bad:
         raise ScenarioError(f"key '{section}.{bad[0]}' is not an option of {label} "
                             f"(it takes: {', '.join(sorted(takes))})")
