@@ -194,8 +194,8 @@ def test_streamed_run_needs_bounded_memory(tmp_path):
     import tracemalloc
     from palpate.core import layout as L
     from palpate.io import SignalWriter
-    steps = 10_000_000
-    full = (steps // 10) * L.N_LOG * 8  # 216 MB held in memory
+    steps = 3_000_000
+    full = (steps // 10) * L.N_LOG * 8  # 65 MB held in memory
     out = tmp_path / "big.parquet"
     with SignalWriter(tmp_path / "warm.parquet", L.LOG_NAMES) as w:  # imports, compiles
         palpate.simulate("appendix-a", simulation__steps=200_000, sink=w.write)
@@ -207,7 +207,7 @@ def test_streamed_run_needs_bounded_memory(tmp_path):
         w.close({"summary": run.summary})
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    assert peak < 0.3 * full, peak  # one block of rows (22 MB) and its conversion
+    assert peak < 0.25 * full, peak  # one block of rows (2 MB) and a row group (4 MB)
     assert run.signals == {}
     signals, meta = read_signals(out)
     assert len(signals["time"]) == steps // 10

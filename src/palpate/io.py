@@ -24,7 +24,7 @@ __all__ = ["write_signals", "read_signals", "read_force_profile", "atomic_path",
 #: Largest text input read (scenario TOML, force profile CSV), bytes.
 MAX_TEXT_BYTES = 64 * 2**20
 #: Rows buffered by :class:`SignalWriter` before a Parquet row group / CSV append.
-CHUNK_ROWS = 65536
+CHUNK_ROWS = 16384
 
 
 def read_text(path: str | Path, what: str, error=PalpateInputError,

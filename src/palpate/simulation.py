@@ -27,6 +27,8 @@ __all__ = ["simulate", "Run", "kernel_parameters", "initial_state", "memory_budg
 
 #: Steps per kernel call: long enough to amortise the call, short enough for a progress bar.
 BLOCK_STEPS = 1_000_000
+#: Steps per kernel call when the log is streamed: one block of rows is all that is held.
+STREAM_BLOCK_STEPS = 100_000
 
 
 def kernel_parameters(sc: Scenario) -> np.ndarray:
@@ -276,8 +278,10 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         p[L.P_SLAVE_DITHER_START] = c.dither_start
     block = (ONLINE_BLOCK_STEPS if online.feeds_back else ONLINE_OPEN_BLOCK_STEPS) \
         if online.active else BLOCK_STEPS
-    trace = np.empty((block if online.active else 0, L.N_TRACE))
     whole = keep and sink is None
+    if not whole:
+        block = min(block, STREAM_BLOCK_STEPS)
+    trace = np.empty((block if online.active else 0, L.N_TRACE))
     # the whole log at once (in memory), or one block of rows reused (streamed)
     log = np.empty((rows if whole else (block - 1) // count + 2, L.N_LOG))
     acc = _SummaryAccumulator(sc)
