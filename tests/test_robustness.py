@@ -566,3 +566,12 @@ def test_shown_preset_loads_back(tmp_path, preset):
     p = tmp_path / "s.toml"
     p.write_text(load_scenario(preset).to_toml())
     assert load_scenario(p).to_dict() == load_scenario(preset).to_dict()
+
+
+def test_division_by_zero_in_a_kernel_is_a_divergence(tmp_path):
+    # numba raises ZeroDivisionError where C would go on with inf (elasto-plastic law)
+    run = palpate.simulate("clay-6.2", simulation__steps=20000, controller__position_gain=1e9)
+    assert run.diverged is not None and run.diverged["step"] < 20000
+    assert len(run.signals["time"]) >= 1
+    for name, x in run.signals.items():
+        assert np.all(np.isfinite(x)), name

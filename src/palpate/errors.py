@@ -32,6 +32,11 @@ class DivergenceError(RuntimeError):
 
     def __init__(self, run):
         self.run = run
-        d = run.diverged
-        super().__init__(f"the simulation diverged at t = {d['time']:.6g} s (step {d['step']}): "
-                         f"{d['signal']} is not finite or absurdly large")
+        super().__init__(describe_divergence(run.diverged))
+
+
+def describe_divergence(d: dict) -> str:
+    """One line for ``{"time", "step", "signal"}`` of a diverged run."""
+    what = ("a division by zero" if d["signal"] == "division by zero"
+            else f"{d['signal']} is not finite or absurdly large")
+    return f"the simulation diverged at t = {d['time']:.6g} s (step {d['step']}): {what}"

@@ -301,8 +301,15 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
             noise = np.empty((0, 3))
         tr = trace[:n] if online.active else trace
         first = row
-        row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s)
-        slot = diverged_slot(s)
+        try:
+            row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s)
+            slot = diverged_slot(s)
+        except ZeroDivisionError:
+            # numba's Python error model: a division by zero in the loop (where the C listing
+            # would go on with inf): a divergence; the rows logged so far are kept
+            row = first + _rows_logged(log, first, base, count, sc.simulation.sample_time,
+                                       min(log.shape[0] - first, n // count + 1))
+            slot = -1
         if slot is None and online.active:
             online.process(i0, n, tr, log, s, row_base=base)
         bar.update(n)
@@ -317,6 +324,10 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
                 diverged = {"time": step * sc.simulation.sample_time, "step": step,
                             "signal": L.LOG_NAMES[col]}
                 row = first + r
+            elif slot < 0:  # a division by zero after the last logged row
+                step = (base + row) * count
+                diverged = {"time": step * sc.simulation.sample_time, "step": step,
+                            "signal": "division by zero"}
             else:  # only the state shows it, at the end of the block
                 step = i0 + n - 1
                 diverged = {"time": step * sc.simulation.sample_time, "step": step,
@@ -358,6 +369,16 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     if diverged is not None and strict:
         raise DivergenceError(run)
     return run
+
+
+def _rows_logged(log, first, base, count, T, m):
+    """How many rows from ``log[first]`` a kernel call wrote before it raised: the rows whose
+    time is exactly the kernel's ``i * T`` of their step."""
+    if m <= 0:
+        return 0
+    steps = (base + first + np.arange(m)) * count
+    ok = log[first:first + m, L.L_TIME] == steps * T
+    return int(m if ok.all() else np.flatnonzero(~ok)[0])
 
 
 def _environment_arrays(sc: Scenario):

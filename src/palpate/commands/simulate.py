@@ -101,9 +101,8 @@ def run(args) -> int:
               f"{_fmt(c['position'])} m; k={_fmt(est['stiffness'])} "
               f"lambda={_fmt(est['damping'])} n={_fmt(est['exponent'])}")
     if result.diverged is not None:
-        d = result.diverged
-        sys.stderr.write(f"palpate: diverged: {d['signal']} is not finite or absurdly large at "
-                         f"t = {d['time']:.6g} s (step {d['step']}); the run stops there"
+        from ..errors import describe_divergence
+        sys.stderr.write(f"palpate: {describe_divergence(result.diverged)}; the run stops there"
                          + (f", {out} holds it up to there" if out is not None else "") + "\n")
         return EXIT_DIVERGED
     return 0
