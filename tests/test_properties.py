@@ -23,8 +23,11 @@ from palpate import estimators as E  # noqa: E402
 from palpate.cli import main  # noqa: E402
 from palpate.scenario import SCHEMA  # noqa: E402
 
+#: PALPATE_HYPOTHESIS_SCALE=10 runs ten times the examples, randomised (a bug hunt); the CI
+#: default runs the bounded, derandomised set.
+_SCALE = int(os.environ.get("PALPATE_HYPOTHESIS_SCALE", "1"))
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow],
-                derandomize=True)
+                derandomize=_SCALE == 1)
 
 #: Keys that select a compiled kernel variant, or a file, or the run length: not drawn.
 _NOT_DRAWN = {"simulation.steps", "simulation.log_every", "controller.pseudo_derivative",
@@ -38,8 +41,8 @@ _NUMERIC = [f"{s}.{k}" for s, keys in SCHEMA.items() for k, spec in keys.items()
 def _magnitudes():
     """Numbers over many decades, both signs, zero and the integers a user types."""
     mag = st.floats(min_value=-9, max_value=9).map(lambda e: 10.0 ** e)
-    return st.one_of(st.just(0.0), mag, mag.map(lambda v: -v),
-                     st.integers(min_value=-5, max_value=100_000).map(float))
+    signed = st.tuples(st.sampled_from([1.0, 1.0, 1.0, -1.0]), mag).map(lambda sv: sv[0] * sv[1])
+    return st.one_of(st.just(0.0), signed, st.integers(min_value=-5, max_value=100_000).map(float))
 
 
 def _run_cli(argv, workdir: Path):
@@ -65,9 +68,26 @@ def _check_outcome(rc, err, workdir: Path, output: Path, before):
         assert files == sorted(before + [output.name]), files  # the output and nothing else
 
 
-@settings(max_examples=30, **SETTINGS)
-@given(preset=st.sampled_from(["appendix-a", "kv-7.4.1", "hc-7.4.3"]),
-       overrides=st.dictionaries(st.sampled_from(_NUMERIC), _magnitudes(), max_size=4))
+def _in_range(key):
+    """Values of ``key`` within its declared range (the schema's check passes)."""
+    section, name = key.split(".")
+    spec = SCHEMA[section][name]
+
+    def ok(v):
+        if spec.kind == "int" and not float(v).is_integer():
+            return False
+        return spec.check is None or spec.check(int(v) if spec.kind == "int" else v) is None
+    return _magnitudes().filter(ok).map(lambda v: (key, v))
+
+
+#: Keys every method takes (the method-specific ones are tested by tests/test_robustness.py).
+_COMMON = [k for k in _NUMERIC if k.split(".")[0] in
+           ("simulation", "plant", "controller", "operator", "environment")]
+
+
+@settings(max_examples=100 * _SCALE, **SETTINGS)
+@given(preset=st.sampled_from(["appendix-a", "kv-7.4.1", "hc-7.4.3", "clay-6.2", "dither-5.2.2"]),
+       overrides=st.lists(st.sampled_from(_COMMON).flatmap(_in_range), max_size=4).map(dict))
 def test_random_overrides_exit_0_2_3_without_partial_files(preset, overrides):
     with tempfile.TemporaryDirectory() as d:
         workdir = Path(d)
@@ -102,7 +122,7 @@ def _toml_text(doc: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-@settings(max_examples=40, **SETTINGS)
+@settings(max_examples=100 * _SCALE, **SETTINGS)
 @given(content=st.one_of(
     st.binary(max_size=300),
     st.dictionaries(st.sampled_from(list(SCHEMA) + ["bogus", "x.y"]),
@@ -121,7 +141,7 @@ def test_random_bytes_as_scenario(content):
         _check_outcome(rc, err, workdir, output, ["s.toml"])
 
 
-@settings(max_examples=40, **SETTINGS)
+@settings(max_examples=100 * _SCALE, **SETTINGS)
 @given(content=st.one_of(
     st.binary(max_size=200),
     st.lists(st.tuples(st.floats(allow_nan=True, allow_infinity=True), _magnitudes()),
@@ -145,7 +165,7 @@ _CLASSES = [E.KelvinVoigtRLS, E.HuntCrossleyDoubleStage, E.HuntCrossleyLog, E.Ka
 _BAD = st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 1e13])
 
 
-@settings(max_examples=60, **SETTINGS)
+@settings(max_examples=150 * _SCALE, **SETTINGS)
 @given(cls=st.sampled_from(_CLASSES), observer=st.sampled_from([None, 600.0]),
        seed=st.integers(0, 2**32 - 1), n=st.integers(50, 1500),
        bad=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 2), _BAD), max_size=8))
