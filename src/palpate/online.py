@@ -26,6 +26,8 @@ __all__ = ["OnlinePipeline", "BLOCK_STEPS", "OPEN_BLOCK_STEPS"]
 BLOCK_STEPS = 100
 #: Steps per block when nothing is fed back (estimation and monitoring only).
 OPEN_BLOCK_STEPS = 10_000
+#: Free motion kept for the contact refinement's band (s): bounds the memory of long approaches.
+HISTORY_SECONDS = 2.0
 
 
 class OnlinePipeline:
@@ -50,6 +52,12 @@ class OnlinePipeline:
             self._lp_state = np.zeros(1)
         self._hist = [np.zeros(int(self.delay) + 2), np.zeros(int(self.delay) + 2)]
         self._history: list[np.ndarray] = []
+        self._history_rows = 0
+        # the refinement looks one window before the first attenuated one; the free-motion band
+        # comes from the samples before that: the last HISTORY_SECONDS are plenty, and they
+        # bound the memory of a long approach
+        win = sc.contact.window / sc.contact.analysis_rate
+        self._history_limit = int((HISTORY_SECONDS + 4 * win) / self.T) + 1
         self.contact_refined = None
         self.contact = contact_detector_from_scenario(sc, 1.0 / self.T)
         self.deformation = deformation_detector_from_scenario(sc, 1.0 / self.T)
@@ -66,7 +74,7 @@ class OnlinePipeline:
         it up to the declaration; the free-motion band comes from the force before that."""
         from .detection import force_onset
         h = np.vstack(self._history)
-        self._history = []
+        self._history, self._history_rows = [], 0
         ev = [e for e in self.contact.events if e.get("type") == "contact"][-1]
         coarse = ev.get("coarse_time", ev["time"])
         window = self.sc.contact.window / self.sc.contact.analysis_rate
@@ -142,6 +150,10 @@ class OnlinePipeline:
             self.contact.process(t, x_meas, trace[:, L.TR_A_SLAVE_PD], f)
             if s[L.S_TRIGGER] == 0.0:
                 self._history.append(np.column_stack((t, f, x_meas)))
+                self._history_rows += n
+                if self._history_rows > 2 * self._history_limit:
+                    tail = np.vstack(self._history)[-self._history_limit:]
+                    self._history, self._history_rows = [tail], tail.shape[0]
                 if self.contact.contact:
                     # declared now: the listing's profile starts from here (next block), the
                     # penetration is measured from the back-dated contact position
