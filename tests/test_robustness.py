@@ -17,7 +17,7 @@ import pytest
 import palpate
 from palpate import estimators as E
 from palpate.cli import main
-from palpate.errors import DivergenceError, PalpateInputError, RecordingError, ScenarioError
+from palpate.errors import DivergenceError, RecordingError, ScenarioError
 from palpate.io import read_signals
 from palpate.scenario import load_scenario
 from palpate.simulation import _converge_time

@@ -15,7 +15,7 @@ import re
 from .errors import ScenarioError
 
 __all__ = ["estimator_from_scenario", "contact_detector_from_scenario",
-           "deformation_detector_from_scenario", "validate_scenario", "estimator_methods", "IN_KERNEL_METHOD",
+           "deformation_detector_from_scenario", "environment_from_scenario", "validate_scenario", "estimator_methods", "IN_KERNEL_METHOD",
            "IN_KERNEL_ESTIMATOR_KEYS"]
 
 #: ``estimator.method`` of the listing's estimator inside the loop (no library object).
@@ -69,10 +69,30 @@ def _build(cls, options: dict, label: str, keys: dict | None = None):
         raise ScenarioError(f"{label}: {msg}") from None
 
 
+def environment_from_scenario(sc):
+    """The elasto-plastic law of ``sc`` (:class:`palpate.models.ElastoPlastic`), or None for
+    the Kelvin-Voigt and Hunt-Crossley laws the kernel evaluates itself."""
+    env = sc.environment
+    if env.model != "elasto-plastic":
+        return None
+    from .models import ElastoPlastic
+    try:
+        return ElastoPlastic(stiffness=env.stiffness, damping=env.damping, exponent=env.exponent,
+                             damping_model=env.elastic_model, yield_force=env.yield_force,
+                             yield_depth=env.yield_depth, hardening=env.hardening,
+                             ultimate_depth=env.ultimate_depth,
+                             ultimate_force=env.ultimate_force,
+                             residual_force=env.residual_force,
+                             softening_length=env.softening_length)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"environment (elasto-plastic): {exc}") from None
+
+
 def validate_scenario(sc) -> None:
     """Build (and drop) everything ``sc`` configures beside the loop, so that every constraint
     an estimator or detector would raise on later is a ScenarioError naming its key now."""
     rate = 1.0 / sc.simulation.sample_time
+    environment_from_scenario(sc)
     estimator_from_scenario(sc)
     contact_detector_from_scenario(sc, rate)
     deformation_detector_from_scenario(sc, rate)

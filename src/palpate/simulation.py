@@ -17,7 +17,7 @@ import numpy as np
 
 from .core import codes as C
 from .core import layout as L
-from .errors import DivergenceError, PalpateInputError, ScenarioError
+from .errors import DivergenceError, PalpateInputError
 from .online import BLOCK_STEPS as ONLINE_BLOCK_STEPS, OPEN_BLOCK_STEPS as ONLINE_OPEN_BLOCK_STEPS
 from .online import OnlinePipeline
 from .options import IN_KERNEL_METHOD
@@ -384,21 +384,10 @@ def _rows_logged(log, first, base, count, T, m):
 def _environment_arrays(sc: Scenario):
     """Parameters and state of the elasto-plastic law (zeros for KV and HC)."""
     from .core import elastoplastic as E
-    if sc.environment.model != "elasto-plastic":
+    from .options import environment_from_scenario
+    model = environment_from_scenario(sc)
+    if model is None:
         return np.zeros(E.EP_NPARAMS), np.zeros(E.EP_NSTATE)
-    from .models import ElastoPlastic
-    env = sc.environment
-    try:
-        model = ElastoPlastic(stiffness=env.stiffness, damping=env.damping,
-                              exponent=env.exponent,
-                              damping_model=env.elastic_model,
-                              yield_force=env.yield_force, yield_depth=env.yield_depth,
-                              hardening=env.hardening, ultimate_depth=env.ultimate_depth,
-                              ultimate_force=env.ultimate_force,
-                              residual_force=env.residual_force,
-                              softening_length=env.softening_length)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"environment (elasto-plastic): {exc}") from None
     return model.params(), np.zeros(E.EP_NSTATE)
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import shutil
 import sys
-from pathlib import Path
 
 from ..errors import PalpateInputError
 from .common import add_set_option, parse_overrides, print_json
