@@ -575,3 +575,12 @@ def test_division_by_zero_in_a_kernel_is_a_divergence(tmp_path):
     assert len(run.signals["time"]) >= 1
     for name, x in run.signals.items():
         assert np.all(np.isfinite(x)), name
+
+
+def test_every_kernel_variant_gets_the_divergence_check():
+    # a variant compiled through the hook keeps the check unless it replaces it on purpose
+    from palpate.core.simulator import divergence, kernel_for, switches_of
+    from palpate.simulation import kernel_parameters
+    sw = switches_of(kernel_parameters(load_scenario("appendix-a")))
+    kern = kernel_for(sw, variant="issue8-probe", replace={})  # lazy: nothing is compiled
+    assert kern.py_func.__globals__["block_check"] is divergence.block_check
