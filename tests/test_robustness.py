@@ -584,3 +584,20 @@ def test_every_kernel_variant_gets_the_divergence_check():
     sw = switches_of(kernel_parameters(load_scenario("appendix-a")))
     kern = kernel_for(sw, variant="issue8-probe", replace={})  # lazy: nothing is compiled
     assert kern.py_func.__globals__["block_check"] is divergence.block_check
+
+
+def test_block_goertzel_bad_sample_only_affects_its_window():
+    from palpate.core.goertzel import GS_REJECTED, GS_SIZE, goertzel_stream
+    from palpate.detection import goertzel
+    n = np.arange(200)
+    x = np.cos(2 * np.pi * 10 * n / 200)
+    ref = goertzel(x, 200, 10, 20)
+    y = x.copy()
+    y[45] = np.nan
+    out = goertzel(y, 200, 10, 20)
+    assert np.all(np.isfinite(out))
+    keep = np.arange(len(ref)) != 2  # window 2 holds sample 45
+    np.testing.assert_allclose(out[keep], ref[keep], atol=1e-12)
+    state, res, done = np.zeros(GS_SIZE), np.zeros(200, complex), np.zeros(200, np.uint8)
+    goertzel_stream(y, 2 * np.pi * 10 / 200, 20, state, res, done)
+    assert state[GS_REJECTED] == 1 and np.all(np.isfinite(res[done == 1]))

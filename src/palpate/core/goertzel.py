@@ -35,7 +35,7 @@ __all__ = [
     "goertzel_blocks", "goertzel_stream", "sliding_goertzel",
     "decimate_mean", "decimate_pick",
     "goertzel_step", "goertzel_output", "decimate_step",
-    "GS_S1", "GS_S2", "GS_COUNT", "GS_START", "GS_SAMPLE", "GS_SIZE",
+    "GS_S1", "GS_S2", "GS_COUNT", "GS_START", "GS_SAMPLE", "GS_REJECTED", "GS_SIZE",
     "SG_POS", "SG_COUNT", "SG_SAMPLE", "SG_ACC_RE", "SG_ACC_IM", "SG_REJECTED", "SG_HEADER",
     "DM_ACC", "DM_COUNT", "DM_SIZE",
 ]
@@ -49,6 +49,7 @@ STREAM_STATE_NAMES = (
     "count",   # samples accumulated in the current window
     "start",   # stream index of the current window's first sample
     "sample",  # stream index of the next sample
+    "rejected",  # non-finite or absurd samples, counted as 0
 )
 # --- generated: slots STREAM_STATE_NAMES GS_ GS_SIZE ---
 GS_S1 = 0
@@ -56,7 +57,8 @@ GS_S2 = 1
 GS_COUNT = 2
 GS_START = 3
 GS_SAMPLE = 4
-GS_SIZE = 5
+GS_REJECTED = 5
+GS_SIZE = 6
 # --- end generated ---
 
 #: Header of the state of :func:`sliding_goertzel`; the ring of the last N samples follows it.
@@ -134,7 +136,8 @@ def goertzel_blocks(x, omega, N):
 
     Returns
     -------
-    complex128[len(x)//N]  window-local DTFT value of each full window.
+    complex128[len(x)//N]  window-local DTFT value of each full window (a non-finite or absurd
+    sample counts as 0, so it only affects its own window).
     """
     nw = x.shape[0] // N
     out = np.empty(nw, dtype=np.complex128)
@@ -144,7 +147,8 @@ def goertzel_blocks(x, omega, N):
         s2 = 0.0
         base = j * N
         for n in range(N):
-            s1, s2 = goertzel_step(s1, s2, coeff, x[base + n])
+            xn = x[base + n]
+            s1, s2 = goertzel_step(s1, s2, coeff, xn if usable(xn) else 0.0)
         out[j] = _finish(s1, s2, omega, N)
     return out
 
@@ -174,7 +178,11 @@ def goertzel_stream(x, omega, N, state, out, done):
     for i in range(x.shape[0]):
         if cnt == 0:
             state[GS_START] = state[GS_SAMPLE]
-        s1, s2 = goertzel_step(s1, s2, coeff, x[i])
+        xi = x[i]
+        if not usable(xi):  # one bad sample: counted as 0 in its window only
+            xi = 0.0
+            state[GS_REJECTED] += 1.0
+        s1, s2 = goertzel_step(s1, s2, coeff, xi)
         cnt += 1
         state[GS_SAMPLE] += 1.0
         if cnt == N:
