@@ -203,6 +203,7 @@ class OnlinePipeline:
                                    "exponent": _f(tr.exponent[-1])}
             summary["estimator"]["final_force_error"] = _f(tr.error[-1])
             summary["estimator"]["final_beta"] = _f(tr.beta[-1])
+            summary["estimator"]["rejected_samples"] = self.estimator.rejected
         if self.contact is not None:
             c = self.contact.summary(true_position=self.sc.environment.position)
             summary["contact"] = {k: _f(v) if isinstance(v, float) else v for k, v in c.items()}
