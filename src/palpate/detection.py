@@ -43,7 +43,15 @@ def _num(name, value, lo=None, hi=None, lo_open=False, hi_open=False, integer=Fa
 
 
 def _series(name, x, n=None):
-    a = np.ascontiguousarray(np.asarray(x, dtype=np.float64).ravel())
+    """One input series as contiguous float64: TypeError for non-numeric input, ValueError for
+    more than one dimension or the wrong length."""
+    raw = np.asarray(x)
+    if raw.dtype.kind not in "biuf":
+        raise TypeError(f"{name} must be real numbers, got {type(x).__name__} of dtype "
+                        f"{raw.dtype}")
+    if raw.ndim > 1:
+        raise ValueError(f"{name} must be one-dimensional, got shape {raw.shape}")
+    a = np.ascontiguousarray(raw, dtype=np.float64).reshape(-1)
     if n is not None and a.shape[0] != n:
         raise ValueError(f"{name} must have {n} samples, got {a.shape[0]}")
     return a
@@ -361,6 +369,12 @@ class DitherContactDetector(_ContactBase):
                                                        * (tt - self.start_time)), 0.0)
 
     @property
+    def rejected(self) -> int:
+        """Samples with a non-finite or absurd t, x, a or f (the last usable values stood in)."""
+        from .core import detection as K
+        return int(self.state[K.DT_REJECTED])
+
+    @property
     def magnitude_free(self):
         """Learned free-motion raw magnitude |X| (NaN until learned)."""
         from .core import detection as K
@@ -527,6 +541,12 @@ class DeformationDetector:
         self.events: list = []
 
     @property
+    def rejected(self) -> int:
+        """Samples skipped for a non-finite or absurd t, x, f or (while valid) k."""
+        from .core import detection as K
+        return int(self.state[K.DFS_REJECTED])
+
+    @property
     def reference(self):
         """Learned elastic stiffness k_ref (N/m), NaN while not learned."""
         from .core import detection as K
@@ -605,7 +625,11 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
         The onset and the slave position there (linearly interpolated); None when no onset is
         found (e.g. no free-motion samples, or the force is not above the band at the end).
     """
-    t, f, x = (np.asarray(a, dtype=float) for a in (t, f, x))
+    t = _series("t", t)
+    f, x = _series("f", f, t.shape[0]), _series("x", x, t.shape[0])
+    good = np.isfinite(t) & np.isfinite(f) & np.isfinite(x)
+    if not good.all():  # one bad sample costs one sample
+        t, f, x = t[good], f[good], x[good]
     free = t < baseline_until
     if free.sum() < 10:
         return None

@@ -18,3 +18,25 @@ class ScenarioError(PalpateInputError):
 
 class RecordingError(PalpateInputError):
     """A recording cannot be read or has a missing or malformed column."""
+
+
+class DivergenceError(RuntimeError):
+    """The closed loop diverged (a non-finite or absurd loop state): raised by
+    ``palpate.simulate(..., strict=True)``.
+
+    Attributes
+    ----------
+    run : palpate.Run
+        The run up to the divergence (``run.diverged`` holds ``time``, ``step``, ``signal``).
+    """
+
+    def __init__(self, run):
+        self.run = run
+        super().__init__(describe_divergence(run.diverged))
+
+
+def describe_divergence(d: dict) -> str:
+    """One line for ``{"time", "step", "signal"}`` of a diverged run."""
+    what = ("a division by zero" if d["signal"] == "division by zero"
+            else f"{d['signal']} is not finite or absurdly large")
+    return f"the simulation diverged at t = {d['time']:.6g} s (step {d['step']}): {what}"

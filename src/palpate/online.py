@@ -26,6 +26,8 @@ __all__ = ["OnlinePipeline", "BLOCK_STEPS", "OPEN_BLOCK_STEPS"]
 BLOCK_STEPS = 100
 #: Steps per block when nothing is fed back (estimation and monitoring only).
 OPEN_BLOCK_STEPS = 10_000
+#: Free motion kept for the contact refinement's band (s): bounds the memory of long approaches.
+HISTORY_SECONDS = 2.0
 
 
 class OnlinePipeline:
@@ -52,6 +54,12 @@ class OnlinePipeline:
             self._lp_state = np.zeros(1)
         self._hist = [np.zeros(int(self.delay) + 2), np.zeros(int(self.delay) + 2)]
         self._history: list[np.ndarray] = []
+        self._history_rows = 0
+        # the refinement looks one window before the first attenuated one; the free-motion band
+        # comes from the samples before that: the last HISTORY_SECONDS are plenty, and they
+        # bound the memory of a long approach
+        win = sc.contact.window / sc.contact.analysis_rate
+        self._history_limit = int((HISTORY_SECONDS + 4 * win) / self.T) + 1
         self.contact_refined = None
         self.contact = contact_detector_from_scenario(sc, 1.0 / self.T)
         self.deformation = deformation_detector_from_scenario(sc, 1.0 / self.T)
@@ -69,7 +77,7 @@ class OnlinePipeline:
         it up to the declaration; the free-motion band comes from the force before that."""
         from .detection import force_onset
         h = np.vstack(self._history)
-        self._history = []
+        self._history, self._history_rows = [], 0
         ev = [e for e in self.contact.events if e.get("type") == "contact"][-1]
         coarse = ev.get("coarse_time", ev["time"])
         window = self.contact.onset_uncertainty
@@ -145,8 +153,10 @@ class OnlinePipeline:
     def active(self) -> bool:
         return any(x is not None for x in (self.estimator, self.contact, self.deformation))
 
-    def process(self, i0: int, n: int, trace: np.ndarray, log: np.ndarray, s: np.ndarray):
-        """Run the estimator and detectors on one block and update ``log`` rows and ``s``."""
+    def process(self, i0: int, n: int, trace: np.ndarray, log: np.ndarray, s: np.ndarray,
+                row_base: int = 0):
+        """Run the estimator and detectors on one block and update ``log`` rows and ``s``;
+        ``log[0]`` is global row ``row_base`` (the driver may stream the log block by block)."""
         t = trace[:, L.TR_TIME]
         x_meas = trace[:, L.TR_X_SLAVE_MEASURED]
         v = trace[:, L.TR_V_SLAVE_PD]
@@ -155,6 +165,10 @@ class OnlinePipeline:
             self.contact.process(t, x_meas, trace[:, L.TR_A_SLAVE_PD], f)
             if s[L.S_TRIGGER] == 0.0:
                 self._history.append(np.column_stack((t, f, x_meas)))
+                self._history_rows += n
+                if self._history_rows > 2 * self._history_limit:
+                    tail = np.vstack(self._history)[-self._history_limit:]
+                    self._history, self._history_rows = [tail], tail.shape[0]
                 if self.contact.contact:
                     # declared now: the listing's profile starts from here (next block), the
                     # penetration is measured from the back-dated contact position
@@ -177,7 +191,7 @@ class OnlinePipeline:
                              self.count)
             if rows.size:
                 k = rows - i0
-                r = rows // self.count
+                r = rows // self.count - row_base
                 log[r, L.L_K_HAT] = tr.stiffness[k]
                 log[r, L.L_LAMBDA_HAT] = tr.damping[k]
                 log[r, L.L_N_HAT] = tr.exponent[k]
@@ -212,6 +226,7 @@ class OnlinePipeline:
             # sigma^2 P of the final estimate (an approximation under forgetting; None where
             # the estimator has no covariance)
             summary["estimator"]["std"] = {k: _f(v) for k, v in self.estimator.std.items()}
+            summary["estimator"]["rejected_samples"] = self.estimator.rejected
         if self.contact is not None:
             c = self.contact.summary(true_position=self.sc.environment.position)
             summary["contact"] = {k: _f(v) if isinstance(v, float) else v for k, v in c.items()}
