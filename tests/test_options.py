@@ -25,7 +25,7 @@ OTHER = {
 }
 #: estimator.* keys read by the loop, not by an estimator object.
 LOOP = {"method", "penetration_reference", "observer_matched", "observer_delay",
-        "inertia_compensation"}
+        "inertia_compensation", "force_signal"}
 LIBRARY = [m for m in estimator_methods() if m != "double-stage"]
 
 
@@ -33,7 +33,7 @@ def test_every_estimator_key_is_an_option_or_a_loop_key():
     keys = set(SCHEMA["estimator"])
     options = set().union(*(cls._defaults for cls in ESTIMATORS.values()))
     assert keys - LOOP == set(OTHER) and set(OTHER) <= options
-    assert IN_KERNEL_ESTIMATOR_KEYS <= set(OTHER)
+    assert IN_KERNEL_ESTIMATOR_KEYS - LOOP <= set(OTHER)
     for key, value in OTHER.items():
         assert SCHEMA["estimator"][key].default != value, key
 
@@ -42,15 +42,15 @@ def test_every_estimator_key_is_an_option_or_a_loop_key():
 def test_estimator_keys_reach_the_library_estimator(method):
     cls = ESTIMATORS[LOOP_ALIASES.get(method, method)]
     for key, value in OTHER.items():
-        sc = load_scenario("hc-7.4.2", {"estimator.method": method, f"estimator.{key}": value})
+        overrides = {"estimator.method": method, f"estimator.{key}": value}
         if key in cls._defaults:
-            est = estimator_from_scenario(sc)
+            est = estimator_from_scenario(load_scenario("hc-7.4.2", overrides))
             assert type(est) is cls
             assert est.options[key] == value, key
-        else:
+        else:  # refused when the scenario loads (validated up front), naming the key
             with pytest.raises(ScenarioError, match=rf"'estimator\.{key}' is not an option of "
                                                     rf"estimator\.method '{method}'"):
-                estimator_from_scenario(sc)
+                load_scenario("hc-7.4.2", overrides)
 
 
 @pytest.mark.parametrize("method", LIBRARY)
@@ -90,26 +90,30 @@ IN_KERNEL = {
     "initial_exponent": ("s", L.S_EN, 1.3), "initial_covariance": ("s", L.S_R22, 50.0),
     "exponent_initial_covariance": ("s", L.S_R, 0.5),
     "stage1": ("p", L.P_STAGE1, codes.STAGE_BASIC), "stage2": ("p", L.P_STAGE2, codes.STAGE_FIXED),
+    "force_signal": ("p", L.P_FORCE_SIGNAL, codes.code(codes.FORCE_SIGNALS, "true")),
 }
 
 
 def test_estimator_keys_reach_the_in_loop_estimator():
     assert set(IN_KERNEL) == IN_KERNEL_ESTIMATOR_KEYS
-    for key, value in OTHER.items():
-        sc = load_scenario("hc-7.4.2", {f"estimator.{key}": value})
+    for key, value in {**OTHER, "force_signal": "true"}.items():
         if key in IN_KERNEL:
+            sc = load_scenario("hc-7.4.2", {f"estimator.{key}": value})
             assert estimator_from_scenario(sc) is None
             where, slot, expected = IN_KERNEL[key]
             arr = kernel_parameters(sc) if where == "p" else initial_state(sc)
             assert arr[slot] == expected, key
-        else:
+        else:  # refused when the scenario loads, naming the key
             with pytest.raises(ScenarioError, match=rf"'estimator\.{key}' is not an option of "
                                                     r"the listing's in-loop estimator"):
-                estimator_from_scenario(sc)
-    for key in ("observer_matched", "observer_delay", "inertia_compensation"):
-        sc = load_scenario("hc-7.4.2", {f"estimator.{key}": SCHEMA["estimator"][key].default})
+                load_scenario("hc-7.4.2", {f"estimator.{key}": value})
+    # library-only loop keys, given at another value than their default, are refused too (a
+    # key given at its default is accepted, so that a full dump of a scenario loads back)
+    for key, value in (("observer_matched", False), ("observer_delay", 2.5),
+                       ("inertia_compensation", False)):
+        assert SCHEMA["estimator"][key].default != value
         with pytest.raises(ScenarioError, match=rf"'estimator\.{key}'"):
-            estimator_from_scenario(sc)
+            load_scenario("hc-7.4.2", {f"estimator.{key}": value})
 
 
 def test_exponential_forgetting_is_refused_in_the_loop_but_runs_in_the_library():
