@@ -104,6 +104,9 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "transient_time": Key(0.5, "float",
                               "tracking/transparency figures are taken after this time [s]",
                               check=_non_negative),
+        "kernel": Key("exact", "choice", "closed-loop kernel: 'exact' (the listing's "
+                      "arithmetic, bit-exact) or 'fast' (same model, faster arithmetic, "
+                      "within 1e-7; docs/performance.md)", choices=_codes.KERNELS),
     },
     "plant": {
         "mass": Key(0.5, "float", "Mn, nominal mass of each motor [kg]", check=_positive),

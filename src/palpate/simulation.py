@@ -231,7 +231,8 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         else:
             noise = np.empty((0, 3))
         tr = trace[:n] if online.active else trace
-        row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s)
+        row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s,
+                        kernel=sc.simulation.kernel)
         if online.active:
             online.process(i0, n, tr, log, s)
         bar.update(n)

@@ -68,6 +68,11 @@ REG_KV = 0
 REG_LOG = 1
 REG_HCN = 2
 
+#: ``simulation.kernel``: the listing's arithmetic (bit-exact) or the fast arithmetic.
+KERNELS = ("exact", "fast")
+KERNEL_EXACT = 0
+KERNEL_FAST = 1
+
 #: Kernel families of the library estimators (``palpate.core.rls``).
 ESTIMATOR_KERNELS = ("kelvin-voigt", "double-stage", "log", "kalman", "nlms", "sliding-window",
                      "gauss-newton")

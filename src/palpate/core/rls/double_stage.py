@@ -7,6 +7,7 @@ import math
 
 from numba import njit
 
+from ..arithmetic import log_of, power
 from ..codes import AW_NONE, OBS_OFF, STAGE_BASIC, STAGE_FIXED, STAGE_STANDARD
 from ..jit import INLINE_NONRT, JIT_NONRT
 from .common import residual_variance
@@ -79,15 +80,17 @@ def listing_stage2(variant, en, r, mu, err, beta, nmin, nmax):
 
 
 @njit(**INLINE_NONRT)
-def listing_double_stage(stage1, stage2, error_law, x, v, f, ek, elambda, en, r11, r12, r22, r,
-                         beta, alpha1, alpha2, alpha3):
+def listing_double_stage(stage1, stage2, error_law, x, ln_x, v, f, ek, elambda, en, r11, r12,
+                         r22, r, beta, alpha1, alpha2, alpha3):
     """One update of the listing's in-loop double-stage estimator (4.24, 4.27) with the
     error-dependent forgetting factor (4.23) when ``error_law``: penetration ``x`` (m), its
-    rate ``v`` (m/s) and the RFOB force ``f`` (N).  Exactly Appendix A's operations.
+    rate ``v`` (m/s) and the RFOB force ``f`` (N).  Exactly Appendix A's operations with the
+    exact arithmetic (:mod:`palpate.core.arithmetic`); ``ln_x`` is ln x where the closed loop
+    shares it (the fast arithmetic), ignored by the exact one.
 
     Returns ``(k, lambda, n, r11, r12, r22, r, beta, f_hat, f_error)``.
     """
-    mu1 = math.pow(x, en)
+    mu1 = power(x, ln_x, en)
     mu2 = mu1 * v
     eF = mu1 * ek + mu2 * elambda
     eF_err = f - eF
@@ -95,7 +98,7 @@ def listing_double_stage(stage1, stage2, error_law, x, v, f, ek, elambda, en, r1
                                                 eF_err, beta)
     if stage2 != STAGE_FIXED:
         phi = math.log(f / (ek + elambda * v))
-        mu = math.log(x)
+        mu = log_of(x, ln_x)
         en, r = listing_stage2(stage2, en, r, mu, phi - mu * en, beta, 1.0, math.inf)
     if error_law:
         beta = error_forgetting(alpha1, alpha2, alpha3, eF_err)

@@ -18,12 +18,15 @@ compiles the template per combination of compile-time switches (:func:`kernel_fo
 import types
 
 from numba import njit
+from numba.core.registry import CPUDispatcher
 
+from .. import arithmetic_fast
 from .. import layout as L
+from ..codes import KERNELS
 from ..jit import JIT
 from . import template as _template
 
-__all__ = ["run_block", "kernel_for", "switches_of", "SWITCHES", "EXTRA_SLOTS"]
+__all__ = ["run_block", "kernel_for", "switches_of", "SWITCHES", "EXTRA_SLOTS", "ARITHMETIC"]
 
 #: Switches frozen into each compiled kernel, as (template global, parameter slot).
 SWITCHES = (("SW_ENVIRONMENT", L.P_ENVIRONMENT_MODEL), ("SW_STAGE1", L.P_STAGE1),
@@ -35,6 +38,12 @@ EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
                L.P_SLAVE_DITHER_AMPLITUDE, L.P_EXTERNAL_CONTACT, L.P_PENETRATION_REFERENCE,
                L.P_COUNTERMEASURE, L.P_HAND_DAMPING)
 
+#: ``simulation.kernel`` -> (arithmetic helpers replaced at compile time, numba fastmath).
+#: "exact" is the listing's arithmetic (:mod:`palpate.core.arithmetic`), bit-exact.
+ARITHMETIC = {"exact": ({}, False),
+              "fast": (arithmetic_fast.REPLACE, set(arithmetic_fast.FASTMATH))}
+assert tuple(ARITHMETIC) == KERNELS
+
 _KERNELS = {}
 
 
@@ -45,7 +54,42 @@ def switches_of(p, tracing=False):
     return tuple(int(p[slot]) for _, slot in SWITCHES) + (int(extras),)
 
 
-def kernel_for(switches, variant="listing", replace=None):
+def _rebind(disp, replace, tag, memo):
+    """``disp`` (an njit function) with the globals in ``replace`` substituted, recursively
+    through the njit functions it calls; ``disp`` itself when nothing it reaches changes.
+
+    The rebuilt functions are ``inline="always"`` helpers spliced into the kernel; they are
+    not cached on their own (the kernel is) and get a distinct name.
+    """
+    key = id(disp)
+    if key in memo:
+        return memo[key]
+    py = disp.py_func
+    g = py.__globals__
+    new = {}
+    for name in py.__code__.co_names:
+        if name in replace:
+            if g.get(name) is not replace[name]:
+                new[name] = replace[name]
+        elif isinstance(g.get(name), CPUDispatcher):
+            sub = _rebind(g[name], replace, tag, memo)
+            if sub is not g[name]:
+                new[name] = sub
+    if not new:
+        memo[key] = disp
+        return disp
+    opts = {k: v for k, v in disp.targetoptions.items() if k in ("inline", "boundscheck")}
+    if opts.get("inline", "never") != "always":
+        raise ValueError(f"{py.__qualname__}: only inline='always' helpers can be rebound")
+    fn = types.FunctionType(py.__code__, dict(g, **new), py.__name__, py.__defaults__,
+                            py.__closure__)
+    fn.__qualname__ = f"{py.__qualname__}__{tag}"
+    fn.__doc__ = py.__doc__
+    memo[key] = out = njit(**opts)(fn)
+    return out
+
+
+def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
     """The closed-loop kernel compiled for one combination of the listing's switches.
 
     Like the listing's ``#if`` blocks, the environment model, the estimator stages, the
@@ -59,37 +103,57 @@ def kernel_for(switches, variant="listing", replace=None):
         As returned by :func:`switches_of`.
     variant : str
         Name of the variant kernel (part of the compiled function's name, hence of its cache
-        entry); "listing" is the bit-exact kernel.
+        entry); "listing" is the kernel without replaced sections.
     replace : dict, optional
         Globals of the template replaced at compile time for a variant: a section of
         :mod:`.sections`, a shared kernel (``contact_force``, ``listing_double_stage``, ...),
         or ``block_check`` (the per-block state check), each an ``inline="always"`` njit
         function with the same signature.
+    kernel : {"exact", "fast"}
+        The arithmetic (``simulation.kernel``, :data:`ARITHMETIC`): the listing's (bit-exact
+        with the "listing" variant) or the fast helpers of :mod:`palpate.core.arithmetic_fast`,
+        substituted wherever the template and the helpers it calls use them, and compiled with
+        fastmath flags that keep NaN and inf.
 
     Returns
     -------
     numba dispatcher with the signature of :func:`.template.run_block_template`.
     """
-    key = (switches, variant)
+    key = (switches, variant, kernel)
     kern = _KERNELS.get(key)
     if kern is None:
         if variant == "listing" and replace:
             raise ValueError("the 'listing' kernel is the bit-exact one: name the variant")
+        try:
+            helpers, fastmath = ARITHMETIC[kernel]
+        except KeyError:
+            raise ValueError(f"kernel {kernel!r} is not one of {', '.join(ARITHMETIC)}") \
+                from None
         env, st1, st2, law, pd, prof, extras = switches
         g = dict(_template.run_block_template.__globals__)
-        g.update(replace or {})
+        subs = dict(helpers, **(replace or {}))
+        if subs:
+            memo = {}
+            for name, value in list(g.items()):
+                if name in subs:
+                    g[name] = subs[name]
+                elif isinstance(value, CPUDispatcher):
+                    g[name] = _rebind(value, subs, f"{kernel}_{variant}", memo)
         g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_FORGETTING=law,
                  SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
         fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
-        name = f"run_block_{variant}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}"
+        prefix = "run_block" if kernel == "exact" else f"run_block_{kernel}"
+        name = f"{prefix}_{variant}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}"
         fn.__qualname__ = fn.__name__ = name
         fn.__doc__ = _template.run_block_template.__doc__
         fn.__module__ = _template.__name__
-        kern = _KERNELS[key] = njit(**JIT)(fn)
+        kern = _KERNELS[key] = njit(**dict(JIT, fastmath=fastmath))(fn)
     return kern
 
 
-def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
-    """Dispatch to the specialised kernel for ``p`` (see :func:`.template.run_block_template`)."""
-    return kernel_for(switches_of(p, trace.shape[0] > 0))(p, s, i0, n, log, row0, noise, table_t,
-                                                           table_f, trace, env_p, env_s)
+def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s,
+              kernel="exact"):
+    """Dispatch to the specialised kernel for ``p`` (see :func:`.template.run_block_template`)
+    with the arithmetic ``kernel`` ("exact" or "fast")."""
+    return kernel_for(switches_of(p, trace.shape[0] > 0), kernel=kernel)(
+        p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s)

@@ -9,6 +9,7 @@ import math
 
 from numba import njit
 
+from ..arithmetic import cosine, per_mass, sine
 from ..codes import CM_HOLD, CM_LIMIT, CM_RETRACT, PROFILE_CONSTANT, PROFILE_RAMP, PROFILE_SINE
 from ..jit import INLINE, PI
 
@@ -26,29 +27,39 @@ def controller(Kf, Ka, Kv, Kp, Mn, ddx_com_res, ddx_dif_res, dx_dif_res, x_dif_r
 
 
 @njit(**INLINE)
-def listing_operator(time, t_op, trigger, time_c, F_CMD, FSIN, approach, dither_amp, fd, Fd):
+def listing_operator(time, t_op, trigger, time_c, F_CMD, FSIN, approach, dither_amp, fd, Fd,
+                     k, rot_op, osc_op, rot_dither, osc_dither):
     """The listing's operator: a small approach force with the master dither ``Fd`` until
-    contact, then ``F_CMD (cos(2 pi f (t - t_c) - pi)/2 + 0.6)``.  Returns ``(Fm, Fd)``."""
+    contact, then ``F_CMD (cos(2 pi f (t - t_c) - pi)/2 + 0.6)``.
+
+    ``k``, ``rot_*``, ``osc_*``: local step and oscillators of the arithmetic helpers
+    (:mod:`palpate.core.arithmetic`).  Returns ``(Fm, Fd, osc_op, osc_dither)``.
+    """
     if time > t_op:
         if trigger:
-            return F_CMD * (0.5 * math.cos(2 * PI * FSIN * (time - time_c) - PI) + 0.6), Fd
-        return approach * F_CMD, dither_amp * math.sin(2 * PI * fd * time)
-    return 0.0, 0.0
+            c, osc_op = cosine(2 * PI * FSIN * (time - time_c) - PI, rot_op, k, osc_op)
+            return F_CMD * (0.5 * c + 0.6), Fd, osc_op, osc_dither
+        s, osc_dither = sine(2 * PI * fd * time, rot_dither, k, osc_dither)
+        return approach * F_CMD, dither_amp * s, osc_op, osc_dither
+    return 0.0, 0.0, osc_op, osc_dither
 
 
 @njit(**INLINE)
-def operator_force(profile, t, t0, amplitude, frequency, ramp_time, table_t, table_f):
-    """Operator force of the time-based profiles (constant, sine, ramp, from-file), N."""
+def operator_force(profile, t, t0, amplitude, frequency, ramp_time, table_t, table_f, k, rot,
+                   osc):
+    """Operator force (N) of the time-based profiles (constant, sine, ramp, from-file) and the
+    oscillator of the sine profile: ``(F, osc)``."""
     if t <= t0:
-        return 0.0
+        return 0.0, osc
     if profile == PROFILE_CONSTANT:
-        return amplitude
+        return amplitude, osc
     if profile == PROFILE_SINE:
-        return amplitude * (0.5 * math.cos(2 * PI * frequency * (t - t0) - PI) + 0.6)
+        c, osc = cosine(2 * PI * frequency * (t - t0) - PI, rot, k, osc)
+        return amplitude * (0.5 * c + 0.6), osc
     if profile == PROFILE_RAMP:
         s = (t - t0) / ramp_time
-        return amplitude * (s if s < 1.0 else 1.0)
-    return interp(t - t0, table_t, table_f)
+        return amplitude * (s if s < 1.0 else 1.0), osc
+    return interp(t - t0, table_t, table_f), osc
 
 
 @njit(**INLINE)
@@ -93,7 +104,7 @@ def friction(Fc, Bv, v):
 @njit(**INLINE)
 def motor(F_tot, M, T, ddx_res, dx_res, x_res):
     """A linear motor of mass ``M`` with trapezoidal integration: ``(ddx, dx, x)``."""
-    ddx = F_tot / M
+    ddx = per_mass(F_tot, M)
     dx = dx_res + (ddx + ddx_res) * T * 0.5
     x = x_res + (dx + dx_res) * T * 0.5
     return ddx, dx, x

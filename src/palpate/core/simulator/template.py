@@ -9,11 +9,10 @@ kernel, :func:`block_check`) at compile time.
 The state variables are loaded from and stored into ``s`` by code generated from
 ``layout.STATE_NAMES`` (:mod:`palpate.core.slots`), so every one is loaded and stored.
 """
-import math
-
 from numba import njit
 
 from .. import layout as L
+from ..arithmetic import OSC_UNSET, log_penetration, per_mass, rotation, sine
 from ..codes import (FF_ERROR, MODEL_HUNT_CROSSLEY, PROFILE_APPENDIX_A, STAGE_STANDARD)
 from ..detection.threshold import threshold_crossed
 from ..environment import contact_force
@@ -127,6 +126,11 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
     if not SW_EXTRAS:  # compile-time: the listing's configuration, no option can be on
         quantized = noisy = nonideal = slave_dither = external = detected_ref = False
         cm_active = do_trace = hand = False
+    # phase advance of one step of each oscillator (used by the fast arithmetic only)
+    rot_op = rotation(2 * PI * FSIN * T)
+    rot_dither = rotation(2 * PI * fd * T)
+    rot_sd = rotation(2 * PI * sd_f * T)
+    rot_ripple = rotation(2 * PI * ripple_f * T)
 
     # --- state ---------------------------------------------------------------------------
     # --- generated: load L.STATE_NAMES s L.S_ L.STATE_KINDS ---
@@ -192,6 +196,13 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
     eFs_ext2 = 0.0
     Fm = 0.0
     row = row0
+    # oscillators (cos, sin, next step) of the fast arithmetic and the shared ln(penetration)
+    osc_op = OSC_UNSET
+    osc_dither = OSC_UNSET
+    osc_sd = OSC_UNSET
+    osc_ripple = OSC_UNSET
+    ln_env = 0.0
+    ln_deltaX = log_penetration(deltaX) if deltaX > 0.0 else 0.0
 
     for k in range(n):
         i = i0 + k
@@ -201,14 +212,16 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
                                     x_dif_res, eFm_dob, eFs_dob)
         if slave_dither and time >= sd_t0:
             # (5.1): the dither is part of the current reference, so the observers see it
-            Fs_ref += sd_amp * math.sin(2 * PI * sd_f * (time - sd_t0))
+            sd, osc_sd = sine(2 * PI * sd_f * (time - sd_t0), rot_sd, k, osc_sd)
+            Fs_ref += sd_amp * sd
         # --- operator force ---------------------------------------------------------------
         if SW_PROFILE == PROFILE_APPENDIX_A:
-            Fm, Fd = listing_operator(time, t_op, trigger, time_c, F_CMD, FSIN, approach,
-                                      dither_amp, fd, Fd)
+            Fm, Fd, osc_op, osc_dither = listing_operator(
+                time, t_op, trigger, time_c, F_CMD, FSIN, approach, dither_amp, fd, Fd, k,
+                rot_op, osc_op, rot_dither, osc_dither)
         else:
-            Fm = operator_force(SW_PROFILE, time, t_op, F_CMD, FSIN, ramp_time, table_t,
-                                table_f)
+            Fm, osc_op = operator_force(SW_PROFILE, time, t_op, F_CMD, FSIN, ramp_time,
+                                        table_t, table_f, k, rot_op, osc_op)
         if cm_active:
             Fm = countermeasure(cm_mode, Fm, Fm_held, cm_force)
         else:
@@ -219,7 +232,8 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
         Fm_tot = Fm_ref * kt_ratio + (Fm + FMDIS) + Fd
         Fs_tot = Fs_ref * kt_ratio + (Fs + FSDIS)
         if nonideal:
-            ripple = Kt * ripple_amp * math.sin(2 * PI * ripple_f * time)
+            rp, osc_ripple = sine(2 * PI * ripple_f * time, rot_ripple, k, osc_ripple)
+            ripple = Kt * ripple_amp * rp
             Fm_tot += ripple - friction(Fc, Bv, dxm_res)
             Fs_tot += ripple - friction(Fc, Bv, dxs_res)
         if noisy:
@@ -240,7 +254,9 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
                 Gpd, T, xs_meas, xs_int, dxs_int, Ddxs_res, Dddxs_res)
         # --- environment (3.5, 3.8) -------------------------------------------------------
         if xs_temp > X_ENV:
-            Fs = -contact_force(SW_ENVIRONMENT, Ke, De, NEXP, xs_temp - X_ENV, dxs_temp, env_p,
+            d_env = xs_temp - X_ENV
+            ln_env = log_penetration(d_env)  # shared with the estimator (fast arithmetic)
+            Fs = -contact_force(SW_ENVIRONMENT, Ke, De, NEXP, d_env, ln_env, dxs_temp, env_p,
                                 env_s)
         else:
             Fs = 0.0
@@ -275,14 +291,17 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
         if detected_ref:
             if trigger and xs_meas > ex_env:
                 deltaX = xs_meas - ex_env
+                ln_deltaX = log_penetration(deltaX)
         elif xs_meas > X_ENV:
             deltaX = xs_meas - X_ENV
+            # unquantized, xs_meas is xs_temp: ln_env of this step is ln(deltaX)
+            ln_deltaX = log_penetration(deltaX) if quantized else ln_env
         contact = deltaX > 0 and eFs_ext > 0 and (trigger or not detected_ref)
         # --- double-stage estimator (4.24, 4.27) with forgetting (4.23) --------------------
         if contact:
             ek, elambda, en, r11, r12, r22, r, beta, eF, eF_err = listing_double_stage(
-                SW_STAGE1, SW_STAGE2, SW_FORGETTING == FF_ERROR, deltaX, Ddxs_temp, eFs_ext,
-                ek, elambda, en, r11, r12, r22, r, beta, alpha1, alpha2, alpha3)
+                SW_STAGE1, SW_STAGE2, SW_FORGETTING == FF_ERROR, deltaX, ln_deltaX, Ddxs_temp,
+                eFs_ext, ek, elambda, en, r11, r12, r22, r, beta, alpha1, alpha2, alpha3)
         # --- shift registers and feedback signals -----------------------------------------
         ddxm_res = ddxm_temp
         ddxs_res = ddxs_temp
@@ -297,7 +316,7 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
             Dddxs_res = Dddxs_temp
             Ddxm_res = Ddxm_temp
             Ddxs_res = Ddxs_temp
-        ddx_com_res = -Fm_res / Mn + Fs_res / Mn
+        ddx_com_res = per_mass(-Fm_res, Mn) + per_mass(Fs_res, Mn)
         if SW_PD:
             ddx_dif_res = Dddxm_res - Dddxs_res
             dx_dif_res = Ddxm_res - Ddxs_res

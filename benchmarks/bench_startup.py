@@ -1,0 +1,69 @@
+"""Startup of ``palpate simulate NAME -o run.parquet``: the first run and the warm run.
+
+For each preset, ROUNDS times: the command with an empty numba cache (a new
+``NUMBA_CACHE_DIR``, Python bytecode already compiled), then the same command again with that
+now-filled cache (the warm run).  Medians over the rounds are printed, with the load average
+(the machine may be shared).  A warm-up run before the measurements compiles the bytecode.
+
+Usage: python benchmarks/bench_startup.py [--presets appendix-a,kv-7.4.1,...] [--rounds 3]
+       [--kernel exact|fast]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+PRESETS = ("appendix-a", "kv-7.4.1", "hc-7.4.3", "dither-5.2.2")
+
+
+def run_once(name: str, out: Path, cache: str, kernel: str | None) -> float:
+    cmd = [sys.executable, "-m", "palpate", "simulate", name, "-o", str(out), "--no-progress"]
+    if kernel:
+        cmd += ["--set", f"simulation.kernel={kernel}"]
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
+    return time.perf_counter() - t0
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--presets", default=",".join(PRESETS))
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--kernel", default=None, help="simulation.kernel (default: the preset's)")
+    args = ap.parse_args()
+    work = Path(tempfile.mkdtemp(prefix="palpate-startup-"))
+    out = work / "run.parquet"
+    names = args.presets.split(",")
+    warmup = str(work / "cache-warmup")
+    for name in names:  # bytecode (and a throw-away cache)
+        run_once(name, out, warmup, args.kernel)
+    first = {n: [] for n in names}
+    warm = {n: [] for n in names}
+    loads = []
+    for _ in range(args.rounds):
+        for name in names:  # interleaved over presets
+            cache = tempfile.mkdtemp(prefix="numba-", dir=work)
+            loads.append(os.getloadavg()[0])
+            first[name].append(run_once(name, out, cache, args.kernel))
+            warm[name].append(run_once(name, out, cache, args.kernel))
+            shutil.rmtree(cache, ignore_errors=True)
+    print(f"palpate simulate NAME -o run.parquet ({args.rounds} rounds, kernel "
+          f"{args.kernel or 'as preset'}; load average 1 min: median "
+          f"{statistics.median(loads):.2f}, max {max(loads):.2f} on {os.cpu_count()} CPUs)")
+    print(f"  {'preset':<16}{'first run [s]':>14}{'warm run [s]':>14}")
+    for name in names:
+        print(f"  {name:<16}{statistics.median(first[name]):>14.2f}"
+              f"{statistics.median(warm[name]):>14.2f}")
+    shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
