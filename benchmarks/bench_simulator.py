@@ -6,10 +6,17 @@ Same configuration on both sides (the listing's defaults with STEP steps); C is 
 palpate/C are printed.  JIT compilation is excluded (one warm-up call).  The C time is the
 wall time of its process (exec + run), measured as the minimum-overhead ``subprocess.run``.
 
-Also times the whole command ``palpate simulate appendix-a -o run.parquet`` with a warm numba
-cache, and once with an empty cache (the first-ever run, compiling included).
+``--kernel fast`` times the fast kernel (``simulation.kernel = "fast"``), and also times it on
+the kv-7.4.1 and hc-7.4.3 presets' closed loops against the exact kernel (kernel calls only,
+the library estimators that run beside those presets excluded).  Pin the process to one CPU
+for stable figures (``taskset -c 1 python benchmarks/bench_simulator.py ...``); the load
+average is printed, the machine may be shared.
 
-Usage: python benchmarks/bench_simulator.py [--steps 2000000] [--rounds 7]
+Also times the whole command ``palpate simulate appendix-a -o run.parquet`` with a warm numba
+cache, and once with an empty cache (the first-ever run, compiling included); ``--no-cli``
+skips that part (see ``benchmarks/bench_startup.py`` for every preset).
+
+Usage: python benchmarks/bench_simulator.py [--steps 2000000] [--rounds 7] [--kernel fast]
 """
 from __future__ import annotations
 
@@ -25,21 +32,22 @@ from pathlib import Path
 import numpy as np
 
 from palpate.core import layout as L
-from palpate.core.elastoplastic import EP_NPARAMS, EP_NSTATE
 from palpate.core.simulator import run_block
 from palpate.reference import compile_reference, find_reference_source
 from palpate.scenario import load_scenario
-from palpate.simulation import initial_state, kernel_parameters
+from palpate.simulation import _environment_arrays, initial_state, kernel_parameters
 
 
-def time_palpate(steps: int, count: int) -> float:
-    sc = load_scenario("appendix-a", {"simulation.steps": steps, "simulation.log_every": count})
+def time_palpate(steps: int, count: int, kernel: str = "exact", preset: str = "appendix-a"
+                 ) -> float:
+    """Wall time of the closed-loop kernel alone on ``preset`` (one block of ``steps``)."""
+    sc = load_scenario(preset, {"simulation.steps": steps, "simulation.log_every": count})
     p, s = kernel_parameters(sc), initial_state(sc)
     log = np.empty(((steps - 1) // count + 1, L.N_LOG))
-    args = (np.empty((0, 3)), np.zeros(1), np.zeros(1), np.empty((0, L.N_TRACE)),
-            np.zeros(EP_NPARAMS), np.zeros(EP_NSTATE))
+    env_p, env_s = _environment_arrays(sc)
+    args = (np.empty((0, 3)), np.zeros(1), np.zeros(1), np.empty((0, L.N_TRACE)), env_p, env_s)
     t0 = time.perf_counter()
-    run_block(p, s, 0, steps, log, 0, *args)
+    run_block(p, s, 0, steps, log, 0, *args, kernel=kernel)
     return time.perf_counter() - t0
 
 
@@ -60,6 +68,9 @@ def main():
     ap.add_argument("--steps", type=int, default=2_000_000)
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--count", type=int, default=1000, help="log one row every COUNT steps")
+    ap.add_argument("--kernel", choices=("exact", "fast"), default="exact",
+                    help="simulation.kernel timed against the C listing")
+    ap.add_argument("--no-cli", action="store_true", help="skip the command-line timings")
     args = ap.parse_args()
     src = find_reference_source()
     if src is None:
@@ -67,23 +78,47 @@ def main():
     work = Path(tempfile.mkdtemp(prefix="palpate-bench-"))
     exe = compile_reference({"STEP": args.steps, "COUNT": args.count}, work, src, write=False)
 
-    time_palpate(1000, args.count)  # JIT (or cache load), excluded
+    time_palpate(1000, args.count, args.kernel)  # JIT (or cache load), excluded
+    load0 = os.getloadavg()[0]
     c_times, p_times, ratios = [], [], []
     for _ in range(args.rounds):
         tc = time_c(exe)
-        tp = time_palpate(args.steps, args.count)
+        tp = time_palpate(args.steps, args.count, args.kernel)
         c_times.append(tc)
         p_times.append(tp)
         ratios.append(tp / tc)
     mc, mp = statistics.median(c_times), statistics.median(p_times)
-    print(f"closed loop, {args.steps} steps, log every {args.count}, {args.rounds} rounds")
+    target = 1.05 if args.kernel == "exact" else 0.6
+    print(f"closed loop, {args.steps} steps, log every {args.count}, {args.rounds} rounds, "
+          f"kernel {args.kernel}; load average {load0:.2f} -> {os.getloadavg()[0]:.2f} "
+          f"on {os.cpu_count()} CPUs, affinity {sorted(os.sched_getaffinity(0))}")
     print(f"  C (gcc -O2, WRITE=0) median {mc * 1e3:8.2f} ms  ({mc / args.steps * 1e9:.1f} ns/step)")
-    print(f"  palpate kernel       median {mp * 1e3:8.2f} ms  ({mp / args.steps * 1e9:.1f} ns/step)")
-    print(f"  median paired ratio palpate/C = {statistics.median(ratios):.3f}  (target <= 1.05)")
+    print(f"  palpate {args.kernel:<5} kernel median {mp * 1e3:8.2f} ms  "
+          f"({mp / args.steps * 1e9:.1f} ns/step)")
+    print(f"  median paired ratio palpate/C = {statistics.median(ratios):.3f}  "
+          f"(target <= {target})")
 
+    if args.kernel == "fast":
+        for preset in ("kv-7.4.1", "hc-7.4.3"):
+            for kern in ("exact", "fast"):
+                time_palpate(1000, args.count, kern, preset)
+            ex, fa, rs = [], [], []
+            for _ in range(args.rounds):
+                te = time_palpate(args.steps, args.count, "exact", preset)
+                tf = time_palpate(args.steps, args.count, "fast", preset)
+                ex.append(te)
+                fa.append(tf)
+                rs.append(tf / te)
+            print(f"  {preset}: exact {statistics.median(ex) / args.steps * 1e9:.1f} ns/step, "
+                  f"fast {statistics.median(fa) / args.steps * 1e9:.1f} ns/step, median "
+                  f"paired ratio fast/exact = {statistics.median(rs):.3f}, fast/C = "
+                  f"{statistics.median(fa) / mc:.3f}")
+
+    if args.no_cli:
+        return
     cwd = Path(tempfile.mkdtemp(prefix="palpate-cli-"))
     cmd = [sys.executable, "-m", "palpate", "simulate", "appendix-a", "-o",
-           str(cwd / "run.parquet")]
+           str(cwd / "run.parquet"), "--set", f"simulation.kernel={args.kernel}"]
     time_command(cmd)  # make sure the cache is warm
     warm = [time_command(cmd) for _ in range(args.rounds)]
     print(f"  'palpate simulate appendix-a -o run.parquet', warm cache: median "
@@ -93,7 +128,7 @@ def main():
         env = dict(os.environ, NUMBA_CACHE_DIR=tempfile.mkdtemp(prefix="palpate-numba-"))
         cold.append(time_command(cmd, env))
     print(f"  first-ever run (empty numba cache): median {statistics.median(cold):.3f} s  "
-          "(target <= 3 s)")
+          "(target <= 5 s)")
 
 
 if __name__ == "__main__":

@@ -5,8 +5,12 @@ For each preset, ROUNDS times: the command with an empty numba cache (a new
 now-filled cache (the warm run).  Medians over the rounds are printed, with the load average
 (the machine may be shared).  A warm-up run before the measurements compiles the bytecode.
 
+``--baseline SRC`` also times another source tree (e.g. ``/work/main/src``, run with
+``PYTHONPATH=SRC``) interleaved with this one, so that a before/after comparison sees the same
+machine load.
+
 Usage: python benchmarks/bench_startup.py [--presets appendix-a,kv-7.4.1,...] [--rounds 3]
-       [--kernel exact|fast]
+       [--kernel exact|fast] [--baseline SRC]
 """
 from __future__ import annotations
 
@@ -23,11 +27,14 @@ from pathlib import Path
 PRESETS = ("appendix-a", "kv-7.4.1", "hc-7.4.3", "dither-5.2.2")
 
 
-def run_once(name: str, out: Path, cache: str, kernel: str | None) -> float:
+def run_once(name: str, out: Path, cache: str, kernel: str | None, src: str | None = None
+             ) -> float:
     cmd = [sys.executable, "-m", "palpate", "simulate", name, "-o", str(out), "--no-progress"]
     if kernel:
         cmd += ["--set", f"simulation.kernel={kernel}"]
     env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+    if src:
+        env["PYTHONPATH"] = src
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env)
     return time.perf_counter() - t0
@@ -38,32 +45,37 @@ def main():
     ap.add_argument("--presets", default=",".join(PRESETS))
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--kernel", default=None, help="simulation.kernel (default: the preset's)")
+    ap.add_argument("--baseline", metavar="SRC", default=None,
+                    help="also time this source tree (PYTHONPATH=SRC), interleaved")
     args = ap.parse_args()
     work = Path(tempfile.mkdtemp(prefix="palpate-startup-"))
     out = work / "run.parquet"
     names = args.presets.split(",")
-    warmup = str(work / "cache-warmup")
-    for name in names:  # bytecode (and a throw-away cache)
-        run_once(name, out, warmup, args.kernel)
-    first = {n: [] for n in names}
-    warm = {n: [] for n in names}
+    trees = [("this", None)] + ([("baseline", args.baseline)] if args.baseline else [])
+    for _, src in trees:  # bytecode (and a throw-away cache)
+        for name in names:
+            run_once(name, out, str(work / "cache-warmup"), args.kernel, src)
+    first = {(t, n): [] for t, _ in trees for n in names}
+    warm = {(t, n): [] for t, _ in trees for n in names}
     loads = []
     for _ in range(args.rounds):
-        for name in names:  # interleaved over presets
-            cache = tempfile.mkdtemp(prefix="numba-", dir=work)
-            loads.append(os.getloadavg()[0])
-            first[name].append(run_once(name, out, cache, args.kernel))
-            warm[name].append(run_once(name, out, cache, args.kernel))
-            shutil.rmtree(cache, ignore_errors=True)
+        for name in names:  # interleaved over presets and trees
+            for tree, src in trees:
+                cache = tempfile.mkdtemp(prefix="numba-", dir=work)
+                loads.append(os.getloadavg()[0])
+                first[tree, name].append(run_once(name, out, cache, args.kernel, src))
+                warm[tree, name].append(run_once(name, out, cache, args.kernel, src))
+                shutil.rmtree(cache, ignore_errors=True)
     print(f"palpate simulate NAME -o run.parquet ({args.rounds} rounds, kernel "
           f"{args.kernel or 'as preset'}; load average 1 min: median "
           f"{statistics.median(loads):.2f}, max {max(loads):.2f} on {os.cpu_count()} CPUs)")
-    print(f"  {'preset':<16}{'first run [s]':>14}{'warm run [s]':>14}")
+    head = "".join(f"{'first ' + t + ' [s]':>20}{'warm ' + t + ' [s]':>19}" for t, _ in trees)
+    print(f"  {'preset':<16}{head}")
     for name in names:
-        print(f"  {name:<16}{statistics.median(first[name]):>14.2f}"
-              f"{statistics.median(warm[name]):>14.2f}")
+        cells = "".join(f"{statistics.median(first[t, name]):>20.2f}"
+                        f"{statistics.median(warm[t, name]):>19.2f}" for t, _ in trees)
+        print(f"  {name:<16}{cells}")
     shutil.rmtree(work, ignore_errors=True)
-
 
 if __name__ == "__main__":
     main()

@@ -217,7 +217,9 @@ class Estimator:
         self._buf = np.zeros((nbuf, 4))
         self._row = np.zeros(_k.TRACE_COLS)
         self._theta_view = self._state[:p]
-        self._update_one = _k.update_one
+        kern = _k.kernels(self._code)  # this family's kernels only (compiled on first use)
+        self._update_one = kern.update_one
+        self._update_block = kern.update_block
         self.reset()
 
     # -- subclass hooks ------------------------------------------------------------------------
@@ -258,7 +260,8 @@ class Estimator:
         n = x.size
         th = np.empty((n, self._p))
         tr = np.empty((n if want_trace else 1, _k.TRACE_COLS))
-        _k.update_block(self._state, self._prm, self._buf, x, v, f, th, tr, want_trace, self._row)
+        self._update_block(self._state, self._prm, self._buf, x, v, f, th, tr, want_trace,
+                           self._row)
         return th, tr
 
     def update_many(self, x, v, f):

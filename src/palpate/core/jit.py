@@ -12,7 +12,67 @@ JIT = dict(cache=True, fastmath=False)
 INLINE = dict(JIT, inline="always")
 #: Estimator kernels (no allocation: no reference-counting runtime).
 JIT_NONRT = dict(JIT, _nrt=False)
-INLINE_NONRT = dict(JIT_NONRT, inline="always")
+INLINE_NONRT = dict(JIT_NONRT)
 
 #: The listing's value of pi (``#define PI 3.14159265358979323846``).
 PI = 3.14159265358979323846
+
+
+def specialise(disp, replace, tag, memo=None, fastmath=None):
+    """``disp`` (an njit function) compiled with the globals in ``replace`` substituted,
+    recursively through the njit functions it calls; ``disp`` itself when nothing it reaches
+    changes.  This is how a kernel is specialised at compile time (a constant frozen, a helper
+    swapped) without a second copy of its source.
+
+    Parameters
+    ----------
+    disp : numba dispatcher
+    replace : dict
+        Global name -> value (a constant, or an njit function of the same signature).
+    tag : str
+        Suffix of the rebuilt functions' names (their cache entries must not collide with the
+        original's).
+    memo : dict, optional
+        Shared between calls that build one kernel.
+    fastmath : bool or set, optional
+        fastmath of the rebuilt functions that are compiled on their own (the inlined ones
+        take the caller's).
+
+    Returns
+    -------
+    numba dispatcher
+    """
+    from numba import njit
+    from numba.core.registry import CPUDispatcher
+
+    memo = {} if memo is None else memo
+    key = id(disp)
+    if key in memo:
+        return memo[key]
+    py = disp.py_func
+    g = py.__globals__
+    new = {}
+    for name in py.__code__.co_names:
+        if name in replace:
+            if g.get(name) is not replace[name]:
+                new[name] = replace[name]
+        elif isinstance(g.get(name), CPUDispatcher):
+            sub = specialise(g[name], replace, tag, memo, fastmath)
+            if sub is not g[name]:
+                new[name] = sub
+    if not new:
+        memo[key] = disp
+        return disp
+    opts = {k: v for k, v in disp.targetoptions.items() if k in ("inline", "boundscheck", "_nrt")}
+    if opts.get("inline", "never") != "always":
+        opts["cache"] = True
+        if fastmath is not None:
+            opts["fastmath"] = fastmath
+    import types
+    fn = types.FunctionType(py.__code__, dict(g, **new), f"{py.__name__}__{tag}",
+                            py.__defaults__, py.__closure__)
+    fn.__qualname__ = f"{py.__qualname__}__{tag}"
+    fn.__doc__ = py.__doc__
+    fn.__module__ = py.__module__
+    memo[key] = out = njit(**opts)(fn)
+    return out

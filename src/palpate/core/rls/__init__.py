@@ -2,7 +2,8 @@
 
 Everything here works on raw float64 arrays in SI units, laid out as :mod:`.layout` describes
 (``state``, ``prm``, ``buf``, ``row``).  There are exactly two entry points, both
-``@njit(cache=True, fastmath=False)``:
+``@njit(cache=True, fastmath=False)`` and compiled once per method family by
+:func:`kernels` (``update_one``/``update_block`` below pick it from ``prm``):
 
 * :func:`update_one` -- one sample (what ``Estimator.update`` calls);
 * :func:`update_block` -- a block of samples, writing theta after each sample and, optionally,
@@ -22,4 +23,4 @@ from .common import init_state, physical, reset_covariance
 from .double_stage import listing_stage1, listing_stage2
 from .forgetting import error_forgetting, exponential_forgetting
 from .layout import *  # noqa: F401,F403  (the S_*, M_*, T_* slots)
-from .step import update_block, update_one
+from .step import kernels, update_block, update_one

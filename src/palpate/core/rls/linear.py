@@ -14,6 +14,10 @@ from .linalg import accumulate, chol_solve, kalman_update, rls_update
 from .layout import (M_EPS, M_FF, M_MODEL, M_MU, M_NFIX, M_OBS, M_P, M_WIN, S_ERR, S_FCOLD,
     S_FHAT, S_FU, S_FY, S_MON, S_SWCNT, S_SWG, S_SWPOS, S_SWSINCE, S_TH, T_C433, T_C434)
 
+#: Method code of :func:`step_linear` (KV, LOG, KALMAN, NLMS or SW), a compile-time constant
+#: replaced per method by :func:`palpate.core.rls.kernels` (branches of the others are pruned).
+METHOD = KV
+
 
 @njit(**JIT_NONRT)
 def sliding_update(state, prm, buf, p0, p1, p2, y):
@@ -51,8 +55,10 @@ def sliding_update(state, prm, buf, p0, p1, p2, y):
 
 
 @njit(**INLINE_NONRT)
-def step_linear(state, prm, buf, x, v, f, gate, row, method):
-    """KV (4.26), logarithmic HC (4.30-4.32), Kalman, NLMS and sliding window regressions."""
+def step_linear(state, prm, buf, x, v, f, gate, row):
+    """KV (4.26), logarithmic HC (4.30-4.32), Kalman, NLMS and sliding window regressions;
+    the method is the compile-time constant :data:`METHOD`."""
+    method = METHOD
     model = int(prm[M_MODEL])
     obs = prm[M_OBS] != OBS_OFF
     if model == REG_LOG:
@@ -108,13 +114,13 @@ def step_linear(state, prm, buf, x, v, f, gate, row, method):
             fh = f
     else:
         fh = yh
-    if method == SW:
+    if METHOD == SW:
         beta = 1.0
         sliding_update(state, prm, buf, p0, p1, p2, y)
-    elif method == KALMAN:
+    elif METHOD == KALMAN:
         beta = 1.0
         kalman_update(state, prm, p0, p1, p2, e)
-    elif method == NLMS:
+    elif METHOD == NLMS:
         beta = 1.0
         g = prm[M_MU] * e / (prm[M_EPS] + p0 * p0 + p1 * p1 + p2 * p2)
         state[S_TH] += g * p0
@@ -125,7 +131,7 @@ def step_linear(state, prm, buf, x, v, f, gate, row, method):
         rls_update(state, prm, p0, p1, p2, e, beta)
     clamp_theta(state, prm, method, model)
     ferr = f - fh
-    if method != SW and method != KALMAN and method != NLMS:
+    if METHOD != SW and METHOD != KALMAN and METHOD != NLMS:
         forgetting_after(state, prm, ferr)
     state[S_FHAT] = fh
     state[S_ERR] = ferr

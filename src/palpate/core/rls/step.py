@@ -1,11 +1,17 @@
 """Entry points of the estimator kernels: one sample (:func:`update_one`) or a block
 (:func:`update_block`), both through the per-sample dispatcher :func:`step`, so a block gives
 bit for bit the result of the same samples fed one by one.
+
+The method is a compile-time constant (:data:`METHOD`): :func:`kernels` compiles the two
+entry points once per method family (``codes.ESTIMATOR_KERNELS``), on first use, so a run
+compiles only the estimator it uses and each kernel holds only its own method's code.
 """
+from typing import NamedTuple
+
 from numba import njit
 
-from ..codes import DS, GN
-from ..jit import INLINE_NONRT, JIT_NONRT
+from ..codes import DS, ESTIMATOR_KERNELS, GN
+from ..jit import INLINE_NONRT, JIT_NONRT, specialise
 from .common import physical, reset_covariance
 from .double_stage import step_double_stage
 from .gauss_newton import step_gauss_newton
@@ -15,10 +21,14 @@ from .layout import (M_METHOD, M_MINF, M_MINPEN, M_RESET, M_RESETGAP, M_T, S_BAC
     T_C429, T_C433, T_C434, T_ERR, T_FHAT, T_K, T_LAM, T_N, T_UPD)
 
 
+#: Method code (``codes.ESTIMATOR_KERNELS``) of the compiled entry points; replaced per family
+#: by :func:`kernels` (this value only names the template's default).
+METHOD = DS
+
+
 @njit(**INLINE_NONRT)
 def step(state, prm, buf, x, v, f, row):
     """Process one sample (filters always run; parameters updated only where the gate passes)."""
-    method = int(prm[M_METHOD])
     gate = x > prm[M_MINPEN] and f > prm[M_MINF]
     if gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0 and state[S_GAP] >= prm[M_RESETGAP]:
         reset_covariance(prm, state)  # covariance reset at contact onset
@@ -36,12 +46,12 @@ def step(state, prm, buf, x, v, f, row):
         row[T_C429] = 0.0
         row[T_C433] = 0.0
         row[T_C434] = 0.0
-    if method == DS:
+    if METHOD == DS:
         upd = step_double_stage(state, prm, x, v, f, gate, row)
-    elif method == GN:
+    elif METHOD == GN:
         upd = step_gauss_newton(state, prm, x, v, f, gate, row)
     else:
-        upd = step_linear(state, prm, buf, x, v, f, gate, row, method)
+        upd = step_linear(state, prm, buf, x, v, f, gate, row)
     if upd:
         # NaN if any is NaN or infinite (a non-finite off-diagonal of P reaches theta at the
         # next update and is caught then)
@@ -88,14 +98,14 @@ def step(state, prm, buf, x, v, f, row):
 
 
 @njit(**JIT_NONRT)
-def update_one(state, prm, buf, x, v, f, row):
+def _update_one(state, prm, buf, x, v, f, row):
     """One sample; returns True when the parameters were updated."""
     state[S_MON] = 0.0
     return step(state, prm, buf, x, v, f, row)
 
 
 @njit(**JIT_NONRT)
-def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row):
+def _update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row):
     """A block of samples: theta after each sample into ``theta_out`` (N, p) and, when
     ``want_trace``, the per-sample trace row (columns ``T_*``) into ``trace_out`` (N, 11);
     ``row`` is a scratch vector of length 11."""
@@ -109,3 +119,40 @@ def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row
             for j in range(TRACE_COLS):
                 trace_out[i, j] = row[j]
     state[S_MON] = 0.0
+
+
+class Kernels(NamedTuple):
+    """The compiled entry points of one method family."""
+
+    update_one: object
+    update_block: object
+
+
+_FAMILIES = {}
+
+
+def kernels(method: int) -> Kernels:
+    """``(update_one, update_block)`` compiled for the method code ``method`` (compiled, or
+    loaded from numba's cache, on first use)."""
+    k = _FAMILIES.get(method)
+    if k is None:
+        if not 0 <= method < len(ESTIMATOR_KERNELS):
+            raise ValueError(f"no estimator kernel with code {method!r}")
+        memo = {}
+        tag = f"m{method}"
+        k = _FAMILIES[method] = Kernels(
+            specialise(_update_one, {"METHOD": method}, tag, memo),
+            specialise(_update_block, {"METHOD": method}, tag, memo))
+    return k
+
+
+def update_one(state, prm, buf, x, v, f, row):
+    """One sample; returns True when the parameters were updated (method from ``prm``)."""
+    return kernels(int(prm[M_METHOD])).update_one(state, prm, buf, x, v, f, row)
+
+
+def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row):
+    """A block of samples (method from ``prm``): theta after each sample into ``theta_out``
+    (N, p) and, when ``want_trace``, the per-sample trace into ``trace_out`` (N, 11)."""
+    return kernels(int(prm[M_METHOD])).update_block(state, prm, buf, x, v, f, theta_out,
+                                                    trace_out, want_trace, row)

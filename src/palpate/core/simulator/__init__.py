@@ -23,7 +23,7 @@ from numba.core.registry import CPUDispatcher
 from .. import arithmetic_fast
 from .. import layout as L
 from ..codes import KERNELS
-from ..jit import JIT
+from ..jit import JIT, specialise
 from . import template as _template
 
 __all__ = ["run_block", "kernel_for", "switches_of", "SWITCHES", "EXTRA_SLOTS", "ARITHMETIC"]
@@ -52,41 +52,6 @@ def switches_of(p, tracing=False):
     extras)."""
     extras = tracing or any(p[slot] != 0.0 for slot in EXTRA_SLOTS)
     return tuple(int(p[slot]) for _, slot in SWITCHES) + (int(extras),)
-
-
-def _rebind(disp, replace, tag, memo):
-    """``disp`` (an njit function) with the globals in ``replace`` substituted, recursively
-    through the njit functions it calls; ``disp`` itself when nothing it reaches changes.
-
-    The rebuilt functions are ``inline="always"`` helpers spliced into the kernel; they are
-    not cached on their own (the kernel is) and get a distinct name.
-    """
-    key = id(disp)
-    if key in memo:
-        return memo[key]
-    py = disp.py_func
-    g = py.__globals__
-    new = {}
-    for name in py.__code__.co_names:
-        if name in replace:
-            if g.get(name) is not replace[name]:
-                new[name] = replace[name]
-        elif isinstance(g.get(name), CPUDispatcher):
-            sub = _rebind(g[name], replace, tag, memo)
-            if sub is not g[name]:
-                new[name] = sub
-    if not new:
-        memo[key] = disp
-        return disp
-    opts = {k: v for k, v in disp.targetoptions.items() if k in ("inline", "boundscheck")}
-    if opts.get("inline", "never") != "always":
-        raise ValueError(f"{py.__qualname__}: only inline='always' helpers can be rebound")
-    fn = types.FunctionType(py.__code__, dict(g, **new), py.__name__, py.__defaults__,
-                            py.__closure__)
-    fn.__qualname__ = f"{py.__qualname__}__{tag}"
-    fn.__doc__ = py.__doc__
-    memo[key] = out = njit(**opts)(fn)
-    return out
 
 
 def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
@@ -138,7 +103,7 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
                 if name in subs:
                     g[name] = subs[name]
                 elif isinstance(value, CPUDispatcher):
-                    g[name] = _rebind(value, subs, f"{kernel}_{variant}", memo)
+                    g[name] = specialise(value, subs, f"{kernel}_{variant}", memo, fastmath)
         g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_FORGETTING=law,
                  SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
         fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
