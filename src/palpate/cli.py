@@ -37,8 +37,10 @@ def _build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
+    from .compilation import compile_notice
     try:
-        return args.func(args)
+        with compile_notice():
+            return args.func(args)
     except PalpateInputError as exc:
         sys.stderr.write(f"{PROG}: error: {exc}\n")
         return 2

@@ -75,10 +75,11 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
     p[L.P_STAGE1] = C.code(C.STAGES, est.stage1)
     p[L.P_STAGE2] = C.code(C.STAGES, est.stage2)
     if est.method != IN_KERNEL_METHOD:
-        # a library estimator replaces the in-loop one's outputs, which never feed back: one
-        # compiled kernel serves every library configuration
-        p[L.P_FORGETTING_LAW] = C.FF_ERROR
-        p[L.P_STAGE1] = p[L.P_STAGE2] = C.STAGE_STANDARD
+        # a library estimator replaces the in-loop one's outputs, which never feed back: the
+        # in-loop estimator is compiled out (fixed stages, constant law), one compiled kernel
+        # serves every library configuration
+        p[L.P_FORGETTING_LAW] = C.FF_CONSTANT
+        p[L.P_STAGE1] = p[L.P_STAGE2] = C.STAGE_FIXED
     p[L.P_PENETRATION_REFERENCE] = C.code(C.PENETRATION_REFERENCES, est.penetration_reference)
     p[L.P_FORCE_THRESHOLD] = con.force_threshold
     p[L.P_ARM_TIME] = con.arm_time
