@@ -661,7 +661,8 @@ def step(s: EstimatorState, x: float, v: float, f: float) -> tuple[EstimatorStat
     """Pure one-sample update: returns ``(new_state, theta)``; ``s`` is left untouched."""
     st = s.state.copy()
     buf = s.buf.copy()
-    _k.update_one(st, s.prm, buf, float(x), float(v), float(f), np.zeros(_k.TRACE_COLS))
+    _k.kernels(int(s.prm[_k.M_METHOD])).update_one(st, s.prm, buf, float(x), float(v),
+                                                   float(f), np.zeros(_k.TRACE_COLS))
     return s._replace(state=st, buf=buf), st[:s.p].copy()
 
 
@@ -670,6 +671,7 @@ def run(method: str, x, v, f, **options) -> np.ndarray:
     s = initial_state(method, **options)
     x, v, f = _as_block(x, v, f)
     th = np.empty((x.size, s.p))
-    _k.update_block(s.state, s.prm, s.buf, x, v, f, th, np.empty((1, _k.TRACE_COLS)), False,
-                    np.zeros(_k.TRACE_COLS))
+    _k.kernels(int(s.prm[_k.M_METHOD])).update_block(
+        s.state, s.prm, s.buf, x, v, f, th, np.empty((1, _k.TRACE_COLS)), False,
+        np.zeros(_k.TRACE_COLS))
     return th

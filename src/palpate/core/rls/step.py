@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 from numba import njit
 
-from ..codes import DS, ESTIMATOR_KERNELS, GN
+from ..codes import DS, ESTIMATOR_KERNELS, GN, KALMAN, KV, LOG, NLMS, SW
 from ..jit import INLINE_NONRT, JIT_NONRT, specialise
 from .common import physical, reset_covariance
 from .double_stage import step_double_stage
@@ -146,13 +146,44 @@ def kernels(method: int) -> Kernels:
     return k
 
 
-def update_one(state, prm, buf, x, v, f, row):
-    """One sample; returns True when the parameters were updated (method from ``prm``)."""
-    return kernels(int(prm[M_METHOD])).update_one(state, prm, buf, x, v, f, row)
+def _generic(entry):
+    """An njit entry point that picks the family's kernel from ``prm[M_METHOD]`` at run time
+    (for callers in numba code; it compiles every family, so Python callers use
+    :func:`kernels` instead)."""
+    f = [getattr(kernels(code), entry) for code in range(len(ESTIMATOR_KERNELS))]
+    assert (KV, DS, LOG, KALMAN, NLMS, SW, GN) == tuple(range(7))
+    f0, f1, f2, f3, f4, f5, f6 = f
+
+    def generic(state, prm, *args):
+        m = int(prm[M_METHOD])
+        if m == KV:
+            return f0(state, prm, *args)
+        if m == DS:
+            return f1(state, prm, *args)
+        if m == LOG:
+            return f2(state, prm, *args)
+        if m == KALMAN:
+            return f3(state, prm, *args)
+        if m == NLMS:
+            return f4(state, prm, *args)
+        if m == SW:
+            return f5(state, prm, *args)
+        return f6(state, prm, *args)
+
+    generic.__name__ = generic.__qualname__ = entry
+    generic.__doc__ = _DOCS[entry]
+    return njit(**dict(JIT_NONRT, cache=False))(generic)
 
 
-def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row):
-    """A block of samples (method from ``prm``): theta after each sample into ``theta_out``
-    (N, p) and, when ``want_trace``, the per-sample trace into ``trace_out`` (N, 11)."""
-    return kernels(int(prm[M_METHOD])).update_block(state, prm, buf, x, v, f, theta_out,
-                                                    trace_out, want_trace, row)
+_DOCS = {
+    "update_one": "update_one(state, prm, buf, x, v, f, row): one sample; True when the "
+                  "parameters were updated (method from ``prm``, every family compiled).",
+    "update_block": "update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, "
+                    "row): a block of samples, theta after each into ``theta_out`` (N, p) and, "
+                    "when ``want_trace``, the trace into ``trace_out`` (N, 11) (method from "
+                    "``prm``, every family compiled)."}
+
+
+#: Entry points for callers in numba code (compiled lazily, for every family).
+update_one = _generic("update_one")
+update_block = _generic("update_block")

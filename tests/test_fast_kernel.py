@@ -1,0 +1,132 @@
+"""The fast kernel (``simulation.kernel = "fast"``) against the exact one (issue 14).
+
+The fast kernel is the same template with other arithmetic (rotation-recurrence oscillators,
+a shared ln δ, multiplications by inverse masses, NaN-safe fastmath).  The loop amplifies
+rounding (one ulp of the stiffness moves hc-7.4.2's λ̂ by 2.2e-10 of its range), so the bounds
+are: every logged signal within 1e-7 of that signal's max-abs, the summary estimates within
+1e-7 relative, and every discrete decision on the same step.
+"""
+import io
+import math
+
+import numpy as np
+import pytest
+from numba import njit
+
+from palpate import simulate
+from palpate.compilation import NOTICE, compile_notice
+from palpate.core import layout as L
+from palpate.core.arithmetic_fast import FASTMATH
+from palpate.core.simulator import kernel_for, switches_of
+from palpate.errors import ScenarioError
+from palpate.scenario import load_scenario, presets
+from palpate.simulation import _environment_arrays, initial_state, kernel_parameters
+
+RTOL = 1e-7
+#: Logged signals that are discrete decisions (0/1 flags or held positions set at an event).
+DISCRETE = ("contact", "x_contact")
+
+
+def _compare(exact, fast):
+    assert set(exact.signals) == set(fast.signals)
+    for name, a in exact.signals.items():
+        b = fast.signals[name]
+        assert a.shape == b.shape, name
+        if name in DISCRETE:
+            np.testing.assert_array_equal(b, a, err_msg=name)
+            continue
+        assert np.array_equal(np.isfinite(a), np.isfinite(b)), name
+        ok = np.isfinite(a)
+        scale = np.max(np.abs(a[ok]), initial=0.0)
+        err = np.max(np.abs(b[ok] - a[ok]), initial=0.0)
+        assert err <= RTOL * scale, f"{name}: {err:.3g} > {RTOL} x {scale:.3g}"
+    se, sf = exact.summary, fast.summary
+    for key, value in se["estimate"].items():
+        if value is None:
+            assert sf["estimate"][key] is None, key
+        else:
+            assert sf["estimate"][key] == pytest.approx(value, rel=RTOL, abs=0.0), key
+    # discrete decisions: the contact (trigger, declaration), events, countermeasure
+    for key in ("time", "declared_time", "window_time"):
+        assert sf["contact"].get(key) == se["contact"].get(key), key
+    assert [(e.get("type"), e.get("time")) for e in sf["events"]] == \
+        [(e.get("type"), e.get("time")) for e in se["events"]]
+    assert sf.get("countermeasure") == se.get("countermeasure")
+
+
+@pytest.mark.parametrize("name", sorted(presets()))
+def test_fast_kernel_matches_exact_on_every_preset(name):
+    exact = simulate(name, progress=False)
+    fast = simulate(name, progress=False, simulation__kernel="fast")
+    assert fast.scenario.simulation.kernel == "fast"
+    _compare(exact, fast)
+
+
+def test_fast_kernel_matches_exact_over_a_million_steps():
+    over = dict(simulation__steps=1_000_000, simulation__log_every=100)
+    exact = simulate("appendix-a", progress=False, **over)
+    fast = simulate("appendix-a", progress=False, simulation__kernel="fast", **over)
+    _compare(exact, fast)
+    # the operator's cosine ran for ~86 s of contact: the recurrence was reseeded throughout
+    assert exact.summary["contact"]["time"] < 2.0
+
+
+def test_fast_kernel_options_beyond_the_listing():
+    """Noise, friction, ripple, the slave dither and the sine profile through the fast
+    arithmetic: same decisions, signals within the bound."""
+    over = dict(plant__coulomb_friction=0.3, plant__viscous_friction=2.0,
+                plant__ripple_amplitude=0.01, plant__current_noise=1e-3,
+                plant__force_noise=1e-3, operator__profile="sine", operator__frequency=1.5,
+                simulation__steps=40000)
+    exact = simulate("kv-7.4.1", progress=False, **over)
+    fast = simulate("kv-7.4.1", progress=False, simulation__kernel="fast", **over)
+    _compare(exact, fast)
+
+
+def test_fast_kernel_keeps_nan():
+    """No nnan/ninf: a NaN in the state reaches the logged signals (the divergence check of
+    a block can see it)."""
+    assert not FASTMATH & {"nnan", "ninf", "fast"}
+    sc = load_scenario("appendix-a", {"simulation.steps": 200})
+    p, s = kernel_parameters(sc), initial_state(sc)
+    s[L.S_XS_RES] = math.nan
+    log = np.zeros((20, L.N_LOG))
+    env_p, env_s = _environment_arrays(sc)
+    kern = kernel_for(switches_of(p), kernel="fast")
+    rows = kern(p, s, 0, 200, log, 0, np.empty((0, 3)), np.zeros(1), np.zeros(1),
+                np.empty((0, L.N_TRACE)), env_p, env_s)
+    assert rows == 20
+    assert np.isnan(log[:, L.L_X_SLAVE]).all()
+    assert np.isnan(s[L.S_XS_RES])
+
+
+def test_kernel_key_is_checked():
+    assert load_scenario("appendix-a").simulation.kernel == "exact"
+    with pytest.raises(ScenarioError, match="simulation.kernel"):
+        load_scenario("appendix-a", {"simulation.kernel": "quick"})
+    with pytest.raises(ValueError, match="not one of"):
+        kernel_for(switches_of(kernel_parameters(load_scenario("appendix-a"))),
+                   kernel="quick")
+
+
+def test_compile_notice_is_printed_once_while_compiling(monkeypatch):
+    import palpate.compilation
+    monkeypatch.setattr(palpate.compilation, "_shown", False)
+    out = io.StringIO()
+
+    @njit
+    def first(x):
+        return x + 1.0
+
+    @njit
+    def second(x):
+        return x * 2.0
+
+    with compile_notice(stream=out, enabled=True):
+        first(1.0)
+        second(1.0)
+    assert out.getvalue() == NOTICE + "\n"
+    silent = io.StringIO()
+    with compile_notice(stream=silent, enabled=False):
+        first(2.0)
+    assert silent.getvalue() == ""
