@@ -18,6 +18,33 @@ INLINE_NONRT = dict(JIT_NONRT)
 PI = 3.14159265358979323846
 
 
+_DIGEST = None
+
+
+def source_digest() -> str:
+    """A short digest of the sources' stamps (modification time, size) of :mod:`palpate.core`,
+    part of the names of the kernels built by :func:`specialise` and ``simulator.kernel_for``.
+
+    numba's cache checks only the file of the function it compiles, not the functions inlined
+    into it; with the digest in the name, a change to any kernel source gets new cache entries
+    instead of stale machine code.
+    """
+    global _DIGEST
+    if _DIGEST is None:
+        import hashlib
+        import os
+        root = os.path.dirname(os.path.abspath(__file__))
+        h = hashlib.sha1()
+        for base, dirs, files in os.walk(root):
+            dirs[:] = sorted(d for d in dirs if not d.startswith("__"))  # not __pycache__
+            for name in sorted(files):
+                if name.endswith(".py"):
+                    st = os.stat(os.path.join(base, name))  # like numba: stamps, not contents
+                    h.update(f"{base[len(root):]}/{name}:{st.st_mtime_ns}:{st.st_size};".encode())
+        _DIGEST = h.hexdigest()[:10]
+    return _DIGEST
+
+
 def specialise(disp, replace, tag, memo=None, fastmath=None):
     """``disp`` (an njit function) compiled with the globals in ``replace`` substituted,
     recursively through the njit functions it calls; ``disp`` itself when nothing it reaches
@@ -31,7 +58,7 @@ def specialise(disp, replace, tag, memo=None, fastmath=None):
         Global name -> value (a constant, or an njit function of the same signature).
     tag : str
         Suffix of the rebuilt functions' names (their cache entries must not collide with the
-        original's).
+        original's); :func:`source_digest` is appended.
     memo : dict, optional
         Shared between calls that build one kernel.
     fastmath : bool or set, optional
@@ -69,9 +96,10 @@ def specialise(disp, replace, tag, memo=None, fastmath=None):
         if fastmath is not None:
             opts["fastmath"] = fastmath
     import types
-    fn = types.FunctionType(py.__code__, dict(g, **new), f"{py.__name__}__{tag}",
+    suffix = f"{tag}_{source_digest()}"
+    fn = types.FunctionType(py.__code__, dict(g, **new), f"{py.__name__}__{suffix}",
                             py.__defaults__, py.__closure__)
-    fn.__qualname__ = f"{py.__qualname__}__{tag}"
+    fn.__qualname__ = f"{py.__qualname__}__{suffix}"
     fn.__doc__ = py.__doc__
     fn.__module__ = py.__module__
     memo[key] = out = njit(**opts)(fn)

@@ -23,7 +23,7 @@ from numba.core.registry import CPUDispatcher
 from .. import arithmetic_fast
 from .. import layout as L
 from ..codes import KERNELS
-from ..jit import JIT, specialise
+from ..jit import JIT, source_digest, specialise
 from . import template as _template
 
 __all__ = ["run_block", "kernel_for", "switches_of", "SWITCHES", "EXTRA_SLOTS", "ARITHMETIC"]
@@ -108,7 +108,9 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
                  SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
         fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
         prefix = "run_block" if kernel == "exact" else f"run_block_{kernel}"
-        name = f"{prefix}_{variant}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}"
+        # the source digest: a change to any inlined section gives a new cache entry
+        name = (f"{prefix}_{variant}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}_"
+                f"{source_digest()}")
         fn.__qualname__ = fn.__name__ = name
         fn.__doc__ = _template.run_block_template.__doc__
         fn.__module__ = _template.__name__
