@@ -109,25 +109,22 @@ def hinge_change_point(f, lo, hi, n, step=False):
     if hi > L - 2:
         hi = L - 2
     res = np.empty(2)
-    best = np.inf
-    bj = -1
+    # variant 0: ramp only; 1: step + ramp.  The flag passed down is a run-time bool (a
+    # literal True/False would compile _hinge_search and _hinge_sse twice)
+    found = np.full(2, np.inf)
+    where = np.full(2, -1)
     nq = 1 if n > 0.0 else 11
-    for q in range(nq):
-        nn = n if n > 0.0 else 1.0 + 0.1 * q
-        _hinge_search(f, lo, hi, nn, False, res)
-        if res[0] < best:
-            best = res[0]
-            bj = int(res[1])
-    if step and best < np.inf:
-        best3 = np.inf
-        bj3 = -1
+    for variant in range(2 if step else 1):
+        if variant == 1 and not found[0] < np.inf:
+            break
         for q in range(nq):
             nn = n if n > 0.0 else 1.0 + 0.1 * q
-            _hinge_search(f, lo, hi, nn, True, res)
-            if res[0] < best3:
-                best3 = res[0]
-                bj3 = int(res[1])
-        # the step model wins only by a clear margin: 25 residual variances (a 5-sigma test)
-        if bj3 >= 0 and best - best3 > 25.0 * best / L:
-            bj = bj3
+            _hinge_search(f, lo, hi, nn, variant == 1, res)
+            if res[0] < found[variant]:
+                found[variant] = res[0]
+                where[variant] = int(res[1])
+    bj = where[0]
+    # the step model wins only by a clear margin: 25 residual variances (a 5-sigma test)
+    if step and where[1] >= 0 and found[0] - found[1] > 25.0 * found[0] / L:
+        bj = where[1]
     return bj

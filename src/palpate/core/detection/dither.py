@@ -98,7 +98,8 @@ def _dither_window(params, state, ring):
                     seg = np.empty(m)
                     for q in range(m):
                         seg[q] = ring[_ring_index(lo + q, L), RING_FORCE]
-                    j = hinge_change_point(seg, 0, int(hi - lo), params[DP_REFINE_EXPONENT],
+                    zero = m - m  # an int64, not the literal 0: one signature for all callers
+                    j = hinge_change_point(seg, zero, int(hi - lo), params[DP_REFINE_EXPONENT],
                                            params[DP_REFINE_STEP] != 0.0)
                     if j >= 0:
                         onset = lo + j
