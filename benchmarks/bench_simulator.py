@@ -8,7 +8,8 @@ wall time of its process (exec + run), measured as the minimum-overhead ``subpro
 
 ``--kernel fast`` times the fast kernel (``simulation.kernel = "fast"``), and also times it on
 the kv-7.4.1 and hc-7.4.3 presets' closed loops against the exact kernel (kernel calls only,
-the library estimators that run beside those presets excluded).  Pin the process to one CPU
+the library estimators that run beside those presets excluded), and the runs per second of
+whole ``palpate.simulate`` calls with each kernel (what a sweep sees).  Pin the process to one CPU
 for stable figures (``taskset -c 1 python benchmarks/bench_simulator.py ...``); the load
 average is printed, the machine may be shared.
 
@@ -113,6 +114,22 @@ def main():
                   f"fast {statistics.median(fa) / args.steps * 1e9:.1f} ns/step, median "
                   f"paired ratio fast/exact = {statistics.median(rs):.3f}, fast/C = "
                   f"{statistics.median(fa) / mc:.3f}")
+
+    if args.kernel == "fast":
+        # what a sweep sees: whole palpate.simulate calls (scenario, kernel, summary) per second
+        from palpate import simulate
+        for preset in ("appendix-a", "kv-7.4.1", "hc-7.4.3"):
+            rates = {"exact": [], "fast": []}
+            for kern in rates:
+                simulate(preset, progress=False, simulation__kernel=kern)
+            for _ in range(args.rounds):
+                for kern in rates:
+                    t0 = time.perf_counter()
+                    simulate(preset, progress=False, simulation__kernel=kern)
+                    rates[kern].append(1.0 / (time.perf_counter() - t0))
+            me, mf = statistics.median(rates["exact"]), statistics.median(rates["fast"])
+            print(f"  runs per second, palpate.simulate('{preset}') (preset length): exact "
+                  f"{me:.1f}, fast {mf:.1f} ({mf / me:.2f}x)")
 
     if args.no_cli:
         return
