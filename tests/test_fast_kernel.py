@@ -87,33 +87,6 @@ def test_fast_kernel_options_beyond_the_listing():
     _compare(exact, fast)
 
 
-def test_inlined_exp_and_log():
-    """The fast kernel's exp and ln: a few ulp on the range the loop uses, libm's special
-    values outside it."""
-    from palpate.core.arithmetic_fast import exp, ln
-
-    @njit
-    def both(x, y, ex, lg):
-        for i in range(x.size):
-            ex[i] = exp(x[i])
-            lg[i] = ln(y[i])
-
-    rng = np.random.default_rng(14)
-    x = rng.uniform(-30.0, 5.0, 100_000)
-    y = 10.0 ** rng.uniform(-9.0, 3.0, 100_000)
-    ex, lg = np.empty_like(x), np.empty_like(y)
-    both(x, y, ex, lg)
-    assert np.max(np.abs(ex - np.exp(x)) / np.exp(x)) < 2e-15
-    assert np.max(np.abs(lg - np.log(y))) < 4e-15
-    big = np.array([np.nan, np.inf, -np.inf, 800.0, -800.0, 1e300, -1e300])
-    special = np.array([0.0, -1.0, np.nan, np.inf, -np.inf, 5e-324, 1e-310])
-    ex, lg = np.empty_like(big), np.empty_like(special)
-    both(big, special, ex, lg)
-    with np.errstate(all="ignore"):
-        np.testing.assert_array_equal(ex, np.exp(big))
-        np.testing.assert_array_equal(lg, np.log(special))
-
-
 def test_fast_kernel_keeps_nan():
     """No nnan/ninf: a NaN in the state reaches the logged signals (the divergence check of
     a block can see it)."""

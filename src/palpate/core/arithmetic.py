@@ -59,12 +59,6 @@ def log_of(delta, ln_delta):
 
 
 @njit(**INLINE)
-def ln(x):
-    """Natural logarithm: the listing's ``log(x)``."""
-    return math.log(x)
-
-
-@njit(**INLINE)
 def per_mass(force, mass):
     """Acceleration ``force / mass`` (m/s²)."""
     return force / mass
