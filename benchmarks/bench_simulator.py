@@ -112,8 +112,7 @@ def main():
                 rs.append(tf / te)
             print(f"  {preset}: exact {statistics.median(ex) / args.steps * 1e9:.1f} ns/step, "
                   f"fast {statistics.median(fa) / args.steps * 1e9:.1f} ns/step, median "
-                  f"paired ratio fast/exact = {statistics.median(rs):.3f}, fast/C = "
-                  f"{statistics.median(fa) / mc:.3f}")
+                  f"paired ratio fast/exact = {statistics.median(rs):.3f}")
 
     if args.kernel == "fast":
         # what a sweep sees: whole palpate.simulate calls (scenario, kernel, summary) per second

@@ -59,6 +59,12 @@ def log_of(delta, ln_delta):
 
 
 @njit(**INLINE)
+def atan(x):
+    """Arc tangent (rad): the listing's ``atan(x)``."""
+    return math.atan(x)
+
+
+@njit(**INLINE)
 def per_mass(force, mass):
     """Acceleration ``force / mass`` (m/s²)."""
     return force / mass

@@ -78,6 +78,40 @@ def log_of(delta, ln_delta):
     return ln_delta
 
 
+# Cephes' atan (S. L. Moshier): three ranges, a rational function of degree 4/5 in x^2;
+# relative error below 2e-16.  Inlined, it takes less time on the estimator's chain than libm.
+_T3P8 = 2.41421356237309504880  # tan(3 pi / 8)
+_MOREBITS = 6.123233995736765886130e-17  # pi/2 - float(pi/2)
+_P0, _P1, _P2, _P3, _P4 = (-8.750608600031904122785e-1, -1.615753718733365076637e1,
+                           -7.500855792314704667340e1, -1.228866684490136173410e2,
+                           -6.485021904942025371773e1)
+_Q0, _Q1, _Q2, _Q3, _Q4 = (2.485846490142306297962e1, 1.650270098316988542046e2,
+                           4.328810604912902668951e2, 4.853903996359136964868e2,
+                           1.945506571482613964425e2)
+
+
+@njit(**INLINE)
+def atan(a):
+    """Arc tangent (rad), inlined (NaN gives NaN, ±inf gives ±pi/2)."""
+    x = abs(a)
+    if x > _T3P8:
+        y = math.pi / 2
+        extra = _MOREBITS
+        x = -1.0 / x
+    elif x <= 0.66:
+        y = 0.0
+        extra = 0.0
+    else:
+        y = math.pi / 4
+        extra = 0.5 * _MOREBITS
+        x = (x - 1.0) / (x + 1.0)
+    z = x * x
+    num = (((_P0 * z + _P1) * z + _P2) * z + _P3) * z + _P4
+    den = ((((z + _Q0) * z + _Q1) * z + _Q2) * z + _Q3) * z + _Q4
+    r = y + ((x * (z * num / den) + x) + extra)
+    return -r if a < 0.0 else r
+
+
 @njit(**INLINE)
 def per_mass(force, mass):
     """``force * (1 / mass)``; the inverse is loop-invariant and hoisted."""
@@ -86,5 +120,5 @@ def per_mass(force, mass):
 
 #: Globals of the template replaced in the fast kernel (see ``kernel_for``).
 REPLACE = {"rotation": rotation, "cosine": cosine, "sine": sine,
-           "log_penetration": log_penetration, "power": power, "log_of": log_of,
+           "log_penetration": log_penetration, "power": power, "log_of": log_of, "atan": atan,
            "per_mass": per_mass}

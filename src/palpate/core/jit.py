@@ -76,6 +76,7 @@ def specialise(disp, replace, tag, memo=None, fastmath=None):
     key = id(disp)
     if key in memo:
         return memo[key]
+    memo[key] = disp  # provisional: a function naming itself (``math.atan`` in ``atan``)
     py = disp.py_func
     g = py.__globals__
     new = {}

@@ -7,6 +7,7 @@ import math
 
 from numba import njit
 
+from ..arithmetic import atan
 from ..codes import FF_ERROR, FF_EXPONENTIAL
 from ..jit import INLINE, INLINE_NONRT, PI
 from .layout import M_A1, M_A2, M_A3, M_BETA0, M_EXPA, M_EXPMU, M_FF, S_BETA, S_T
@@ -16,7 +17,7 @@ from .layout import M_A1, M_A2, M_A3, M_BETA0, M_EXPA, M_EXPMU, M_FF, S_BETA, S_
 def error_forgetting(alpha1, alpha2, alpha3, err):
     """Error-dependent forgetting factor (4.23) from the force error ``err`` (N), in the
     listing's order of operations: ``1 - a1 (1/2 + atan(a2 (|err| - a3)) / pi)``."""
-    return 1 - alpha1 * (0.5 + (math.atan(alpha2 * (abs(err) - alpha3))) / PI)
+    return 1 - alpha1 * (0.5 + (atan(alpha2 * (abs(err) - alpha3))) / PI)
 
 
 @njit(**INLINE)
