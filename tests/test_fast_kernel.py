@@ -87,6 +87,29 @@ def test_fast_kernel_options_beyond_the_listing():
     _compare(exact, fast)
 
 
+def test_inlined_atan():
+    """The fast kernel's atan (error-dependent forgetting, 4.23): within 2 ulp of numpy's over
+    twenty decades, and libm's special values (compiled with the fast kernel's flags)."""
+    from palpate.core.arithmetic_fast import atan
+
+    @njit(fastmath=set(FASTMATH))
+    def many(x, out):
+        for i in range(x.size):
+            out[i] = atan(x[i])
+
+    rng = np.random.default_rng(14)
+    x = np.concatenate([rng.uniform(-3.0, 3.0, 50_000),
+                        10.0 ** rng.uniform(-10.0, 10.0, 50_000) * rng.choice([-1.0, 1.0], 50_000)])
+    out = np.empty_like(x)
+    many(x, out)
+    ref = np.arctan(x)
+    assert np.all(np.abs(out - ref) <= 2 * np.spacing(np.abs(ref)))
+    special = np.array([np.nan, np.inf, -np.inf, 0.0])
+    out = np.empty_like(special)
+    many(special, out)
+    np.testing.assert_array_equal(out, np.arctan(special))
+
+
 def test_fast_kernel_keeps_nan():
     """No nnan/ninf: a NaN in the state reaches the logged signals (the divergence check of
     a block can see it)."""

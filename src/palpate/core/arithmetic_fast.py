@@ -79,7 +79,7 @@ def log_of(delta, ln_delta):
 
 
 # Cephes' atan (S. L. Moshier): three ranges, a rational function of degree 4/5 in x^2;
-# relative error below 2e-16.  Inlined, it takes less time on the estimator's chain than libm.
+# within 2 ulp.  Inlined, it takes less time on the estimator's chain than libm.
 _T3P8 = 2.41421356237309504880  # tan(3 pi / 8)
 _MOREBITS = 6.123233995736765886130e-17  # pi/2 - float(pi/2)
 _P0, _P1, _P2, _P3, _P4 = (-8.750608600031904122785e-1, -1.615753718733365076637e1,
