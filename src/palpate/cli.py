@@ -49,13 +49,15 @@ def _on_sigterm(signum, frame):
 def main(argv: list[str] | None = None) -> int:
     parser = _build_parser()
     args = parser.parse_args(argv)
+    from .compilation import compile_notice
     previous = None
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:  # not the main thread (e.g. called from a worker): leave it alone
         pass
     try:
-        rc = args.func(args)
+        with compile_notice():
+            rc = args.func(args)
         sys.stdout.flush()  # a closed pipe shows here, inside the handlers below
         return rc
     except PalpateInputError as exc:

@@ -272,7 +272,9 @@ class Estimator:
         self._buf = np.zeros((nbuf, 4))
         self._row = np.zeros(_k.TRACE_COLS)
         self._theta_view = self._state[:p]
-        self._update_one = _k.update_one
+        kern = _k.kernels(self._code)  # this family's kernels only (compiled on first use)
+        self._update_one = kern.update_one
+        self._update_block = kern.update_block
         self.reset()
 
     # -- subclass hooks ------------------------------------------------------------------------
@@ -317,7 +319,8 @@ class Estimator:
         n = x.size
         th = np.empty((n, self._p))
         tr = np.empty((n if want_trace else 1, _k.TRACE_COLS))
-        _k.update_block(self._state, self._prm, self._buf, x, v, f, th, tr, want_trace, self._row)
+        self._update_block(self._state, self._prm, self._buf, x, v, f, th, tr, want_trace,
+                           self._row)
         return th, tr
 
     def update_many(self, x, v, f):
@@ -718,8 +721,8 @@ def step(s: EstimatorState, x: float, v: float, f: float) -> tuple[EstimatorStat
     """Pure one-sample update: returns ``(new_state, theta)``; ``s`` is left untouched."""
     st = s.state.copy()
     buf = s.buf.copy()
-    _k.update_one(st, s.prm, buf, _scalar("x", x), _scalar("v", v), _scalar("f", f),
-                  np.zeros(_k.TRACE_COLS))
+    _k.kernels(int(s.prm[_k.M_METHOD])).update_one(st, s.prm, buf, _scalar("x", x), _scalar("v", v),
+                                                   _scalar("f", f), np.zeros(_k.TRACE_COLS))
     return s._replace(state=st, buf=buf), st[:s.p].copy()
 
 
@@ -728,6 +731,7 @@ def run(method: str, x, v, f, **options) -> np.ndarray:
     s = initial_state(method, **options)
     x, v, f = _as_block(x, v, f)
     th = np.empty((x.size, s.p))
-    _k.update_block(s.state, s.prm, s.buf, x, v, f, th, np.empty((1, _k.TRACE_COLS)), False,
-                    np.zeros(_k.TRACE_COLS))
+    _k.kernels(int(s.prm[_k.M_METHOD])).update_block(
+        s.state, s.prm, s.buf, x, v, f, th, np.empty((1, _k.TRACE_COLS)), False,
+        np.zeros(_k.TRACE_COLS))
     return th

@@ -93,10 +93,11 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
         if sc.estimator.method == IN_KERNEL_METHOD else 0,
         identification_hold=sc.controller.hold_during_identification)
     if sc.estimator.method != IN_KERNEL_METHOD:
-        # a library estimator replaces the in-loop one's outputs, which never feed back: one
-        # compiled kernel serves every library configuration
-        values.update(forgetting_law=C.FF_ERROR, stage1=C.STAGE_STANDARD,
-                      stage2=C.STAGE_STANDARD)
+        # a library estimator replaces the in-loop one's outputs, which never feed back: the
+        # in-loop estimator is compiled out (fixed stages, constant law), one compiled kernel
+        # serves every library configuration
+        values.update(forgetting_law=C.FF_CONSTANT, stage1=C.STAGE_FIXED,
+                      stage2=C.STAGE_FIXED)
     return pack(L.PARAM_NAMES, **values)
 
 
@@ -338,7 +339,8 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         tr = trace[:n] if online.active else trace
         first = row
         try:
-            row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s)
+            row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s,
+                            kernel=sc.simulation.kernel)
             slot = diverged_slot(s)
         except ZeroDivisionError:
             # numba's Python error model: a division by zero in the loop (where the C listing

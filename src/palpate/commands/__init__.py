@@ -18,4 +18,5 @@ COMMANDS = (
     "sweep",
     "report",
     "thesis",
+    "compile",
 )

@@ -74,6 +74,23 @@ REG_KV = 0
 REG_LOG = 1
 REG_HCN = 2
 
+#: ``simulation.kernel``: the listing's arithmetic (bit-exact) or the fast arithmetic.
+KERNELS = ("exact", "fast")
+KERNEL_EXACT = 0
+KERNEL_FAST = 1
+
+#: Kernel families of the library estimators (``prm[M_METHOD]`` of :mod:`palpate.core.rls`),
+#: one per estimator of :mod:`palpate.estimators`.
+ESTIMATOR_KERNELS = ("kelvin-voigt", "double-stage", "log", "kalman", "nlms", "sliding-window",
+                     "gauss-newton")
+KV = 0
+DS = 1
+LOG = 2
+KALMAN = 3
+NLMS = 4
+SW = 5
+GN = 6
+
 def code(table: tuple, name: str) -> int:
     """The code of ``name`` in one of the tables above (ValueError naming the allowed names)."""
     try:

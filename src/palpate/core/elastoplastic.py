@@ -40,6 +40,8 @@ Build ``params`` with :func:`palpate.models.ElastoPlastic` (``.params()``) or
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numba as nb
 
@@ -104,7 +106,7 @@ def _elastic(k, n, e):
     """Spring force of the elastic law, ``k e^n`` (KV: n = 1), 0 for ``e <= 0``."""
     if e <= 0.0:
         return 0.0
-    return hunt_crossley_terms(k, 0.0, n, e, 0.0)[0]
+    return hunt_crossley_terms(k, 0.0, n, e, 0.0, math.log(e))[0]
 
 
 @nb.njit(**JIT)
@@ -170,7 +172,7 @@ def elastoplastic_force(params, state, delta, delta_dot):
     if e <= 0.0:
         return 0.0
     if params[EP_HC] != 0.0:
-        fd = hunt_crossley_terms(k, params[EP_DAMPING], n, e, delta_dot)[1]
+        fd = hunt_crossley_terms(k, params[EP_DAMPING], n, e, delta_dot, math.log(e))[1]
     else:
         fd = kelvin_voigt_terms(k, params[EP_DAMPING], e, delta_dot)[1]
     f = fs + fd

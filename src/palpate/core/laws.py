@@ -5,10 +5,10 @@ Kelvin-Voigt (3.5) and Hunt-Crossley (3.8) as (spring, damper) forces at a penet
 :func:`palpate.core.environment.contact_force` (the closed loop and :mod:`palpate.models`) and by
 the elasto-plastic law (:mod:`.elastoplastic`), whose elastic part is one of them.
 """
-import math
 
 from numba import njit
 
+from .arithmetic import power
 from .jit import INLINE
 
 
@@ -19,7 +19,8 @@ def kelvin_voigt_terms(K, D, d, v):
 
 
 @njit(**INLINE)
-def hunt_crossley_terms(k, lam, n, d, v):
-    """(3.8): ``(k d^n, lambda d^n v)`` in N."""
-    xn = math.pow(d, n)
+def hunt_crossley_terms(k, lam, n, d, v, ln_d):
+    """(3.8): ``(k d^n, lambda d^n v)`` in N; ``ln_d`` = ln d, used by the fast arithmetic
+    (:mod:`.arithmetic_fast`) to share the logarithm, ignored by the listing's."""
+    xn = power(d, ln_d, n)
     return k * xn, lam * xn * v

@@ -102,7 +102,7 @@ def virtual_force(env, delta, delta_dot):
     if delta <= 0.0:
         return 0.0
     f = contact_force(int(env[VE_MODEL]), env[VE_STIFFNESS], env[VE_DAMPING], env[VE_EXPONENT],
-                      delta, delta_dot, env, env)
+                      delta, math.log(delta), delta_dot, env, env)
     return f if f > 0.0 else 0.0
 
 

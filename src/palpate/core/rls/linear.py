@@ -5,7 +5,7 @@ import math
 
 from numba import njit
 
-from ..codes import FF_ERROR, OBS_OFF, REG_HCN, REG_KV, REG_LOG
+from ..codes import FF_ERROR, KALMAN, KV, NLMS, OBS_OFF, REG_HCN, REG_KV, REG_LOG, SW
 from ..jit import INLINE_NONRT, JIT_NONRT
 from .common import clamp_theta, log_parameters, residual_variance
 from .filters import lowpass
@@ -13,6 +13,10 @@ from .forgetting import forgetting_after, forgetting_now
 from .linalg import add_to_theta, accumulate, chol_solve, kalman_update, rls_update
 from .layout import (M_EPS, M_FF, M_MODEL, M_MU, M_NFIX, M_OBS, M_P, M_WIN, S_ERR, S_FCOLD, S_FHAT,
                      S_FU, S_FY, S_MON, S_SWCNT, S_SWG, S_SWPOS, S_SWSINCE, S_TH, T_C433, T_C434)
+
+#: Method code of :func:`step_linear` (KV, LOG, KALMAN, NLMS or SW), a compile-time constant
+#: replaced per method by :func:`palpate.core.rls.kernels` (branches of the others are pruned).
+METHOD = KV
 
 
 @njit(**JIT_NONRT)
@@ -62,9 +66,10 @@ def linear_parameters(state, prm):
 
 
 @njit(**INLINE_NONRT)
-def step_linear(state, prm, buf, x, v, f, gate, row, window, kalman, nlms):
-    """KV (4.26), logarithmic HC (4.30-4.32) or HC with a fixed exponent, updated by RLS with
-    forgetting, or (flags) an exact sliding window, a Kalman filter or NLMS."""
+def step_linear(state, prm, buf, x, v, f, gate, row):
+    """KV (4.26), logarithmic HC (4.30-4.32), Kalman, NLMS and sliding window regressions;
+    the method is the compile-time constant :data:`METHOD`."""
+    method = METHOD
     model = int(prm[M_MODEL])
     obs = prm[M_OBS] != OBS_OFF
     if model == REG_LOG:
@@ -120,13 +125,13 @@ def step_linear(state, prm, buf, x, v, f, gate, row, window, kalman, nlms):
             fh = f
     else:
         fh = yh
-    if window:
+    if METHOD == SW:
         beta = 1.0
         sliding_update(state, prm, buf, p0, p1, p2, y)
-    elif kalman:
+    elif METHOD == KALMAN:
         beta = 1.0
         kalman_update(state, prm, p0, p1, p2, e)
-    elif nlms:
+    elif METHOD == NLMS:
         beta = 1.0
         g = prm[M_MU] * e / (prm[M_EPS] + p0 * p0 + p1 * p1 + p2 * p2)
         add_to_theta(state, g * p0, g * p1, g * p2)
@@ -135,7 +140,7 @@ def step_linear(state, prm, buf, x, v, f, gate, row, window, kalman, nlms):
         rls_update(state, prm, p0, p1, p2, e, beta)
     clamp_theta(state, prm, model == REG_LOG)
     ferr = f - fh
-    if not (window or kalman or nlms):
+    if METHOD != SW and METHOD != KALMAN and METHOD != NLMS:
         forgetting_after(state, prm, ferr)
     state[S_FHAT] = fh
     state[S_ERR] = ferr

@@ -1,10 +1,17 @@
 """Entry points of the estimator kernels: one sample (:func:`update_one`) or a block
-(:func:`update_block`), both through the per-sample dispatcher :func:`step_sample`, so a block
-gives bit for bit the result of the same samples fed one by one.
+(:func:`update_block`), both through the per-sample dispatcher :func:`step`, so a block gives
+bit for bit the result of the same samples fed one by one.
+
+The method is a compile-time constant (:data:`METHOD`): :func:`kernels` compiles the two
+entry points once per method family (``codes.ESTIMATOR_KERNELS``), on first use, so a run
+compiles only the estimator it uses and each kernel holds only its own method's code.
 """
+from typing import NamedTuple
+
 from numba import njit
 
-from ..jit import INLINE_NONRT, JIT_NONRT
+from ..codes import DS, ESTIMATOR_KERNELS, GN, KALMAN, KV, LOG, NLMS, SW
+from ..jit import INLINE_NONRT, JIT_NONRT, specialise
 from ..samples import usable
 from .common import log_parameters, reset_covariance
 from .double_stage import step_double_stage
@@ -15,16 +22,8 @@ from .layout import (M_METHOD, M_MINF, M_MINPEN, M_RESET, M_RESETGAP, M_T, S_BAC
                      T_BETA, T_C428, T_C429, T_C433, T_C434, T_ERR, T_FHAT, T_K, T_LAM, T_N, T_UPD)
 
 
-#: Kernel method codes (``prm[M_METHOD]``): one per estimator of :mod:`palpate.estimators`.
-METHOD_NAMES = ("kelvin-voigt", "double-stage", "log", "kalman", "nlms", "sliding-window",
-                "gauss-newton")
-KV = 0
-DS = 1
-LOG = 2
-KALMAN = 3
-NLMS = 4
-SW = 5
-GN = 6
+#: Kernel method names (``prm[M_METHOD]``): one per estimator of :mod:`palpate.estimators`.
+METHOD_NAMES = ESTIMATOR_KERNELS
 
 
 @njit(**JIT_NONRT)
@@ -38,8 +37,13 @@ def physical(state, prm):
     return linear_parameters(state, prm)
 
 
+#: Method code (``codes.ESTIMATOR_KERNELS``) of the compiled entry points; replaced per family
+#: by :func:`kernels` (this value only names the template's default).
+METHOD = DS
+
+
 @njit(**INLINE_NONRT)
-def step_sample(state, prm, buf, x, v, f, row):
+def step(state, prm, buf, x, v, f, row):
     """Process one sample (filters always run; parameters updated only where the gate passes).
 
     A non-finite or absurd sample (:func:`palpate.core.samples.usable`) is skipped before it
@@ -61,7 +65,6 @@ def step_sample(state, prm, buf, x, v, f, row):
             row[T_C433] = 0.0
             row[T_C434] = 0.0
         return False
-    method = int(prm[M_METHOD])
     gate = x > prm[M_MINPEN] and f > prm[M_MINF]
     if (gate and prm[M_RESET] != 0.0 and state[S_STARTED] != 0.0
             and state[S_GAP] >= prm[M_RESETGAP]):
@@ -80,13 +83,12 @@ def step_sample(state, prm, buf, x, v, f, row):
         row[T_C429] = 0.0
         row[T_C433] = 0.0
         row[T_C434] = 0.0
-    if method == DS:
+    if METHOD == DS:
         upd = step_double_stage(state, prm, x, v, f, gate, row)
-    elif method == GN:
+    elif METHOD == GN:
         upd = step_gauss_newton(state, prm, x, v, f, gate, row)
     else:
-        upd = step_linear(state, prm, buf, x, v, f, gate, row, method == SW, method == KALMAN,
-                          method == NLMS)
+        upd = step_linear(state, prm, buf, x, v, f, gate, row)
     if upd:
         # NaN if any is NaN or infinite (a non-finite off-diagonal of P reaches theta at the
         # next update and is caught then)
@@ -133,24 +135,92 @@ def step_sample(state, prm, buf, x, v, f, row):
 
 
 @njit(**JIT_NONRT)
-def update_one(state, prm, buf, x, v, f, row):
+def _update_one(state, prm, buf, x, v, f, row):
     """One sample; returns True when the parameters were updated."""
     state[S_MON] = 0.0
-    return step_sample(state, prm, buf, x, v, f, row)
+    return step(state, prm, buf, x, v, f, row)
 
 
 @njit(**JIT_NONRT)
-def update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row):
+def _update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, row):
     """A block of samples: theta after each sample into ``theta_out`` (N, p) and, when
     ``want_trace``, the per-sample trace row (columns ``T_*``) into ``trace_out`` (N, 11);
     ``row`` is a scratch vector of length 11."""
     p = theta_out.shape[1]
     state[S_MON] = 1.0 if want_trace else 0.0
     for i in range(x.shape[0]):
-        step_sample(state, prm, buf, x[i], v[i], f[i], row)
+        step(state, prm, buf, x[i], v[i], f[i], row)
         for j in range(p):
             theta_out[i, j] = state[S_TH + j]
         if want_trace:
             for j in range(TRACE_COLS):
                 trace_out[i, j] = row[j]
     state[S_MON] = 0.0
+
+
+class Kernels(NamedTuple):
+    """The compiled entry points of one method family."""
+
+    update_one: object
+    update_block: object
+
+
+_FAMILIES = {}
+
+
+def kernels(method: int) -> Kernels:
+    """``(update_one, update_block)`` compiled for the method code ``method`` (compiled, or
+    loaded from numba's cache, on first use)."""
+    k = _FAMILIES.get(method)
+    if k is None:
+        if not 0 <= method < len(ESTIMATOR_KERNELS):
+            raise ValueError(f"no estimator kernel with code {method!r}")
+        memo = {}
+        tag = f"m{method}"
+        k = _FAMILIES[method] = Kernels(
+            specialise(_update_one, {"METHOD": method}, tag, memo),
+            specialise(_update_block, {"METHOD": method}, tag, memo))
+    return k
+
+
+def _generic(entry):
+    """An njit entry point that picks the family's kernel from ``prm[M_METHOD]`` at run time
+    (for callers in numba code; it compiles every family, so Python callers use
+    :func:`kernels` instead)."""
+    f = [getattr(kernels(code), entry) for code in range(len(ESTIMATOR_KERNELS))]
+    assert (KV, DS, LOG, KALMAN, NLMS, SW, GN) == tuple(range(7))
+    f0, f1, f2, f3, f4, f5, f6 = f
+
+    def generic(state, prm, *args):
+        m = int(prm[M_METHOD])
+        if m == KV:
+            return f0(state, prm, *args)
+        if m == DS:
+            return f1(state, prm, *args)
+        if m == LOG:
+            return f2(state, prm, *args)
+        if m == KALMAN:
+            return f3(state, prm, *args)
+        if m == NLMS:
+            return f4(state, prm, *args)
+        if m == SW:
+            return f5(state, prm, *args)
+        return f6(state, prm, *args)
+
+    generic.__name__ = generic.__qualname__ = entry
+    generic.__doc__ = _DOCS[entry]
+    return njit(**dict(JIT_NONRT, cache=False))(generic)
+
+
+_DOCS = {
+    "update_one": "update_one(state, prm, buf, x, v, f, row): one sample; True when the "
+                  "parameters were updated (method from ``prm``, every family compiled).",
+    "update_block": "update_block(state, prm, buf, x, v, f, theta_out, trace_out, want_trace, "
+                    "row): a block of samples, theta after each into ``theta_out`` (N, p) and, "
+                    "when ``want_trace``, the trace into ``trace_out`` (N, 11) (method from "
+                    "``prm``, every family compiled)."}
+
+
+#: Entry points for callers in numba code (compiled lazily, for every family).
+update_one = _generic("update_one")
+update_block = _generic("update_block")

@@ -19,12 +19,16 @@ import hashlib
 import types
 
 from numba import njit
+from numba.core.registry import CPUDispatcher
 
+from .. import arithmetic_fast
 from .. import layout as L
-from ..jit import JIT
+from ..codes import KERNELS
+from ..jit import JIT, source_digest, specialise
 from . import template as _template
 
-__all__ = ["run_block", "kernel_for", "respecialise", "switches_of", "SWITCHES", "EXTRA_SLOTS"]
+__all__ = ["run_block", "kernel_for", "respecialise", "switches_of", "SWITCHES", "EXTRA_SLOTS",
+           "ARITHMETIC"]
 
 #: Switches frozen into each compiled kernel, as (template global, parameter slot).
 SWITCHES = (("SW_ENVIRONMENT", L.P_ENVIRONMENT_MODEL), ("SW_STAGE1", L.P_STAGE1),
@@ -37,6 +41,12 @@ EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
                L.P_COUNTERMEASURE, L.P_HAND_DAMPING, L.P_FORCE_SIGNAL,
                L.P_IDENTIFICATION_HOLD)
 
+#: ``simulation.kernel`` -> (arithmetic helpers replaced at compile time, numba fastmath).
+#: "exact" is the listing's arithmetic (:mod:`palpate.core.arithmetic`), bit-exact.
+ARITHMETIC = {"exact": ({}, False),
+              "fast": (arithmetic_fast.REPLACE, set(arithmetic_fast.FASTMATH))}
+assert tuple(ARITHMETIC) == KERNELS
+
 _KERNELS = {}
 
 
@@ -47,7 +57,7 @@ def switches_of(p, tracing=False):
     return tuple(int(p[slot]) for _, slot in SWITCHES) + (int(extras),)
 
 
-def kernel_for(switches, variant="listing", replace=None):
+def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
     """The closed-loop kernel compiled for one combination of the listing's switches.
 
     Like the listing's ``#if`` blocks, the environment model, the estimator stages, the
@@ -61,34 +71,53 @@ def kernel_for(switches, variant="listing", replace=None):
         As returned by :func:`switches_of`.
     variant : str
         Name of the variant kernel (part of the compiled function's name, hence of its cache
-        entry); "listing" is the bit-exact kernel.
+        entry); "listing" is the kernel without replaced sections.
     replace : dict, optional
         Globals of the template replaced at compile time for a variant: a section of
         :mod:`.sections`, a shared kernel (``contact_force``, ``listing_double_stage``, ...),
         or ``block_check`` (the per-block state check), each an ``inline="always"`` njit
         function with the same signature.
+    kernel : {"exact", "fast"}
+        The arithmetic (``simulation.kernel``, :data:`ARITHMETIC`): the listing's (bit-exact
+        with the "listing" variant) or the fast helpers of :mod:`palpate.core.arithmetic_fast`,
+        substituted wherever the template and the helpers it calls use them, and compiled with
+        fastmath flags that keep NaN and inf.
 
     Returns
     -------
     numba dispatcher with the signature of :func:`.template.run_block_template`.
     """
-    if variant == "listing" and replace:
-        raise ValueError("the 'listing' kernel is the bit-exact one: name the variant")
-    key = (switches, variant)
+    key = (switches, variant, kernel)
     kern = _KERNELS.get(key)
     if kern is None:
+        if variant == "listing" and replace:
+            raise ValueError("the 'listing' kernel is the bit-exact one: name the variant")
+        try:
+            helpers, fastmath = ARITHMETIC[kernel]
+        except KeyError:
+            raise ValueError(f"kernel {kernel!r} is not one of {', '.join(ARITHMETIC)}") \
+                from None
         env, st1, st2, law, pd, prof, extras = switches
         g = dict(_template.run_block_template.__globals__)
-        g.update(replace or {})
+        subs = dict(helpers, **(replace or {}))
+        if subs:
+            memo = {}
+            for name, value in list(g.items()):
+                if name in subs:
+                    g[name] = subs[name]
+                elif isinstance(value, CPUDispatcher):
+                    g[name] = specialise(value, subs, f"{kernel}_{variant}", memo, fastmath)
         g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_FORGETTING=law,
                  SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
         fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
-        tag = variant.replace("-", "_") + (_replacement_tag(replace) if replace else "")
-        name = f"run_block_{tag}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}"
+        prefix = "run_block" if kernel == "exact" else f"run_block_{kernel}"
+        # the source digest: a change to any inlined section gives a new cache entry
+        name = (f"{prefix}_{variant}_e{env}_k{st1}_n{st2}_u{law}_p{pd}_o{prof}_x{extras}_"
+                f"{source_digest()}" + (_replacement_tag(replace) if replace else ""))
         fn.__qualname__ = fn.__name__ = name
         fn.__doc__ = _template.run_block_template.__doc__
         fn.__module__ = _template.__name__
-        kern = _KERNELS[key] = njit(**JIT)(fn)
+        kern = _KERNELS[key] = njit(**dict(JIT, fastmath=fastmath))(fn)
     return kern
 
 
@@ -122,7 +151,9 @@ def respecialise(kernel, **globals_):
     return njit(**dict(JIT, cache=False, inline="always"))(fn)
 
 
-def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
-    """Dispatch to the specialised kernel for ``p`` (see :func:`.template.run_block_template`)."""
-    return kernel_for(switches_of(p, trace.shape[0] > 0))(p, s, i0, n, log, row0, noise, table_t,
-                                                           table_f, trace, env_p, env_s)
+def run_block(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s,
+              kernel="exact"):
+    """Dispatch to the specialised kernel for ``p`` (see :func:`.template.run_block_template`)
+    with the arithmetic ``kernel`` ("exact" or "fast")."""
+    return kernel_for(switches_of(p, trace.shape[0] > 0), kernel=kernel)(
+        p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s)
