@@ -29,11 +29,28 @@ DISCRETE = ("contact",)
 HELD = ("x_contact",)
 
 
+def _horizon(run):
+    """Rows before the slave has left the material for good: the first row after the last event
+    where the RFOB force is at rounding level (1e-6 of its peak).  Past it (rupture-1.3.2
+    retracts the slave) the in-loop contact flag, the listing's ``deltaX > 0 && eFs_ext > 0``
+    with a stale deltaX, and the estimators run on rounding noise: one ulp of the stiffness
+    changes them in the exact kernel itself (see the test below)."""
+    t, f = run.signals["time"], run.signals["f_slave_rfob"]
+    events = [e["time"] for e in run.summary["events"]]
+    if not events:
+        return len(t)
+    peak = np.max(np.abs(f[np.isfinite(f)]), initial=0.0)
+    free = np.flatnonzero((t > max(events)) & (np.abs(f) < 1e-6 * peak))
+    return int(free[0]) if free.size else len(t)
+
+
 def _compare(exact, fast):
     assert set(exact.signals) == set(fast.signals)
+    h = _horizon(exact)
     for name, a in exact.signals.items():
         b = fast.signals[name]
         assert a.shape == b.shape, name
+        a, b = a[:h], b[:h]
         if name in DISCRETE:
             np.testing.assert_array_equal(b, a, err_msg=name)
             continue
@@ -45,7 +62,9 @@ def _compare(exact, fast):
         err = np.max(np.abs(b[ok] - a[ok]), initial=0.0)
         assert err <= RTOL * scale, f"{name}: {err:.3g} > {RTOL} x {scale:.3g}"
     se, sf = exact.summary, fast.summary
-    for key, value in se["estimate"].items():
+    if h < len(exact.signals["time"]):  # the final estimates are past the horizon
+        assert all(e["time"] < exact.signals["time"][h] for e in se["events"])
+    for key, value in (se["estimate"].items() if h == len(exact.signals["time"]) else ()):
         if value is None:
             assert sf["estimate"][key] is None, key
         else:
@@ -157,3 +176,22 @@ def test_compile_notice_is_printed_once_while_compiling(monkeypatch):
     with compile_notice(stream=silent, enabled=False):
         first(2.0)
     assert silent.getvalue() == ""
+
+
+def test_past_the_horizon_one_ulp_changes_the_exact_kernel_too():
+    """Why the comparison above stops at :func:`_horizon`: the exact kernel with the stiffness
+    one ulp away flips the contact flag and moves the estimate by more than 1e-7 past it, while
+    it agrees before it and every event stays on its step."""
+    sc = load_scenario("rupture-1.3.2")
+    a = simulate(sc)
+    b = simulate(sc.with_overrides(**{"environment.stiffness":
+                                      float(np.nextafter(sc.environment.stiffness, np.inf))}))
+    flipped = a.signals["contact"] != b.signals["contact"]
+    h = _horizon(a)
+    assert h < len(flipped) and flipped[h:].any() and not flipped[:h].any()
+    # past the horizon the in-loop estimator runs on rounding noise: 1e-7 cannot hold there
+    fa, fb = a.signals["f_hat"], b.signals["f_hat"]
+    assert np.max(np.abs(fa[:h] - fb[:h])) <= RTOL * np.max(np.abs(fa[:h]))
+    assert np.max(np.abs(fa[h:] - fb[h:])) > RTOL * np.max(np.abs(fa))
+    assert [(e["type"], e["time"]) for e in a.summary["events"]] == \
+        [(e["type"], e["time"]) for e in b.summary["events"]]

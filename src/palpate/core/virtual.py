@@ -26,6 +26,7 @@ import math
 from numba import njit
 
 from . import layout as L
+from .arithmetic import OSC_UNSET, rotation
 from .codes import PROFILE_APPENDIX_A
 from .detection.threshold import threshold_crossed
 from .environment import contact_force
@@ -195,16 +196,23 @@ def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
     Fv = 0.0
     delta = 0.0
     row = row0
+    # the operator's oscillators (the exact arithmetic evaluates sin/cos directly)
+    rot_op = rotation(2 * PI * FSIN * T)
+    rot_dither = rotation(2 * PI * fd * T)
+    osc_op = OSC_UNSET
+    osc_dither = OSC_UNSET
     for k in range(n):
         time = (i0 + k) * T
         # --- controller (2.7, 2.8); the virtual slave sits on the master: no differential mode
         Fm_ref = controller(Kf, 0.0, 0.0, 0.0, Mn, ddx_com_res, 0.0, 0.0, 0.0, eFm_dob, 0.0)[0]
         # --- operator force (profiles of the closed loop) ---------------------------------
         if profile == PROFILE_APPENDIX_A:
-            Fm, Fd = listing_operator(time, t_op, trigger, time_c, F_CMD, FSIN, approach,
-                                      dither_amp, fd, Fd)
+            Fm, Fd, osc_op, osc_dither = listing_operator(
+                time, t_op, trigger, time_c, F_CMD, FSIN, approach, dither_amp, fd, Fd, k,
+                rot_op, osc_op, rot_dither, osc_dither)
         else:
-            Fm = operator_force(profile, time, t_op, F_CMD, FSIN, ramp_time, table_t, table_f)
+            Fm, osc_op = operator_force(profile, time, t_op, F_CMD, FSIN, ramp_time, table_t,
+                                        table_f, k, rot_op, osc_op)
         if hand_b != 0.0:
             Fm -= hand_b * dxm_res
         # --- plant: the master motor ------------------------------------------------------

@@ -87,11 +87,11 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
     -------
     numba dispatcher with the signature of :func:`.template.run_block_template`.
     """
+    if variant == "listing" and replace:
+        raise ValueError("the 'listing' kernel is the bit-exact one: name the variant")
     key = (switches, variant, kernel)
     kern = _KERNELS.get(key)
     if kern is None:
-        if variant == "listing" and replace:
-            raise ValueError("the 'listing' kernel is the bit-exact one: name the variant")
         try:
             helpers, fastmath = ARITHMETIC[kernel]
         except KeyError:
