@@ -5,6 +5,7 @@ estimators, 4 size checks, 5 keys refused late, 6 output errors, 7 scenario inpu
 8 detection, 9 estimator options and inputs, 10 minor items.
 """
 import json
+import math
 import os
 import signal
 import subprocess
@@ -66,6 +67,49 @@ def test_force_profile_with_1e308_diverges(tmp_path):
     run = palpate.simulate("appendix-a", simulation__steps=30000, operator__profile="from-file",
                            operator__file=str(prof))
     assert run.diverged is not None and 0.5 < run.diverged["time"] < 1.0
+
+
+#: dither-5.2.2 with a force sensor's noise and a stiff surface (a run of the sweep tests'
+#: TWELVE grid): the listing's in-loop double-stage goes NaN at 3.491 s (tiny penetration
+#: from the detected contact), the library Kelvin-Voigt estimator of the preset does not.
+_STIFF_NOISY = {"simulation.steps": 36000, "plant.force_noise": 0.01,
+                "environment.stiffness": 3e5, "simulation.seed": 2}
+
+
+def test_unused_in_loop_estimator_is_not_a_loop_divergence():
+    library = palpate.simulate(load_scenario("dither-5.2.2", _STIFF_NOISY))
+    in_loop = palpate.simulate(load_scenario("dither-5.2.2", dict(
+        _STIFF_NOISY, **{"estimator.method": "double-stage"})))
+    # the in-loop double-stage is part of its run: its blow-up is a divergence
+    assert in_loop.diverged is not None and in_loop.diverged["signal"] == "f_hat"
+    n = len(in_loop.signals["time"])
+    assert n < len(library.signals["time"])
+    # ... of the estimator only: the loop is the same run, the estimator never feeds back
+    for name in ("x_master", "x_slave", "f_contact", "f_slave_rfob", "x_contact", "contact"):
+        np.testing.assert_array_equal(library.signals[name][:n], in_loop.signals[name], name)
+    # a library estimator beside the loop: the kernel skips the in-loop one, no divergence
+    assert library.diverged is None and "diverged" not in library.summary
+    for name, x in library.signals.items():
+        assert np.all(np.isfinite(x)), name
+    assert all(math.isfinite(v) for v in library.summary["estimate"].values())
+
+
+def test_diverged_block_keeps_the_library_estimator_outputs(tmp_path):
+    # a library estimator updating in contact when the loop diverges: the rows kept from the
+    # diverged block hold its outputs (the run cut one step after the last kept row does not
+    # diverge and is processed as usual), not the kernel's placeholders
+    prof = tmp_path / "f.csv"
+    prof.write_text("time,force\n0,0\n0.5,5\n0.7995,5\n0.8,1e308\n")
+    ov = {"operator.profile": "from-file", "operator.file": str(prof)}
+    run = palpate.simulate(load_scenario("kv-7.4.1", dict(ov, **{"simulation.steps": 30000})))
+    assert run.diverged is not None
+    last = int(round(run.signals["time"][-1] / run.scenario.simulation.sample_time))
+    assert last % 10_000 != 0  # the divergence is inside a block, after its first row
+    cut = palpate.simulate(load_scenario("kv-7.4.1", dict(ov, **{"simulation.steps": last + 1})))
+    assert cut.diverged is None
+    assert np.ptp(cut.signals["k_hat"][-50:]) > 0  # the estimator is updating there
+    for name in ("k_hat", "lambda_hat", "f_hat", "f_error", "beta", "penetration"):
+        np.testing.assert_array_equal(run.signals[name], cut.signals[name], name)
 
 
 def test_strict_raises_divergence_error_with_the_run():

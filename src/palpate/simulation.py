@@ -91,10 +91,13 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
         # library methods take the force in palpate.online
         force_signal=C.code(C.FORCE_SIGNALS, sc.estimator.force_signal)
         if sc.estimator.method == IN_KERNEL_METHOD else 0,
-        identification_hold=sc.controller.hold_during_identification)
+        identification_hold=sc.controller.hold_during_identification,
+        library_estimator=sc.estimator.method != IN_KERNEL_METHOD)
     if sc.estimator.method != IN_KERNEL_METHOD:
-        # a library estimator replaces the in-loop one's outputs, which never feed back: one
-        # compiled kernel serves every library configuration
+        # a library estimator (palpate.online) replaces the in-loop one, whose outputs never
+        # feed back: the kernel skips it, so its slots stay at their start and cannot show a
+        # divergence of an estimator nobody uses; one compiled kernel serves every library
+        # configuration
         values.update(forgetting_law=C.FF_ERROR, stage1=C.STAGE_STANDARD,
                       stage2=C.STAGE_STANDARD)
     return pack(L.PARAM_NAMES, **values)
@@ -368,6 +371,11 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
                 step = i0 + n - 1
                 diverged = {"time": step * sc.simulation.sample_time, "step": step,
                             "signal": L.STATE_NAMES[slot]}
+            if online.active and row > first:
+                # the estimator and detectors beside the loop see the samples up to the last
+                # kept row, so that row holds their outputs, not the kernel's placeholders
+                m = (base + row - 1) * count - i0 + 1
+                online.process(i0, m, tr[:m], log, s, row_base=base)
         if not whole:
             chunk = {name: log[:row, j] for j, name in enumerate(L.LOG_NAMES)}
             acc.feed(chunk, s)

@@ -66,6 +66,8 @@ PARAM_NAMES = (
     "hand_damping",            # damping of the operator's hand on the master [N s/m]
     "force_signal",            # codes.FORCE_SIGNALS: force the in-loop estimator sees
     "identification_hold",     # 1: hold both motors at 0 during the standstill identification
+    "library_estimator",       # 1: a library estimator runs beside the loop (palpate.online);
+                               # the in-loop double-stage is not run (its slots stay at start)
 )
 
 # --- generated: slots PARAM_NAMES P_ N_PARAMS ---
@@ -127,7 +129,8 @@ P_COUNTERMEASURE_ACTIVE = 54
 P_HAND_DAMPING = 55
 P_FORCE_SIGNAL = 56
 P_IDENTIFICATION_HOLD = 57
-N_PARAMS = 58
+P_LIBRARY_ESTIMATOR = 58
+N_PARAMS = 59
 # --- end generated ---
 
 #: Loop-carried state of the closed-loop kernel (``state`` array).

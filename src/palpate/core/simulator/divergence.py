@@ -8,6 +8,13 @@ driver reads after each block.  It costs one pass over ``N_STATE`` numbers per b
 per step, and it never changes the loop's arithmetic, so every kernel variant keeps its
 results bit for bit.
 
+The loop state includes the in-loop double-stage estimator's slots (``en`` ... ``eF_err``): for
+``estimator.method = "double-stage"`` the listing's estimator is part of the run, and its
+blow-up is one.  With a library estimator the kernel does not run the in-loop one (parameter
+``library_estimator``), so those slots keep their start values; the library estimator beside
+the loop (:mod:`palpate.online`) keeps its own estimates finite (its non-finite guard) and is
+not loop state.
+
 The driver allocates ``s`` with :data:`STATE_SIZE` slots (:func:`palpate.simulation.initial_state`);
 a caller passing the bare ``N_STATE`` slots gets no check (the hook tests the length).
 """

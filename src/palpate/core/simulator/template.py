@@ -119,9 +119,12 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
     do_trace = trace.shape[0] > 0
     force_signal = int(p[L.P_FORCE_SIGNAL])
     id_hold = p[L.P_IDENTIFICATION_HOLD] != 0.0
+    # a library estimator runs beside the loop (palpate.online): the in-loop one is not run
+    in_loop_estimator = p[L.P_LIBRARY_ESTIMATOR] == 0.0
     if not SW_EXTRAS:  # compile-time: the listing's configuration, no option can be on
         quantized = noisy = nonideal = slave_dither = external = detected_ref = False
         cm_active = do_trace = hand = id_hold = False
+        in_loop_estimator = True
         force_signal = FS_RFOB
 
     # --- state ---------------------------------------------------------------------------
@@ -287,7 +290,7 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
             f_est = -Fs + noise[k, 2] if noisy else -Fs
         contact = deltaX > 0 and f_est > 0 and (trigger or not detected_ref)
         # --- double-stage estimator (4.24, 4.27) with forgetting (4.23) --------------------
-        if contact:
+        if contact and in_loop_estimator:
             ek, elambda, en, r11, r12, r22, r, beta, eF, eF_err = listing_double_stage(
                 SW_STAGE1, SW_STAGE2, SW_FORGETTING == FF_ERROR, deltaX, Ddxs_temp, f_est,
                 ek, elambda, en, r11, r12, r22, r, beta, alpha1, alpha2, alpha3)
