@@ -39,7 +39,7 @@ SWITCHES = (("SW_ENVIRONMENT", L.P_ENVIRONMENT_MODEL), ("SW_STAGE1", L.P_STAGE1)
 EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
                L.P_SLAVE_DITHER_AMPLITUDE, L.P_EXTERNAL_CONTACT, L.P_PENETRATION_REFERENCE,
                L.P_COUNTERMEASURE, L.P_HAND_DAMPING, L.P_FORCE_SIGNAL,
-               L.P_IDENTIFICATION_HOLD)
+               L.P_IDENTIFICATION_HOLD, L.P_LIBRARY_ESTIMATOR)
 
 #: ``simulation.kernel`` -> (arithmetic helpers replaced at compile time, numba fastmath).
 #: "exact" is the listing's arithmetic (:mod:`palpate.core.arithmetic`), bit-exact.
