@@ -37,6 +37,19 @@ def physical(state, prm):
     return linear_parameters(state, prm)
 
 
+@njit(**INLINE_NONRT)
+def trace_row(state, prm, row, upd):
+    """The trace row of the current estimate (parameters, f_hat, error, beta, updated flag)."""
+    k, lam, n = physical(state, prm)
+    row[T_K] = k
+    row[T_LAM] = lam
+    row[T_N] = n
+    row[T_FHAT] = state[S_FHAT]
+    row[T_ERR] = state[S_ERR]
+    row[T_BETA] = state[S_BETA]
+    row[T_UPD] = 1.0 if upd else 0.0
+
+
 #: Method code (``codes.ESTIMATOR_KERNELS``) of the compiled entry points; replaced per family
 #: by :func:`kernels` (this value only names the template's default).
 METHOD = DS
@@ -52,14 +65,7 @@ def step(state, prm, buf, x, v, f, row):
     if not (usable(x) and usable(v) and usable(f)):
         state[S_NSKIP] += 1.0
         if state[S_MON] != 0.0:
-            k, lam, n = physical(state, prm)
-            row[T_K] = k
-            row[T_LAM] = lam
-            row[T_N] = n
-            row[T_FHAT] = state[S_FHAT]
-            row[T_ERR] = state[S_ERR]
-            row[T_BETA] = state[S_BETA]
-            row[T_UPD] = 0.0
+            trace_row(state, prm, row, False)
             row[T_C428] = 0.0
             row[T_C429] = 0.0
             row[T_C433] = 0.0
@@ -123,14 +129,7 @@ def step(state, prm, buf, x, v, f, row):
             c = row[j]
             if not abs(c) < 1e300:
                 row[j] = 1e300
-        k, lam, n = physical(state, prm)
-        row[T_K] = k
-        row[T_LAM] = lam
-        row[T_N] = n
-        row[T_FHAT] = state[S_FHAT]
-        row[T_ERR] = state[S_ERR]
-        row[T_BETA] = state[S_BETA]
-        row[T_UPD] = 1.0 if upd else 0.0
+        trace_row(state, prm, row, upd)
     return upd
 
 
