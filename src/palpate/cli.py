@@ -25,14 +25,18 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def _build_parser() -> argparse.ArgumentParser:
+def _build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser of every sub-command, or only of ``argv[0]`` when it names one: a run
+    imports just its own command module (and what that needs), not all of them."""
     from . import __version__
     from .commands import COMMANDS
+    args = sys.argv[1:] if argv is None else argv
+    names = (args[0],) if args and args[0] in COMMANDS else COMMANDS
     parser = _Parser(prog=PROG, description="Online recognition of environment properties "
                      "through bilateral control.")
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in COMMANDS:
+    for name in names:
         importlib.import_module(f".commands.{name}", __package__).register(sub)
     return parser
 
@@ -47,7 +51,7 @@ def _on_sigterm(signum, frame):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = _build_parser()
+    parser = _build_parser(argv)
     args = parser.parse_args(argv)
     from .compilation import compile_notice
     previous = None
