@@ -87,6 +87,38 @@ class Identification:
         return plot_identification(self, ax=ax)
 
 
+class _Reader:
+    """``func(*args)`` in a worker thread (a path) or at once (arrays, a Recording);
+    :meth:`result` returns its value or raises its exception in the calling thread."""
+
+    def __init__(self, func, *args):
+        self._value = self._error = None
+        if isinstance(args[0], (str, Path)):
+            import threading
+            self._thread = threading.Thread(target=self._run, args=(func, args), daemon=True,
+                                            name="palpate-read")
+            self._thread.start()
+        else:
+            self._thread = None
+            self._run(func, args)
+
+    def _run(self, func, args):
+        try:
+            self._value = func(*args)
+        except BaseException as exc:  # re-raised by result() in the caller's thread
+            self._error = exc
+
+    def wait(self):
+        if self._thread is not None:
+            self._thread.join()
+
+    def result(self):
+        self.wait()
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
 def _as_recording(recording, time, position, force, velocity, position_scale, force_scale):
     if isinstance(recording, Recording):
         return recording
@@ -207,7 +239,6 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
         raise PalpateInputError(f"--force-sign {force_sign!r}: allowed: auto, keep, flip")
     rng_ = _parse_range(range)
     opts = dict(options or {})
-    make_estimator(model, method, opts)  # unknown method/option: fail before reading
     import time as _time
     clock = [_time.perf_counter()]
     timings = {}
@@ -217,7 +248,17 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
         timings[name] = timings.get(name, 0.0) + now - clock[0]
         clock[0] = now
 
-    rec = _as_recording(recording, time, position, force, velocity, position_scale, force_scale)
+    # The file is read in a worker thread (the CSV/Parquet readers run without the GIL) while
+    # this one checks the method and options, which loads the compiled kernels (numba's
+    # start-up).  Bad options are still reported before anything about the file.
+    reader = _Reader(_as_recording, recording, time, position, force, velocity, position_scale,
+                     force_scale)
+    try:
+        make_estimator(model, method, opts)  # unknown method/option: fail before reading
+    except BaseException:
+        reader.wait()
+        raise
+    rec = reader.result()
     lap("read")
     t, x = rec.t, rec.x
     n = t.shape[0]
