@@ -390,4 +390,10 @@ def evaluate_metrics(metrics: dict[str, Metric], summary: dict, scenario: dict,
         values[name] = v
         return v
 
-    return {name: value(name) for name in metrics}
+    try:
+        return {name: value(name) for name in metrics}
+    finally:
+        # ``value`` and ``operand`` refer to each other: a reference cycle that would keep the
+        # run's signals and summary alive until the next garbage collection (and the next run
+        # would then allocate its log afresh, ~8 % of an appendix-a run)
+        del operand, value
