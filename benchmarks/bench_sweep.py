@@ -3,7 +3,12 @@
 A 40-run sweep of ``appendix-a``-sized runs (100 000 steps each; the environment stiffness
 varied log-uniformly so that every run differs). Each round times, interleaved:
 
-- ``loop``: ``palpate.simulate`` on the 40 scenarios in a loop in this process;
+- ``loop``: ``palpate.simulate`` on the 40 scenarios (built beforehand) in a loop in this
+  process: the issue's baseline;
+- ``inproc``: what the sweep does, without a pool: expand and validate the spec, then, per run,
+  rebuild its scenario, simulate, check it and evaluate its metrics
+  (:func:`~palpate.studies.runner.execute_run`), then the results table. pool1 - inproc is
+  the cost of the process pool itself; inproc - loop that of the work the loop skips;
 - ``pool1`` / ``pool2``: ``palpate.sweep`` on a started local pool of 1 / 2 workers;
 - ``dask2``: ``palpate.sweep`` on a started Dask ``LocalCluster`` of 2 worker processes;
 
@@ -29,7 +34,8 @@ from palpate import simulate
 from palpate.scenario import SCHEMA
 from palpate.studies import load_spec, sweep
 from palpate.studies.executors import DaskExecutor, LocalPool
-from palpate.studies.runner import scenario_from_dict
+from palpate.studies.runner import execute_run, scenario_from_dict
+from palpate.studies.store import results_table
 
 
 def make_spec(runs: int, steps: int, kernel: str | None) -> dict:
@@ -90,6 +96,16 @@ def main():
         for sc in scenarios:
             simulate(sc, progress=False)
 
+    def inproc():
+        sp = load_spec(doc)
+        done = {}
+        for r in sp.runs:
+            out = execute_run({"index": r.index, "run_id": r.run_id, "name": r.name,
+                               "scenario": r.scenario, "metrics": sp.metrics,
+                               "keep_signals": None})
+            done[r.run_id] = out
+        return results_table(sp, done)
+
     values = [r.scenario for r in spec.runs]
     c1 = statistics.median(ceiling(values, 1) for _ in range(3))
     c2 = statistics.median(ceiling(values, 2) for _ in range(3))
@@ -108,7 +124,7 @@ def main():
         startup[name] = time.perf_counter() - t0
         executors[name] = ex
 
-    times = {"loop": []} | {k: [] for k in executors}
+    times = {"loop": [], "inproc": []} | {k: [] for k in executors}
     cpu = {"loop": [], "pool1": []}
     try:
         for _ in range(args.rounds):
@@ -116,6 +132,9 @@ def main():
             loop()
             times["loop"].append(time.perf_counter() - t0)
             cpu["loop"].append(time.process_time() - c0)
+            t0 = time.perf_counter()
+            inproc()
+            times["inproc"].append(time.perf_counter() - t0)
             for name, ex in executors.items():
                 t0 = time.perf_counter()
                 st = {}
@@ -147,6 +166,9 @@ def main():
           f"{c1 / c2:.3f}x (2 independent processes vs 1, no sweep machinery)")
     print(f"overhead pool1 vs simulate loop: {ov * 100:+.1f} % ({per_run * 1e3:+.2f} ms/run; "
           "target <= 5 %)")
+    print(f"  of which the work the loop skips (inproc vs loop): "
+          f"{(ratio('inproc', 'loop') - 1) * 100:+.1f} %; the pool itself (pool1 vs inproc): "
+          f"{(ratio('pool1', 'inproc') - 1) * 100:+.1f} %")
     cov = statistics.median(x / y for x, y in zip(cpu["pool1"], cpu["loop"])) - 1
     print(f"CPU time, pool1 (worker runs + client) vs simulate loop: {cov * 100:+.1f} % "
           "(less sensitive to other load than wall time)")
