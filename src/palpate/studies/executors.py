@@ -226,9 +226,23 @@ class DaskExecutor:
             raise PalpateInputError("--scheduler needs dask.distributed: pip install "
                                     "'palpate[dask]'") from None
         if self.address == "local":
-            self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                        processes=True, dashboard_address=None,
-                                        host="127.0.0.1")
+            import dask
+            # Dask's nannies give their workers MALLOC_TRIM_THRESHOLD_=65536; a fixed trim
+            # threshold also stops glibc's dynamic mmap threshold, so every run's log and
+            # block arrays are mapped and page-faulted afresh: +10 % CPU per appendix-a run.
+            # Not for the local cluster (a value in the environment still wins). The nannies
+            # live in this process and write their variables into os.environ: undone below.
+            saved = dict(os.environ)
+            key = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
+            try:
+                with dask.config.set({key: None}):
+                    self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                                processes=True, dashboard_address=None,
+                                                host="127.0.0.1")
+            finally:
+                for k in set(os.environ) - set(saved):
+                    del os.environ[k]
+                os.environ.update(saved)
             self.client = Client(self.cluster)
         else:
             try:
