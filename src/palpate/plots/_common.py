@@ -267,6 +267,16 @@ def legend(ax, **kw):
         ax.legend(**kw)
 
 
+def finish_time_axes(axes, view: RunView, window, loc="best", which=None):
+    """The common end of a figure over time: "time [s]" under the last of ``axes`` (which
+    share x), the window on the first, a legend on each, and the events marked on the first."""
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_xlim(*window)
+    for ax in axes:
+        legend(ax, loc=loc)
+    mark_events(axes[0], view, window, which=which)
+
+
 def save_figure(fig, path, formats=("png", "svg")) -> list[Path]:
     """Write ``fig`` as ``path.FMT`` for each of ``formats`` (``path`` without the suffix)."""
     path = Path(path)

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import (as_view, contact_window, figure_function, in_window, legend,
-                      mark_events, new_axes, set_robust_ylim, unit_of_stiffness)
+from ._common import (as_view, contact_window, figure_function, finish_time_axes, in_window,
+                      legend, mark_events, new_axes, set_robust_ylim, unit_of_stiffness)
 from .style import COLORS
 
 __all__ = ["plot_contact_force", "plot_contact_position", "plot_dither_acceleration",
@@ -43,10 +43,7 @@ def plot_contact_force(run, ax=None, window=None):
         a.fill_between(t[sel], 0, 1, where=flag > 0, transform=a.get_xaxis_transform(),
                        color=COLORS["shade"], alpha=0.15, lw=0, label="contact flag")
     a.set_ylabel("force [N]")
-    a.set_xlabel("time [s]")
-    a.set_xlim(*window)
-    legend(a, loc="upper left")
-    mark_events(a, v, window, which=("contact",))
+    finish_time_axes([a], v, window, loc="upper left", which=("contact",))
     return fig
 
 
@@ -70,10 +67,7 @@ def plot_contact_position(run, ax=None, window=None):
         a.axhline(xc * 1e3, color=COLORS["event"], ls=":", lw=0.9,
                   label=f"detected $\\hat x_{{ENV}}$ = {xc:.5f} m{off}")
     a.set_ylabel("position [mm]")
-    a.set_xlabel("time [s]")
-    a.set_xlim(*window)
-    legend(a, loc="upper left")
-    mark_events(a, v, window, which=("contact",))
+    finish_time_axes([a], v, window, loc="upper left", which=("contact",))
     return fig
 
 
@@ -95,11 +89,7 @@ def plot_dither_acceleration(run, ax=None, window=None):
     if d is not None:
         b.plot(t[sel], d[sel], color=COLORS["slave"], lw=0.7, label="dither force $A_d \\sin\\omega_d t$")
     b.set_ylabel("dither [N]")
-    b.set_xlabel("time [s]")
-    a.set_xlim(*window)
-    legend(a, loc="upper right")
-    legend(b, loc="upper right")
-    mark_events(a, v, window, which=("contact", "dither start"))
+    finish_time_axes([a, b], v, window, loc="upper right", which=("contact", "dither start"))
     return fig
 
 

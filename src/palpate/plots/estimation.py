@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..conditions import THRESHOLD_4_33, conditions
-from ._common import (as_view, contact_window, figure_function, in_window, legend,
-                      mark_events, new_axes, set_robust_ylim, unit_of_damping,
+from ._common import (as_view, contact_window, figure_function, finish_time_axes, in_window,
+                      legend, mark_events, new_axes, set_robust_ylim, unit_of_damping,
                       unit_of_stiffness)
 from .style import COLORS
 
@@ -157,11 +157,7 @@ def plot_estimated_force(run, ax=None, window=None):
     set_robust_ylim(b, t[sel], [err[sel]], include=(0,))
     a.set_ylabel("force [N]")
     b.set_ylabel("error [N]")
-    b.set_xlabel("time [s]")
-    a.set_xlim(*window)
-    legend(a)
-    legend(b)
-    mark_events(a, v, window)
+    finish_time_axes([a, b], v, window)
     return fig
 
 
@@ -194,11 +190,7 @@ def plot_conditions(run, ax=None, window=None):
     b.axhline(1.0, color=COLORS["truth"], ls="--", lw=0.8, label="1")
     set_robust_ylim(b, t[sel], [c["x_delta_n"][sel]], include=(1.0,))
     b.set_ylabel("(4.29) $x^{\\delta n}$ [-]")
-    b.set_xlabel("time [s]")
-    a.set_xlim(*window)
-    legend(a)
-    legend(b)
-    mark_events(a, v, window)
+    finish_time_axes([a, b], v, window)
     return fig
 
 
