@@ -7,15 +7,16 @@ import sys
 from ..errors import PalpateInputError
 
 
-def parse_overrides(items: list[str]) -> dict:
-    """Turn repeated ``--set KEY=VALUE`` arguments into a ``{key: value}`` dict."""
+def parse_overrides(items: list[str], option: str = "--set",
+                    example: str = "environment.stiffness=2e3") -> dict:
+    """Turn repeated ``OPTION KEY=VALUE`` arguments into a ``{key: value}`` dict (values parsed
+    like scenario values)."""
     from ..scenario import parse_value
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise PalpateInputError(f"--set {item!r}: expected KEY=VALUE, e.g. "
-                                    "environment.stiffness=2e3")
+            raise PalpateInputError(f"{option} {item!r}: expected KEY=VALUE, e.g. {example}")
         out[key.strip()] = parse_value(value.strip())
     return out
 

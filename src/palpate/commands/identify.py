@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import PalpateInputError
-from .common import print_json
+from .common import parse_overrides, print_json
 from .db import add_match_options, add_store_options, match_result, open_match, open_store, \
     store_result
 
@@ -80,15 +80,7 @@ def register(sub) -> None:
 
 def parse_options(items) -> dict:
     """``KEY=VALUE`` estimator options (values parsed like scenario values)."""
-    from ..scenario import parse_value
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise PalpateInputError(f"--option {item!r}: expected KEY=VALUE, e.g. "
-                                    "forgetting_factor=0.999")
-        out[key.strip()] = parse_value(value.strip())
-    return out
+    return parse_overrides(items, "--option", "forgetting_factor=0.999")
 
 
 def check_output(path) -> Path | None:
