@@ -554,6 +554,10 @@ def serve_loop(fd, ctl, conf, template, index, keys, used, seen, active, states,
             return RET_STOP
         if n < 0:
             return RET_RECV_ERROR
+        # idle streams end before this datagram is handled, so its reply already reflects it
+        if t0 > ctl[CT_NEXT_SWEEP]:
+            _sweep(ctl, index, keys, seen, active, stats, t0)
+            ctl[CT_NEXT_SWEEP] = t0 + ctl[CT_SWEEP_NS]
         stats[G_DATAGRAMS] += 1.0
         if n < 16 or (n - 16) % 32 != 0:
             stats[G_MAL_LENGTH] += 1.0
@@ -593,8 +597,5 @@ def serve_loop(fd, ctl, conf, template, index, keys, used, seen, active, states,
                 dt = t1 - t0
                 b = int(math.log10(dt) * 100.0) if dt > 0 else 0
                 hist[b if b < HIST_BINS else HIST_BINS - 1] += 1
-        if t0 > ctl[CT_NEXT_SWEEP]:
-            _sweep(ctl, index, keys, seen, active, stats, t0)
-            ctl[CT_NEXT_SWEEP] = t0 + ctl[CT_SWEEP_NS]
         if t0 - entry > ctl[CT_TICK_NS]:
             return RET_TICK
