@@ -5,14 +5,26 @@ machine code in its cache (``NUMBA_CACHE_DIR``, by default ``__pycache__`` next 
 sources); later runs load it.  :func:`compile_notice` prints one line on stderr while a first
 run compiles (only when stderr is a terminal); :func:`precompile` fills the cache ahead of
 time (``palpate compile``), e.g. for a lab machine or a container image.
+
+A first run has several independent kernels to compile (the closed loop, the estimator and
+the detectors beside it), and numba compiles one at a time under a global lock.
+:func:`compile_ahead` compiles one of them in a child process, into the same cache, while this
+process compiles the others; the caller then :meth:`CompileAhead.wait` s and loads the child's
+result from the cache.  It is used only where it pays (several CPUs, a cache miss) and is
+best-effort: if the child fails, the kernel is compiled here as usual.  Set
+``PALPATE_COMPILE_AHEAD=0`` to turn it off.
 """
 from __future__ import annotations
 
 import contextlib
+import os
+import pickle
+import subprocess
 import sys
+import tempfile
 import time
 
-__all__ = ["compile_notice", "precompile", "NOTICE"]
+__all__ = ["compile_notice", "precompile", "NOTICE", "is_cached", "compile_ahead", "CompileAhead"]
 
 #: The line printed (once per process) when kernels are being compiled.
 NOTICE = "compiling kernels (first run only)\u2026"
@@ -119,3 +131,96 @@ def _signature_of(args):
     """The numba argument types of ``args``."""
     from numba import typeof
     return tuple(typeof(a) for a in args)
+
+
+# -- compiling ahead in a child process ---------------------------------------------------------
+
+def _cpus() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def is_cached(dispatcher, sig) -> bool:
+    """Whether numba's disk cache holds machine code of ``dispatcher`` for the argument types
+    ``sig`` (a tuple of numba types), without loading it.  False when in doubt."""
+    try:
+        cache = dispatcher._cache
+        index = cache._cache_file._load_index()
+    except Exception:  # no cache (cache=False), unreadable index, another numba layout
+        return False
+    return any(key[0] == tuple(sig) for key in index)
+
+
+class CompileAhead:
+    """A child process compiling one kernel into numba's cache (see :func:`compile_ahead`)."""
+
+    def __init__(self, proc: subprocess.Popen, job_path: str):
+        self._proc = proc
+        self._job_path = job_path
+
+    def wait(self, timeout: float | None = 900.0) -> bool:
+        """Wait for the child; True when it compiled the kernel (the cache now holds it)."""
+        try:
+            rc = self._proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            rc = self._proc.wait()
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(self._job_path)
+        return rc == 0
+
+
+def compile_ahead(job: tuple, dispatcher, sig) -> CompileAhead | None:
+    """Start a child process that compiles ``dispatcher`` for ``sig`` into numba's cache.
+
+    Parameters
+    ----------
+    job : tuple
+        How the child rebuilds the dispatcher: ``("simulator", switches, kernel)`` (the
+        closed-loop kernel of :func:`palpate.core.simulator.kernel_for`).
+    dispatcher : numba dispatcher
+        The same kernel in this process (to check the cache).
+    sig : tuple of numba types
+        The argument types of the call to come.
+
+    Returns
+    -------
+    CompileAhead or None
+        None when it would not pay: one CPU, ``PALPATE_COMPILE_AHEAD=0``, the kernel already
+        cached (or already compiled in this process), or the child could not be started.
+    """
+    if os.environ.get("PALPATE_COMPILE_AHEAD", "1") == "0" or _cpus() < 2:
+        return None
+    if tuple(sig) in dispatcher.overloads or is_cached(dispatcher, sig):
+        return None
+    fd, path = tempfile.mkstemp(prefix="palpate-compile-", suffix=".pickle")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            pickle.dump((job, tuple(sig)), fh)
+        proc = subprocess.Popen([sys.executable, "-m", "palpate.compilation", path],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, close_fds=True)
+    except (OSError, pickle.PicklingError, TypeError):
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        return None
+    return CompileAhead(proc, path)
+
+
+def _child(path: str) -> int:
+    """The child of :func:`compile_ahead`: rebuild the dispatcher and compile it."""
+    with open(path, "rb") as fh:
+        job, sig = pickle.load(fh)
+    if job[0] == "simulator":
+        from .core.simulator import kernel_for
+        _, switches, kernel = job
+        kernel_for(tuple(switches), kernel=kernel).compile(sig)
+        return 0
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(_child(sys.argv[1]))

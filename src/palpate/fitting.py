@@ -85,9 +85,12 @@ def _observe(u, a):
     """y_k = y_{k-1} + (u_{k-1} - y_{k-1}) a, y_0 = 0 (the listing's RFOB discretization)."""
     if a is None:
         return u
-    from scipy.signal import lfilter
+    from .core.filters import observer_lowpass
 
-    return lfilter([0.0, a], [1.0, a - 1.0], u, axis=0)
+    u2 = np.ascontiguousarray(u, dtype=float).reshape(u.shape[0], -1)
+    y = np.empty_like(u2)
+    observer_lowpass(u2, float(a), np.zeros(u2.shape[1]), y)
+    return y.reshape(u.shape)
 
 
 def _result(model, names, sol, res, f_used, scale_back):

@@ -103,14 +103,15 @@ class OnlinePipeline:
         """
         if self._inertia is None:
             return f
-        from scipy.signal import lfilter
+        from .core.filters import observer_lowpass
         a_pd = trace[:, L.TR_A_SLAVE_PD]
         da = np.diff(a_pd, prepend=self._a_last) / self.T
         self._a_last = a_pd[-1]
         coef, alpha = self._inertia
-        y, self._lp_state = lfilter([0.0, alpha], [1.0, alpha - 1.0], coef * da,
-                                    zi=self._lp_state)
-        return f - y
+        u = (coef * da).reshape(-1, 1)
+        y = np.empty_like(u)
+        observer_lowpass(u, float(alpha), self._lp_state, y)
+        return f - y[:, 0]
 
     def _estimator_force(self, f, trace):
         """The force the estimator sees (``estimator.force_signal``): the RFOB (with the
@@ -148,6 +149,19 @@ class OnlinePipeline:
         """Whether decisions reach the loop (contact trigger, countermeasure)."""
         return self.contact is not None or (self.deformation is not None
                                             and self.p[L.P_COUNTERMEASURE] != 0)
+
+    def warm_up(self, n: int = BLOCK_STEPS) -> None:
+        """Compile (or load) the kernels of the estimator and detectors by running a throwaway
+        copy of this pipeline on a synthetic block of ``n`` samples at rest (best effort: a
+        kernel that only a real contact reaches compiles when it is first needed)."""
+        twin = OnlinePipeline(self.sc, self.p.copy())
+        trace = np.zeros((n, L.N_TRACE))
+        trace[:, L.TR_TIME] = np.arange(n) * self.T
+        log = np.zeros(((n - 1) // self.count + 2, L.N_LOG))
+        try:
+            twin.process(0, n, trace, log, np.zeros(L.N_STATE))
+        except Exception:  # noqa: BLE001 - the real run reports any real problem
+            pass
 
     @property
     def active(self) -> bool:

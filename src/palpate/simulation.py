@@ -324,6 +324,8 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     trace = np.empty((block if online.active else 0, L.N_TRACE))
     # the whole log at once (in memory), or one block of rows reused (streamed)
     log = np.empty((rows if whole else (block - 1) // count + 2, L.N_LOG))
+    if online.active:
+        _compile_in_parallel(sc, p, s, log, trace, env_p, env_s, table_t, table_f, online)
     acc = _SummaryAccumulator(sc)
     kept: list[np.ndarray] = []
     bar = _Progress(steps, progress)
@@ -415,6 +417,26 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     if diverged is not None and strict:
         raise DivergenceError(run)
     return run
+
+
+def _compile_in_parallel(sc, p, s, log, trace, env_p, env_s, table_t, table_f, online):
+    """On a first run, compile the closed-loop kernel in a child process while this one
+    compiles the estimator and detectors beside the loop (:func:`palpate.compilation.compile_ahead`;
+    nothing happens when the loop's kernel is cached or there is one CPU)."""
+    from numba import typeof
+
+    from .compilation import compile_ahead
+    from .core.simulator import kernel_for, switches_of
+
+    switches = switches_of(p, True)
+    kernel = sc.simulation.kernel
+    noise = np.empty((trace.shape[0] if p[L.P_NOISE_ENABLED] != 0.0 else 0, 3))
+    args = (p, s, 0, trace.shape[0], log, 0, noise, table_t, table_f, trace, env_p, env_s)
+    ahead = compile_ahead(("simulator", switches, kernel), kernel_for(switches, kernel=kernel),
+                          tuple(typeof(a) for a in args))
+    if ahead is not None:
+        online.warm_up()
+        ahead.wait()
 
 
 def _rows_logged(log, first, base, count, T, m):

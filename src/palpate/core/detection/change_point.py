@@ -125,10 +125,16 @@ def hinge_change_point(f, lo, hi, n, step=False):
     if hi > L - 2:
         hi = L - 2
     res = np.empty(2)
-    best, bj = _search_exponents(f, lo, hi, n, False, res)
-    if step and best < np.inf:
-        best3, bj3 = _search_exponents(f, lo, hi, n, True, res)
-        # the step model wins only by a clear margin: 25 residual variances (a 5-sigma test)
-        if bj3 >= 0 and best - best3 > 25.0 * best / L:
-            bj = bj3
+    best, bj = np.inf, -1
+    with_step = False  # a runtime bool (constant arguments would compile once per value)
+    for _ in range(2 if step else 1):
+        b, j = _search_exponents(f, lo, hi, n, with_step, res)
+        if not with_step:
+            best, bj = b, j
+            if not best < np.inf:
+                break
+        elif j >= 0 and best - b > 25.0 * best / L:
+            # the step model wins only by a clear margin: 25 residual variances (5 sigma)
+            bj = j
+        with_step = True
     return bj

@@ -39,7 +39,11 @@ def physical(state, prm):
 
 @njit(**INLINE_NONRT)
 def trace_row(state, prm, row, upd):
-    """The trace row of the current estimate (parameters, f_hat, error, beta, updated flag)."""
+    """The trace row of the current estimate (parameters, f_hat, error, beta, updated flag).
+
+    ``upd`` is a runtime bool: call it with a variable, never the constant ``False``, which
+    numba would type as a literal and compile a second time.
+    """
     k, lam, n = physical(state, prm)
     row[T_K] = k
     row[T_LAM] = lam
@@ -65,7 +69,7 @@ def step(state, prm, buf, x, v, f, row):
     if not (usable(x) and usable(v) and usable(f)):
         state[S_NSKIP] += 1.0
         if state[S_MON] != 0.0:
-            trace_row(state, prm, row, False)
+            trace_row(state, prm, row, state[S_MON] < 0.0)  # (False, as a runtime bool)
             row[T_C428] = 0.0
             row[T_C429] = 0.0
             row[T_C433] = 0.0

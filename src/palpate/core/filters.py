@@ -1,0 +1,29 @@
+"""The observers' first-order discrete low-pass, as a kernel (no scipy.signal at run time).
+
+The listing discretises the DOB and RFOB low-pass ``g / (s + g)`` as
+``y_k = y_{k-1} + (u_{k-1} - y_{k-1}) a`` with ``a = g T`` (Appendix A; thesis eq. 2.5/2.7).
+The same recursion is needed outside the loop: to pass a regressor through the observer in
+the offline fit (:mod:`palpate.fitting`) and to model the RFOB's inertia residual in the
+online estimator (:mod:`palpate.online`).  ``scipy.signal.lfilter([0, a], [1, a - 1], u)``
+computes it too, but importing ``scipy.signal`` costs ~0.5 s of every process's start-up.
+"""
+from __future__ import annotations
+
+from numba import njit
+
+
+@njit(cache=True, fastmath=False)
+def observer_lowpass(u, a, state, y):
+    """Filter the columns of ``u`` (n, c) into ``y`` (n, c).
+
+    ``state`` (c,) holds the next output (``y_0``; zero for a filter at rest) and is updated in
+    place, so that consecutive blocks filter like one block.  The update is written as
+    lfilter's transposed direct form, ``z = a u_k - (a - 1) y_k``.
+    """
+    am1 = a - 1.0
+    for j in range(u.shape[1]):
+        z = state[j]
+        for k in range(u.shape[0]):
+            y[k, j] = z
+            z = a * u[k, j] - am1 * z
+        state[j] = z
