@@ -14,7 +14,8 @@ whole processes, interleaved, after one warm-up each (numba's cache and the OS f
   contact position and ``scipy.optimize.least_squares`` of F = K δ + D δ̇ (no output file).
 
 Prints the medians, their ratio (target: palpate ≤ 1.5× the script) and, measured in-process,
-how palpate's time splits between reading, preparation, estimation, fitting and writing.
+how palpate's time splits between reading, preparation, estimation, fitting and writing (the
+Parquet file is encoded in a worker thread during the offline fit; "write" is what remains).
 """
 from __future__ import annotations
 
@@ -107,8 +108,10 @@ def main(argv=None):
                              contact="threshold")
         splits = []
         for _ in range(3):
+            # as the command does: the estimates are encoded while the offline fit runs, and
+            # "write" is what is left of it afterwards
             r = palpate.identify(rec, time="t", position="x", force="f", model="kv",
-                                 contact="threshold")
+                                 contact="threshold", output=out)
             t1 = time.perf_counter()
             r.write(out)
             w = time.perf_counter() - t1

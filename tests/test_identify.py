@@ -328,3 +328,28 @@ def test_bad_arguments(tmp_path, capsys, case):
     else:
         code, err = _cli(capsys, ["identify", str(good), *base])
     assert code == 0 and out.exists(), err
+
+
+@pytest.mark.parametrize("suffix", [".parquet", ".csv"])
+def test_background_write_equals_a_plain_write_and_discard_leaves_nothing(tmp_path, suffix):
+    t, x, v, f = synthetic("kv")
+    kw = dict(model="kv", contact="threshold")
+    plain = tmp_path / f"plain{suffix}"
+    r = palpate.identify((t, x, f), **kw)
+    r.write(plain)
+    overlapped = tmp_path / f"overlapped{suffix}"
+    r2 = palpate.identify((t, x, f), output=overlapped, **kw)
+    r2.summary["note"] = "added after identify"  # the metadata is the summary at write()
+    r2.write(overlapped)
+    a, ma = palpate.io.read_signals(plain)
+    b, mb = palpate.io.read_signals(overlapped)
+    assert list(a) == list(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+    if suffix == ".parquet":
+        assert mb["summary"]["note"] == "added after identify"
+        assert mb["summary"]["parameters"] == ma["summary"]["parameters"]
+    gone = tmp_path / f"gone{suffix}"
+    palpate.identify((t, x, f), output=gone, **kw).discard()
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == sorted([plain.name, overlapped.name])  # no file, no temporary

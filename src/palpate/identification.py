@@ -76,10 +76,23 @@ class Identification:
         return self.summary["parameters"]
 
     def write(self, path, metadata=None):
-        """Write the per-sample estimates (and std) as CSV/TSV/Parquet, atomically."""
+        """Write the per-sample estimates (and std) as CSV/TSV/Parquet, atomically (with the
+        summary as it is now in the Parquet metadata).  Completes the write that
+        :func:`identify` started in the background when it was given ``output=path``."""
         from .io import write_signals
-        return write_signals(path, self.signals, metadata={"summary": self.summary,
-                                                           **(metadata or {})})
+        meta = {"summary": self.summary, **(metadata or {})}
+        pending = self.__dict__.pop("_pending", None)
+        if pending is not None:
+            if pending.path == Path(path):
+                return pending.finish(meta)
+            pending.abort()
+        return write_signals(path, self.signals, metadata=meta)
+
+    def discard(self):
+        """Abandon the write started by :func:`identify` (``output=``), leaving no file."""
+        pending = self.__dict__.pop("_pending", None)
+        if pending is not None:
+            pending.abort()
 
     def plot(self, ax=None):
         """Force against penetration with the fitted models (see :mod:`palpate.plots`)."""
@@ -173,7 +186,8 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
              position_scale=1.0, force_scale=1.0, model="hc", method=None,
              env_position=None, contact=None, force_threshold=None,
              velocity_method="pseudo-derivative", derivative_cutoff=None, savgol_window=None,
-             range=None, force_sign="auto", tare="auto", options=None) -> Identification:
+             range=None, force_sign="auto", tare="auto", options=None,
+             output=None) -> Identification:
     """Identify stiffness, damping (and Hunt-Crossley exponent) from a recording.
 
     Parameters
@@ -215,6 +229,11 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     options : dict, optional
         Estimator options (strictly checked against the method); ``sample_time`` defaults to
         the recording's median step.
+    output : str or Path, optional
+        Where :meth:`Identification.write` will write the per-sample estimates: a Parquet
+        file is then encoded in a worker thread while the offline fit runs, and
+        ``write(output)`` only adds the summary and moves it into place (``discard()``
+        abandons it).
 
     Returns
     -------
@@ -361,93 +380,6 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
             out = ident.process(t, x, v, f)
             used = _used_samples(ident, out, rng_)
     warnings.extend(ident.warnings)
-    lap("online")
-
-    # -- results --------------------------------------------------------------------------
-    nused = int(used.sum())
-    mname = MODELS[model]
-    params = ident.parameters if nused > 0 else {"stiffness": None, "damping": None,
-                                                 "exponent": None}
-    stds = ident.std if nused > 0 else {"stiffness": None, "damping": None, "exponent": None}
-    if elastic:
-        params["damping"] = None
-        stds["damping"] = None
-    if mname == "kelvin-voigt" and params["exponent"] is not None:
-        stds["exponent"] = 0.0
-    lo_n, hi_n = ident.estimator.options.get("min_exponent"), ident.estimator.options.get("max_exponent")
-    if params.get("exponent") is not None and mname == "hunt-crossley" and lo_n is not None \
-            and (params["exponent"] <= lo_n or params["exponent"] >= hi_n):
-        warnings.append(f"the exponent {params['exponent']:.6g} is at the bound of the "
-                        f"estimator's range [{lo_n}, {hi_n}] (options min_exponent, max_exponent)")
-    if not ident.episodes:
-        warnings.append("no contact found in the recording (force never reached the threshold "
-                        f"{thr:.6g} N" + (" above the tare" if offset else "") + ")"
-                        if env_position is None else "no contact found: the position never "
-                        f"exceeds env_position={env_position} m")
-    elif nused < 3:
-        warnings.append(f"only {nused} samples were used by the estimator: no estimate")
-        params = {"stiffness": None, "damping": None, "exponent": None}
-    offline, fit = None, {"rmse": None, "nrmse": None}
-    d_all, v_all, f_all = out["_d"], out["velocity"], out["force"]
-    if nused >= 3:
-        du, vu, fu = d_all[used], v_all[used], f_all[used]
-        offline = _offline(mname, du, vu, fu, elastic)
-        if params["stiffness"] is not None:
-            fit = _fit_metrics(mname, params, du, vu, fu)
-    episodes = []
-    for e, (a, b) in zip(ident.episodes, out["_ranges"]):
-        m = used[a:b] & (out["_episode"][a:b] == e["index"])
-        ep = {"index": e["index"], "onset_time": e["onset_time"],
-              "declared_time": e["declared_time"], "end_time": e["end_time"],
-              "contact_position": e["contact_position"], "samples": int(m.sum()),
-              "online": e.get("online") or (ident.parameters if e["end_time"] is None
-                                           else None)}
-        if elastic and ep["online"]:
-            ep["online"] = {**ep["online"], "damping": None}
-        if m.sum() >= 10:
-            try:
-                ep["offline"] = _episode_fit(mname, d_all[a:b][m], v_all[a:b][m],
-                                             f_all[a:b][m], elastic)
-            except ValueError:
-                ep["offline"] = None
-        else:
-            ep["offline"] = None
-        episodes.append(ep)
-    first = ident.episodes[0] if ident.episodes else None
-    summary = {
-        "model": mname,
-        "method": ident.method,
-        "parameters": params,
-        "std": stds,
-        "identifiable": {"stiffness": nused >= 3, "damping": (nused >= 3 and not elastic),
-                         "exponent": nused >= 3},
-        "regressor_cosine": cosine,
-        "contact": {"method": "known" if env_position is not None else "threshold",
-                    "time": first["onset_time"] if first else None,
-                    "position": first["contact_position"] if first else None,
-                    "force_threshold": thr if env_position is None else None,
-                    "episodes": len(ident.episodes)},
-        "fit": fit,
-        "samples": nused,
-        "offline": None,
-        "episodes": episodes,
-        "warnings": warnings,
-        "velocity": vel,
-        "velocity_source": vel["source"],
-        "force": {"sign_flipped": flipped, "offset": offset},
-        "sign_flipped": flipped,
-        "range": list(rng_) if rng_ else None,
-        "recording": {k: rec.source.get(k) for k in ("path", "sha256", "format", "columns",
-                                                      "scales", "sample_rate", "duration")},
-    }
-    if offline is not None:
-        od = _fit_dict(offline, elastic)
-        od["difference"] = {k: (None if params.get(k) is None or od["parameters"].get(k) in
-                                (None, 0.0) else (params[k] - od["parameters"][k])
-                                / abs(od["parameters"][k]))
-                            for k in ("stiffness", "damping", "exponent")}
-        summary["offline"] = od
-    lap("offline")
     signals = {k: out[k] for k in ("time", "penetration", "velocity", "force", "stiffness",
                                    "damping", "exponent", "std_stiffness", "std_damping",
                                    "std_exponent", "f_hat", "contact_position")}
@@ -457,9 +389,108 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     if elastic:
         signals["damping"] = np.full(n, math.nan)
         signals["std_damping"] = np.full(n, math.nan)
-    return Identification(summary=summary, signals=signals, source=dict(rec.source),
-                          options=dict(ident.estimator_options), offline=offline,
-                          timings=timings)
+    lap("online")
+    pending = None
+    if output is not None:
+        from .io import BackgroundWrite
+        pending = BackgroundWrite(output, signals)
+    # -- results (meanwhile the estimates are being written) -------------------------------
+    try:
+        nused = int(used.sum())
+        mname = MODELS[model]
+        params = ident.parameters if nused > 0 else {"stiffness": None, "damping": None,
+                                                     "exponent": None}
+        stds = ident.std if nused > 0 else {"stiffness": None, "damping": None, "exponent": None}
+        if elastic:
+            params["damping"] = None
+            stds["damping"] = None
+        if mname == "kelvin-voigt" and params["exponent"] is not None:
+            stds["exponent"] = 0.0
+        eo = ident.estimator.options
+        lo_n, hi_n = eo.get("min_exponent"), eo.get("max_exponent")
+        if params.get("exponent") is not None and mname == "hunt-crossley" and lo_n is not None \
+                and (params["exponent"] <= lo_n or params["exponent"] >= hi_n):
+            warnings.append(f"the exponent {params['exponent']:.6g} is at the bound of the "
+                            f"estimator's range [{lo_n}, {hi_n}] (options min_exponent, "
+                            "max_exponent)")
+        if not ident.episodes:
+            warnings.append("no contact found in the recording (force never reached the threshold "
+                            f"{thr:.6g} N" + (" above the tare" if offset else "") + ")"
+                            if env_position is None else "no contact found: the position never "
+                            f"exceeds env_position={env_position} m")
+        elif nused < 3:
+            warnings.append(f"only {nused} samples were used by the estimator: no estimate")
+            params = {"stiffness": None, "damping": None, "exponent": None}
+        offline, fit = None, {"rmse": None, "nrmse": None}
+        d_all, v_all, f_all = out["_d"], out["velocity"], out["force"]
+        if nused >= 3:
+            du, vu, fu = d_all[used], v_all[used], f_all[used]
+            offline = _offline(mname, du, vu, fu, elastic)
+            if params["stiffness"] is not None:
+                fit = _fit_metrics(mname, params, du, vu, fu)
+        episodes = []
+        for e, (a, b) in zip(ident.episodes, out["_ranges"]):
+            m = used[a:b] & (out["_episode"][a:b] == e["index"])
+            ep = {"index": e["index"], "onset_time": e["onset_time"],
+                  "declared_time": e["declared_time"], "end_time": e["end_time"],
+                  "contact_position": e["contact_position"], "samples": int(m.sum()),
+                  "online": e.get("online") or (ident.parameters if e["end_time"] is None
+                                               else None)}
+            if elastic and ep["online"]:
+                ep["online"] = {**ep["online"], "damping": None}
+            if m.sum() >= 10:
+                try:
+                    ep["offline"] = _episode_fit(mname, d_all[a:b][m], v_all[a:b][m],
+                                                 f_all[a:b][m], elastic)
+                except ValueError:
+                    ep["offline"] = None
+            else:
+                ep["offline"] = None
+            episodes.append(ep)
+        first = ident.episodes[0] if ident.episodes else None
+        summary = {
+            "model": mname,
+            "method": ident.method,
+            "parameters": params,
+            "std": stds,
+            "identifiable": {"stiffness": nused >= 3, "damping": (nused >= 3 and not elastic),
+                             "exponent": nused >= 3},
+            "regressor_cosine": cosine,
+            "contact": {"method": "known" if env_position is not None else "threshold",
+                        "time": first["onset_time"] if first else None,
+                        "position": first["contact_position"] if first else None,
+                        "force_threshold": thr if env_position is None else None,
+                        "episodes": len(ident.episodes)},
+            "fit": fit,
+            "samples": nused,
+            "offline": None,
+            "episodes": episodes,
+            "warnings": warnings,
+            "velocity": vel,
+            "velocity_source": vel["source"],
+            "force": {"sign_flipped": flipped, "offset": offset},
+            "sign_flipped": flipped,
+            "range": list(rng_) if rng_ else None,
+            "recording": {k: rec.source.get(k) for k in ("path", "sha256", "format", "columns",
+                                                          "scales", "sample_rate", "duration")},
+        }
+        if offline is not None:
+            od = _fit_dict(offline, elastic)
+            od["difference"] = {k: (None if params.get(k) is None or od["parameters"].get(k) in
+                                    (None, 0.0) else (params[k] - od["parameters"][k])
+                                    / abs(od["parameters"][k]))
+                                for k in ("stiffness", "damping", "exponent")}
+            summary["offline"] = od
+        lap("offline")
+        result = Identification(summary=summary, signals=signals, source=dict(rec.source),
+                                options=dict(ident.estimator_options), offline=offline,
+                                timings=timings)
+    except BaseException:
+        if pending is not None:
+            pending.abort()
+        raise
+    result._pending = pending
+    return result
 
 
 def _used_samples(ident, out, rng_):

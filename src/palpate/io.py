@@ -17,8 +17,8 @@ import numpy as np
 
 from .errors import PalpateInputError, RecordingError
 
-__all__ = ["write_signals", "read_signals", "read_force_profile", "atomic_path", "SignalWriter",
-           "check_output_path", "check_output_dir", "read_text"]
+__all__ = ["write_signals", "BackgroundWrite", "read_signals", "read_force_profile", "atomic_path",
+           "SignalWriter", "check_output_path", "check_output_dir", "read_text"]
 
 
 #: Largest text input read (scenario TOML, force profile CSV), bytes.
@@ -277,24 +277,110 @@ def write_signals(path: str | Path, signals: dict, metadata: dict | None = None)
     fmt = _format_of(path)
     with atomic_path(path) as tmp:
         if fmt == "parquet":
-            import pyarrow as pa
             import pyarrow.parquet as pq
-            table = pa.Table.from_arrays([_arrow_array(v) for v in signals.values()],
-                                         names=list(signals))
+            table, dict_cols = _parquet_table(signals)
             if metadata:
-                table = table.replace_schema_metadata(
-                    {"palpate": json.dumps(metadata, default=json_default)})
-            # dictionary encoding only for integer/flag columns: on 10^6 distinct floats it
-            # is tried and abandoned, which triples the writing time
-            dict_cols = [n for n, v in signals.items() if np.asarray(v).dtype.kind != "f"]
-            pq.write_table(table, tmp, use_dictionary=dict_cols, row_group_size=1 << 18)
+                table = table.replace_schema_metadata({"palpate": _metadata_json(metadata)})
+            pq.write_table(table, tmp, use_dictionary=dict_cols, row_group_size=PARQUET_ROW_GROUP)
         else:
-            delim = "," if fmt == "csv" else "\t"
-            names = list(signals)
-            data = np.column_stack([np.asarray(signals[n], dtype=float) for n in names])
-            np.savetxt(tmp, data, fmt="%.17g", delimiter=delim, header=delim.join(names),
-                       comments="")
+            _write_text(tmp, signals, "," if fmt == "csv" else "\t")
     return path
+
+
+#: Rows per Parquet row group of :func:`write_signals`.
+PARQUET_ROW_GROUP = 1 << 18
+
+
+def _metadata_json(metadata: dict) -> str:
+    return json.dumps(metadata, default=json_default)
+
+
+def _parquet_table(signals: dict):
+    """The Arrow table of ``signals`` and the columns to dictionary-encode: only the
+    integer/flag ones (on 10^6 distinct floats it is tried and abandoned, which triples the
+    writing time)."""
+    import pyarrow as pa
+    table = pa.Table.from_arrays([_arrow_array(v) for v in signals.values()],
+                                 names=list(signals))
+    return table, [n for n, v in signals.items() if np.asarray(v).dtype.kind != "f"]
+
+
+def _write_text(tmp, signals: dict, delim: str) -> None:
+    names = list(signals)
+    data = np.column_stack([np.asarray(signals[n], dtype=float) for n in names])
+    np.savetxt(tmp, data, fmt="%.17g", delimiter=delim, header=delim.join(names), comments="")
+
+
+class BackgroundWrite:
+    """:func:`write_signals` split in two, so that the bulk of a Parquet file is encoded in a
+    worker thread (pyarrow releases the GIL) while the caller computes what goes into its
+    metadata; :meth:`finish` adds the metadata, closes the file and renames it into place,
+    :meth:`abort` leaves nothing behind.  CSV and TSV are written by :meth:`finish`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file (format from the suffix, as :func:`write_signals`).
+    signals : dict
+        Name -> 1-D array; not modified while the write runs.
+    """
+
+    def __init__(self, path: str | Path, signals: dict):
+        self.path = Path(path)
+        self._signals = signals
+        self._ctx = atomic_path(self.path)
+        self._tmp = self._ctx.__enter__()
+        self._writer = None
+        self._error = None
+        self._thread = None
+        if _format_of(self.path) == "parquet":
+            import threading
+            self._thread = threading.Thread(target=self._encode, name="palpate-write",
+                                            daemon=True)
+            self._thread.start()
+
+    def _encode(self):
+        try:
+            import pyarrow.parquet as pq
+            table, dict_cols = _parquet_table(self._signals)
+            self._writer = pq.ParquetWriter(self._tmp, table.schema, use_dictionary=dict_cols)
+            self._writer.write_table(table, row_group_size=PARQUET_ROW_GROUP)
+        except BaseException as exc:  # re-raised by finish() in the caller's thread
+            self._error = exc
+
+    def finish(self, metadata: dict | None = None) -> Path:
+        """Complete the file with ``metadata`` (JSON under ``palpate``) and move it into
+        place."""
+        try:
+            if self._thread is None:
+                fmt = _format_of(self.path)
+                _write_text(self._tmp, self._signals, "," if fmt == "csv" else "\t")
+            else:
+                self._thread.join()
+                if self._error is not None:
+                    raise self._error
+                if metadata:
+                    self._writer.add_key_value_metadata({"palpate": _metadata_json(metadata)})
+                self._writer.close()
+        except BaseException as exc:
+            self.abort(type(exc), exc, exc.__traceback__)
+            raise
+        ctx, self._ctx = self._ctx, None
+        ctx.__exit__(None, None, None)
+        return self.path
+
+    def abort(self, kind=None, exc=None, tb=None) -> None:
+        """Stop and remove the temporary file."""
+        if self._thread is not None:
+            self._thread.join()
+        if self._writer is not None:
+            with contextlib.suppress(Exception):
+                self._writer.close()
+            self._writer = None
+        if self._ctx is not None:
+            ctx, self._ctx = self._ctx, None
+            with contextlib.suppress(BaseException):
+                ctx.__exit__(kind or RuntimeError, exc or RuntimeError("aborted"), tb)
 
 
 _ARROW_TYPES = {"f8": "float64", "f4": "float32", "i8": "int64", "i4": "int32", "i2": "int16",

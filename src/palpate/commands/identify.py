@@ -111,9 +111,14 @@ def run(args) -> int:
     from ..identification import identify
     out = check_output(args.output)
     store, match = open_store(args), open_match(args)
-    result = identify(args.recording, **identify_args(args))
-    match_result(match, args, result, result.summary)  # before storing into the same DB
-    stored = store_result(store, args, result)
+    # the estimates are encoded into ``out`` while the offline fit runs
+    result = identify(args.recording, **identify_args(args), output=out)
+    try:
+        match_result(match, args, result, result.summary)  # before storing into the same DB
+        stored = store_result(store, args, result)
+    except BaseException:
+        result.discard()
+        raise
     if stored is not None:
         result.summary["stored"] = stored
     if out is not None:
