@@ -29,6 +29,22 @@ def test_force_onset_finds_the_onset_of_kv_and_hc_rises(m, noise):
     assert position == pytest.approx(0.01 + 0.002 * onset, rel=1e-12)
 
 
+@pytest.mark.parametrize("noise", [0.0, 0.05])
+@pytest.mark.parametrize("fs", [1e3, 1e4])
+def test_force_onset_places_a_kelvin_voigt_impact_at_the_step(noise, fs):
+    """F = K d + D v from the impact on: a step D v (0.21 N, below a 6-sigma band of 0.3 N
+    when noisy) and a ramp; a ramp-only shape fit would back-date the onset by D/K = 14 ms
+    (86 um at 6.1 mm/s)."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 1.0, 1.0 / fs)
+    v, K, D, tau = 0.0061, 2500.0, 35.0, 0.6
+    d = np.clip(t - tau, 0.0, None) * v
+    f = np.where(t >= tau, K * d + D * v, 0.0) + noise * rng.standard_normal(t.size)
+    x = -0.002 + v * t
+    onset, _ = force_onset(t, f, x, 0.3, 0.8, 0.3)
+    assert abs(onset - tau) <= 1.5 / fs + (2e-3 if noise else 0.0)  # a few samples, not 14 ms
+
+
 def test_force_onset_removes_the_measurement_lag():
     t, f, x = _push(1.2, 0.005)
     onset = force_onset(t, f, x, 0.25, 0.4, 0.25)[0]

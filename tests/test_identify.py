@@ -353,3 +353,25 @@ def test_background_write_equals_a_plain_write_and_discard_leaves_nothing(tmp_pa
     palpate.identify((t, x, f), output=gone, **kw).discard()
     left = sorted(p.name for p in tmp_path.iterdir())
     assert left == sorted([plain.name, overlapped.name])  # no file, no temporary
+
+
+@pytest.mark.parametrize("fs", [1000.0, 10000.0])
+def test_slow_noisy_kelvin_voigt_presses_with_threshold_contact(fs):
+    """Slow presses (6 mm/s at impact): the damping step D v at impact is below the noise
+    band, and the back-dated contact must still land on it (else K is biased low by the
+    penetration offset); K within 1 %, D within 5 %, contact positions within 10 um."""
+    rng = np.random.default_rng(7)
+    t = np.arange(int(20 * fs)) / fs
+    w = 2 * np.pi * 0.25
+    x = 0.004 * np.sin(w * t) - 0.001
+    v = 0.004 * w * np.cos(w * t)
+    d = np.maximum(x, 0.0)
+    f = np.where(d > 0, np.maximum(K * d + D * v, 0.0), 0.0) + rng.normal(0.0, 0.05, t.size)
+    x = np.round(x / 1e-7) * 1e-7
+    r = palpate.identify((t, x, f), model="kv", contact="threshold")
+    p = r.summary["parameters"]
+    assert p["stiffness"] == pytest.approx(K, rel=0.01)
+    assert p["damping"] == pytest.approx(D, rel=0.05)
+    positions = [e["contact_position"] for e in r.summary["episodes"]]
+    assert len(positions) == 5
+    assert max(abs(c) for c in positions) < 10e-6

@@ -591,6 +591,43 @@ class DeformationDetector:
                                  trigger=out[:, K.DO_EVENT] == K.EVENT_DROP, events=ev)
 
 
+def _shape_residuals(tt, ff, taus, with_step):
+    """Squared residuals (taus × exponents) of ``ff = b ((tt - tau)+)^m`` (b > 0) or, with
+    ``with_step``, ``ff = s H(tt - tau) + b ((tt - tau)+)^m`` (s >= 0, b > 0); inf where the
+    constraints fail.  All onsets (rows) at once, one exponent (column) at a time."""
+    ms = np.arange(1.0, 2.51, 0.25)
+    Dm = np.maximum(tt[None, :] - taus[:, None], 0.0)
+    f2 = float(ff @ ff)
+    if with_step:
+        H = (tt[None, :] >= taus[:, None]).astype(float)
+        hh, hf = H.sum(axis=1), H @ ff
+    R = np.full((taus.size, ms.size), np.inf)
+    for jm, m in enumerate(ms):
+        G = Dm ** m
+        gg = np.einsum("ij,ij->i", G, G)
+        gf = G @ ff
+        if not with_step:
+            ok = gg > 0.0
+            b = np.where(ok, gf / np.where(ok, gg, 1.0), 0.0)
+            ok &= b > 0.0
+            R[:, jm] = np.where(ok, np.maximum(f2 - b * gf, 0.0), np.inf)
+            continue
+        hg = G.sum(axis=1)  # H = 1 wherever G > 0
+        det = hh * gg - hg * hg
+        ok = det > 1e-12 * np.maximum(hh * gg, 1e-300)
+        dd = np.where(ok, det, 1.0)
+        st = (gg * hf - hg * gf) / dd
+        b = (hh * gf - hg * hf) / dd
+        ok &= (st >= 0.0) & (b > 0.0)
+        R[:, jm] = np.where(ok, np.maximum(f2 - st * hf - b * gf, 0.0), np.inf)
+    return R
+
+
+def _best_tau(taus, R):
+    """The onset of least residual (the first in (tau, m) order)."""
+    return float(taus[np.unravel_index(int(np.argmin(R)), R.shape)[0]])
+
+
 def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
                 min_rise=0.02, lag=0.0, fit_span=10.0):
     """Back-date a contact onset on the force: a noise-adaptive change point refined by the
@@ -601,11 +638,16 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
     2. Crossing: the first sample in ``[search_from, search_to]`` from which the force stays
        above the band to ``search_to``, walked back to the last sample not above
        ``median + max(2 sigma, min_rise / 4)``.
-    3. Shape: on the samples from the crossing until the force reaches ``fit_span`` times the
-       band height, least squares ``f - median = b (t - tau)^m`` over a grid of onsets ``tau``
-       before the crossing and exponents ``m`` in {1, 1.25, ..., 2.5} (KV ramp to Hunt-Crossley
-       ``k (v t)^n``, with a little extra curvature for the observer's low-pass); the onset is
-       the best ``tau`` minus ``lag``, the observer's delay of a ramp (1/Gobs).
+    3. Shape: on the samples from the earliest candidate onset until the force reaches
+       ``fit_span`` times the band height, least squares of the hinge
+       ``f - median = b ((t - tau)+)^m`` over a grid of onsets ``tau`` before the crossing and
+       exponents ``m`` in {1, 1.25, ..., 2.5} (KV ramp to Hunt-Crossley ``k (v t)^n``, with a
+       little extra curvature for the observer's low-pass), and of the same with a step,
+       ``+ s H(t - tau)``, ``s >= 0``: a Kelvin-Voigt contact starts with the damping force
+       ``D v`` at impact, which a ramp alone would place too early (by ``D v / (K v)`` s).
+       The step model is kept only when it lowers the residual by more than 25 residual
+       variances (a 5-sigma test).  The onset is the best ``tau`` minus ``lag``, the
+       observer's delay of a ramp (1/Gobs).
 
     Parameters
     ----------
@@ -656,25 +698,22 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
     tj = t[j]
     onset = tj
     if end - j >= 5:
-        tt, ff = t[j:end + 1], f[j:end + 1] - med
         dt = t[1] - t[0] if t.size > 1 else 1e-4
-        span = max(tt[-1] - tt[0], dt)
-        # all onsets tau (rows) at once, one exponent m at a time; the first minimum in
-        # (tau, m) order wins, as in a loop over tau then m
+        span = max(t[end] - tj, dt)
         taus = np.linspace(tj - 2.0 * span, tj, 201)
-        ms = np.arange(1.0, 2.51, 0.25)
-        Dm = np.maximum(tt[None, :] - taus[:, None], 0.0)
-        R = np.full((taus.size, ms.size), np.inf)
-        for jm, m in enumerate(ms):
-            G = Dm ** m
-            gg = np.einsum("ij,ij->i", G, G)
-            ok = gg > 0.0
-            b = np.where(ok, (G @ ff) / np.where(ok, gg, 1.0), 0.0)
-            ok &= b > 0.0
-            r = np.einsum("ij,ij->i", ff[None, :] - b[:, None] * G, ff[None, :] - b[:, None] * G)
-            R[:, jm] = np.where(ok, r, np.inf)
-        if np.isfinite(R).any():
-            onset = float(taus[np.unravel_index(int(np.argmin(R)), R.shape)[0]])
+        # the ramp alone, on the rise
+        ramp = _shape_residuals(t[j:end + 1], f[j:end + 1] - med, taus, False)
+        if np.isfinite(ramp).any():
+            onset = _best_tau(taus, ramp)
+            # against a step at the onset, on a window from the earliest candidate onset
+            # (not before the search): the samples before an onset stay at the median
+            w0 = max(int(np.searchsorted(t, taus[0], "left")), int(idx[0]))
+            tt, ff = t[w0:end + 1], f[w0:end + 1] - med
+            both = _shape_residuals(tt, ff, taus, False)
+            step = _shape_residuals(tt, ff, taus, True)
+            ra, rs = float(np.min(both)), float(np.min(step))
+            if np.isfinite(rs) and ra - rs > 25.0 * ra / tt.size:  # a 5-sigma better fit
+                onset = _best_tau(taus, step)
     onset -= lag
     if onset < t[0]:
         onset = t[0]

@@ -432,10 +432,13 @@ class StreamingIdentifier:
         onset = None
         if j0 - b0 >= 20:  # the first half of the free stretch is the free-motion band
             half = (b0 + j0) // 2
-            # long stretches are thinned (the free part to ~200 samples, the rise to ~400,
-            # ending at the declaration) so that the shape fit of force_onset stays cheap
-            qr = max(1, -(-(k - half) // 400))
-            rise = np.arange(k, half - 1, -qr)[::-1]
+            # long stretches are thinned so that the shape fit of force_onset stays cheap: the
+            # free part to ~200 samples; the rise and the stretch before it where the fit
+            # places candidate onsets (twice the rise) keep the full rate (up to ~1500
+            # samples), since the onset cannot be placed more finely than their spacing
+            full0 = max(b0, min(half, j0 - 2 * (k - j0) - 10))
+            qr = max(1, -(-(k - full0) // 1500))
+            rise = np.arange(k, full0 - 1, -qr)[::-1]
             qf = max(1, -(-(rise[0] - b0) // 200))
             sel = np.concatenate((np.arange(rise[0] - qf, b0 - 1, -qf)[::-1], rise))
             found = force_onset(th[sel], fh[sel], xh[sel], search_from=th[half],
