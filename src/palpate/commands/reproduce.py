@@ -1,8 +1,10 @@
-"""``palpate reproduce DB ENTRY``: render a stored environment to the master alone.
+"""``palpate reproduce DB ENTRY``: render a stored environment to the master.
 
 The master (same plant, DOB, RFOB and acceleration-based control as the closed loop, same
-scenario keys) pushes against the stored model, rendered at its penetration past the stored
-contact position.  With a simulated source run, ``--json`` reports the fidelity.
+scenario keys) pushes against the stored model, rendered through a virtual slave and the
+bilateral coupling (``--rendering bilateral``, default) or at the master's own penetration past
+the stored contact position (``--rendering direct``).  With a simulated source run, ``--json``
+reports the fidelity (:func:`palpate.reproduction.fidelity`).
 """
 from __future__ import annotations
 
@@ -14,11 +16,15 @@ from .common import add_set_option, parse_overrides, print_json
 
 def register(sub) -> None:
     rp = sub.add_parser("reproduce", help="reproduce a stored environment to the operator "
-                        "(master alone against the stored model)")
+                        "(the master against the stored model)")
     rp.add_argument("db", metavar="DB", help="a SQLite file or postgresql://...")
     rp.add_argument("entry", metavar="ENTRY", help="entry id or name")
     rp.add_argument("--operator", metavar="PROFILE", help="operator profile: appendix-a, "
-                    "constant, sine, ramp, from-file (default: the source run's)")
+                    "constant, sine, ramp, from-file, piecewise (default: the source run's)")
+    rp.add_argument("--rendering", metavar="R", default="bilateral",
+                    help="bilateral (default): the model touched by a virtual slave that "
+                    "follows the master through the bilateral controller, as in "
+                    "teleoperation; direct: the model at the master's own penetration")
     add_set_option(rp)
     rp.add_argument("-o", "--output", metavar="RUN", help="write the signals to RUN.parquet, "
                     "RUN.csv or RUN.tsv")
@@ -43,7 +49,7 @@ def run(args) -> int:
         entry = db.get(args.entry)
         source = db.source_signals(entry)
     rep = reproduce(entry, source, operator=args.operator,
-                    overrides=parse_overrides(args.overrides))
+                    overrides=parse_overrides(args.overrides), rendering=args.rendering)
     if out is not None:
         from ..io import write_signals
         write_signals(out, rep.signals, metadata={"scenario": rep.scenario.to_dict(),
@@ -61,11 +67,12 @@ def run(args) -> int:
     else:
         s = rep.summary
         fid = s["fidelity"]
-        line = (f"entry {entry.id} ({entry.name}) reproduced: max penetration "
+        line = (f"entry {entry.id} ({entry.name}) reproduced ({s['rendering']} rendering): "
+                f"max penetration "
                 f"{s['max_penetration']} m, max force {s['max_force']} N")
         if fid:
-            line += (f"; fidelity: force nrmse {fid['force_nrmse']:.3%}, penetration error "
-                     f"{fid['penetration_error']:.3%}")
+            line += (f"; fidelity: force nrmse {_pct(fid['force_nrmse'])}, penetration "
+                     f"nrmse {_pct(fid['penetration_error'])}")
         print(line)
         for w in s["warnings"]:
             print(f"warning: {w}")
@@ -76,3 +83,7 @@ def run(args) -> int:
                          f"{d['step']}, {d['signal']}); kept up to there\n")
         return 3
     return 0
+
+
+def _pct(x) -> str:
+    return "n/a" if x is None else f"{x:.3%}"
