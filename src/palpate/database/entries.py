@@ -341,7 +341,10 @@ def _run_metadata(source):
         return None
     try:
         import pyarrow.parquet as pq
-        meta = pq.read_schema(path).metadata or {}
+        # the schema's pairs (write_signals) and the footer's (SignalWriter, which
+        # 'palpate simulate -o' streams through and which adds them at close)
+        meta = dict(pq.read_schema(path).metadata or {})
+        meta.update(pq.read_metadata(path).metadata or {})
     except Exception:  # noqa: BLE001 - a recording that is not a palpate run
         return None
     if b"palpate" not in meta:
