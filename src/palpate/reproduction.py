@@ -324,25 +324,36 @@ def _clean(x):
 
 
 def plot_reproduction(rep: Reproduction, ax=None):
-    """The master's force in the reproduction and in the source run (when known), one axis.
+    """The force the operator feels and the master's penetration, reproduction and source run.
 
-    Returns the Figure; time in s, force in N.
+    With ``ax=None`` a figure of two panels (force [N], penetration [mm] against time [s]);
+    with ``ax`` given, the forces only on it.  Returns the Figure.
     """
     import matplotlib
     if ax is None:
         matplotlib.use("Agg", force=False)
         import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(8, 3.2))
+        fig, (ax, ax_d) = plt.subplots(2, 1, figsize=(8, 5.2), sharex=True)
     else:
-        fig = ax.figure
+        fig, ax_d = ax.figure, None
     s = rep.signals
-    if rep.source_signals is not None and "f_master_rfob" in rep.source_signals:
-        src = rep.source_signals
+    src = rep.source_signals
+    xc = rep.summary["rendered"]["contact_position"]
+    if src is not None and "f_master_rfob" in src:
         ax.plot(src["time"], src["f_master_rfob"], label="source run: master force")
     ax.plot(s["time"], s["f_master_rfob"], "--", label="reproduction: master force")
     ax.plot(s["time"], s["f_virtual"], color="0.5", lw=0.8, label="rendered model force")
-    ax.set_xlabel("time [s]")
     ax.set_ylabel("force [N]")
-    ax.set_title(f"reproduction of entry {rep.entry.id} ({rep.entry.name})")
+    ax.set_title(f"reproduction of entry {rep.entry.id} ({rep.entry.name}), "
+                 f"{rep.rendering} rendering")
     ax.legend(loc="best", fontsize=8)
+    if ax_d is not None:
+        if src is not None and "x_master" in src:
+            ax_d.plot(src["time"], 1e3 * np.maximum(np.asarray(src["x_master"]) - xc, 0.0),
+                      label="source run: master penetration")
+        ax_d.plot(s["time"], 1e3 * s["penetration"], "--",
+                  label="reproduction: master penetration")
+        ax_d.set_ylabel("penetration [mm]")
+        ax_d.legend(loc="best", fontsize=8)
+    (ax_d if ax_d is not None else ax).set_xlabel("time [s]")
     return fig
