@@ -273,8 +273,9 @@ def _divergence(sig: dict, log_every: int) -> dict | None:
 def fidelity(rep: Reproduction, source: dict) -> dict | None:
     """Compare a reproduction with its source run, over the source's contact.
 
-    The contact is the logged rows where the source run's slave penetrates (its
-    ``penetration`` > 0); the master's penetration is ``max(x_master - x_c, 0)`` with ``x_c``
+    The contact is the source run's logged rows with ``penetration`` > 0 (from the slave's
+    first touch on: the listing holds the penetration while out of the surface); the master's
+    penetration is ``max(x_master - x_c, 0)`` with ``x_c``
     the rendered contact position, in both runs.
 
     ``force_nrmse``: RMS difference of the master's RFOB force (the force the operator feels)
