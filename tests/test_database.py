@@ -11,6 +11,7 @@ import pytest
 from palpate import simulate
 from palpate.database import SCHEMA_VERSION, DatabaseError, open_database
 from palpate.fitting import fit_kelvin_voigt
+from palpate.database.entries import rfob_regressors
 
 
 def _cli(*args, **kw):
@@ -51,16 +52,18 @@ def test_store_reads_back_the_run_and_its_identification(db_path, runs):
             np.testing.assert_array_equal(s[k], run.signals[k])
         c = s["penetration"] > 0
         first = np.argmax(c) - 5
-        dt = 10 * 1e-4
-        a = 1 - (1 - 600 * 1e-4) ** 10
-        ref = fit_kelvin_voigt(s["penetration"][first:], s["v_slave_pd"][first:],
-                               s["f_slave_rfob"][first:], observer_cutoff=a / dt,
+        x, v, f, a, dt = rfob_regressors(run.scenario, s)
+        assert a == pytest.approx(1 - (1 - 600 * 1e-4) ** 10) and dt == pytest.approx(1e-3)
+        ref = fit_kelvin_voigt(x[first:], v[first:], f[first:], observer_cutoff=a / dt,
                                sample_time=dt)
         assert kv.parameters == pytest.approx(ref.parameters, rel=1e-12)
-        assert kv.parameters["stiffness"] == pytest.approx(1000.0, rel=0.01)
-        assert kv.parameters["damping"] == pytest.approx(100.0, rel=0.01)
-        assert hc.parameters["stiffness"] == pytest.approx(1e4, rel=0.01)
-        assert hc.parameters["exponent"] == pytest.approx(1.2, rel=0.01)
+        # against the truth: the RFOB's timing between logged rows and its inertia residual
+        # are modelled, so even the small damping of hc-7.4.2 comes out (it was 2600 without)
+        assert kv.parameters["stiffness"] == pytest.approx(1000.0, rel=1e-3)
+        assert kv.parameters["damping"] == pytest.approx(100.0, rel=1e-3)
+        assert hc.parameters["stiffness"] == pytest.approx(1e4, rel=1e-3)
+        assert hc.parameters["damping"] == pytest.approx(1e3, rel=2e-3)
+        assert hc.parameters["exponent"] == pytest.approx(1.2, rel=1e-3)
         # the covariance is symmetric and its diagonal is the std
         cov = hc.covariance
         np.testing.assert_array_equal(cov, cov.T)

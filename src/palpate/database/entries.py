@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import PalpateInputError
 
 __all__ = ["Entry", "PARAMETERS", "MODELS", "entry_from_identification", "entry_from_run",
-           "identification_of_run"]
+           "identification_of_run", "rfob_regressors"]
 
 #: Parameter order of every covariance matrix: stiffness, damping, exponent.
 PARAMETERS = ("stiffness", "damping", "exponent")
@@ -370,6 +370,53 @@ def _default_name(source) -> str:
     return "entry"
 
 
+def rfob_regressors(sc, s):
+    """The slave's RFOB force and the regressors that it responds to, at the logging rate.
+
+    The RFOB (figure 2.6) low-passes the environment force with a forward-Euler pole at every
+    step T; the force of step i reaches it one step late (it enters the plant at the next
+    step).  Seen every ``count = log_every`` steps, logged row k is therefore
+    ``y_k = c y_(k-1) + sum_j w_j F(step count (k-1) + j - 1)``, with ``c = (1 - g)^count``,
+    ``w_j = g (1 - g)^(count-1-j)``, ``g = dob_cutoff T``.  :mod:`palpate.fitting` models it
+    as ``y_k = c y_(k-1) + (1 - c) F_(k-1)``, which holds when the regressors (penetration
+    and velocity) are taken at the weights' centroid, ``theta = (sum_j w_j j / sum_j w_j - 1)
+    / count`` of a logging interval after row k-1 (0.40 for the listing's 600 rad/s, 0.1 ms,
+    10 steps); they are interpolated there linearly.  The RFOB's inertia residual
+    (``Mn (1/Gpd - 1.5 T) d(a_pd)/dt`` through the same low-pass, see
+    :meth:`palpate.online.OnlinePipeline._compensated`) is removed from the force, from the
+    logged ``a_slave_pd``.  Without the two, hc-7.4.2's lambda = 1e3 comes out as 2600;
+    with them, within 0.1 %.
+
+    Returns
+    -------
+    x, v, f : ndarray
+        Penetration [m], pseudo-derivative velocity [m/s] at the centroid, compensated RFOB
+        force [N], one per logged row.
+    a : float
+        The RFOB's pole step at the logging rate, ``1 - c`` (observer cutoff ``a / dt``).
+    dt : float
+        Logging interval [s].
+    """
+    count, T = sc.simulation.log_every, sc.simulation.sample_time
+    g = sc.controller.dob_cutoff * T
+    a = 1.0 - (1.0 - g) ** count
+    dt = count * T
+    w = g * (1.0 - g) ** (count - 1 - np.arange(count))
+    theta = (float(np.sum(w * np.arange(count)) / np.sum(w)) - 1.0) / count
+    rows = np.arange(len(s["penetration"]), dtype=float)
+    x = np.interp(rows + theta, rows, np.asarray(s["penetration"], dtype=float))
+    v = np.interp(rows + theta, rows, np.asarray(s["v_slave_pd"], dtype=float))
+    f = np.asarray(s["f_slave_rfob"], dtype=float)
+    if sc.controller.pseudo_derivative and "a_slave_pd" in s:
+        a_pd = np.asarray(s["a_slave_pd"], dtype=float)
+        coef = sc.plant.mass * (1.0 / sc.controller.derivative_cutoff - 1.5 * T)
+        du = coef * np.diff(a_pd, prepend=a_pd[:1]) / dt
+        from scipy.signal import lfilter
+        # y_k = y_(k-1) + a (u_(k-1) - y_(k-1)), y_0 = 0: the RFOB's pole at the logging rate
+        f = f - lfilter([0.0, a], [1.0, a - 1.0], du)
+    return x, v, f, a, dt
+
+
 def identification_of_run(run):
     """Identify the environment of a simulated run from the run's own logged signals.
 
@@ -377,7 +424,8 @@ def identification_of_run(run):
     so the stored parameters are the offline least-squares fit
     (:mod:`palpate.fitting`) of the slave's RFOB force on the penetration and the
     pseudo-derivative velocity over the contact, fitted through the RFOB's low-pass at the
-    logging rate.  The online estimate is kept in the summary under ``online``.
+    logging rate (:func:`rfob_regressors`).  The online estimate is kept in the summary under
+    ``online``.
 
     Returns
     -------
@@ -399,12 +447,8 @@ def identification_of_run(run):
                                 "nothing to store")
     first = int(np.argmax(used))
     start = max(first - 5, 0)
-    count, T = sc.simulation.log_every, sc.simulation.sample_time
-    # the RFOB low-pass (cutoff dob_cutoff, step T) seen every `count` steps
-    a = 1.0 - (1.0 - sc.controller.dob_cutoff * T) ** count
-    dt = count * T
-    args = (delta[start:], np.asarray(s["v_slave_pd"])[start:],
-            np.asarray(s["f_slave_rfob"])[start:])
+    x, v, f, a, dt = rfob_regressors(sc, s)
+    args = (x[start:], v[start:], f[start:])
     try:
         if model == "kelvin-voigt":
             fit = fitting.fit_kelvin_voigt(*args, observer_cutoff=a / dt, sample_time=dt)
