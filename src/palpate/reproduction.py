@@ -37,9 +37,9 @@ RENDERINGS = ("bilateral", "direct")
 
 #: Columns of a reproduction (both renderings).  ``penetration`` is the master's,
 #: ``max(x_master - x_contact, 0)`` [m]; ``x_virtual``, ``v_virtual`` [m, m/s] the point where
-#: the model is rendered (the virtual slave's position and velocity; the master's measured
-#: position and pseudo-derivative velocity in the direct rendering), ``virtual_penetration``
-#: its penetration, ``contact`` 1 where it is > 0, ``f_virtual`` [N] the model's force there
+#: the model is rendered (the virtual slave's position and velocity; the master's position
+#: and pseudo-derivative velocity in the direct rendering), ``virtual_penetration`` its
+#: penetration (from the measured position in the direct rendering), ``contact`` 1 where it is > 0, ``f_virtual`` [N] the model's force there
 #: and ``f_feedback`` [N] the force fed back to the master's force loop as the slave's reaction
 #: (the virtual slave's RFOB; ``f_virtual`` itself in the direct rendering).
 REPRODUCTION_COLUMNS = ("time", "x_master", "v_master", "v_master_pd", "f_operator",
