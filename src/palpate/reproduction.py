@@ -104,6 +104,11 @@ def _rendered(entry, warnings: list, surface: float) -> tuple[np.ndarray, dict]:
         if not ident.get(key, True):
             warnings.append(f"{key} was not identifiable (std {entry.std.get(key)!r}): "
                             f"reproduced with the identified value {p[key]:.6g}")
+    src_env = ((entry.source.get("scenario") or {}).get("environment") or {}).get("model")
+    if entry.source.get("kind") == "simulation" and src_env == "elasto-plastic":
+        warnings.append(f"the source run's environment is elasto-plastic; the stored "
+                        f"{entry.model} model has no yield or rupture, so the reproduction "
+                        "shows neither")
     if not (math.isfinite(p["damping"]) and p["damping"] >= 0.0):
         warnings.append(f"damping {p['damping']:.6g} is not physical (negative or not "
                         "finite): reproduced with damping 0")

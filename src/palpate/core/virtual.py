@@ -1,5 +1,8 @@
 """Master-only kernel: the operator's motor against a virtual environment (figures 1.2c, 1.4).
 
+This is the ``"direct"`` rendering of :func:`palpate.reproduction.reproduce`; its default,
+``"bilateral"``, renders the model through a virtual slave in the closed loop's own kernel.
+
 The closed loop of :mod:`palpate.core.simulator` with the slave replaced by a rendering of a
 stored environment model.  The master keeps its plant (trapezoidal integration), its
 pseudo-derivative, its DOB and its RFOB (figure 2.6), the operator profile and the
