@@ -411,9 +411,11 @@ def rfob_regressors(sc, s):
         a_pd = np.asarray(s["a_slave_pd"], dtype=float)
         coef = sc.plant.mass * (1.0 / sc.controller.derivative_cutoff - 1.5 * T)
         du = coef * np.diff(a_pd, prepend=a_pd[:1]) / dt
-        from scipy.signal import lfilter
+        from ..core.filters import observer_lowpass
         # y_k = y_(k-1) + a (u_(k-1) - y_(k-1)), y_0 = 0: the RFOB's pole at the logging rate
-        f = f - lfilter([0.0, a], [1.0, a - 1.0], du)
+        y = np.empty((du.size, 1))
+        observer_lowpass(du.reshape(-1, 1), a, np.zeros(1), y)
+        f = f - y[:, 0]
     return x, v, f, a, dt
 
 
