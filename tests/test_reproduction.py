@@ -98,6 +98,21 @@ def test_reproduction_fidelity_against_the_source_run(tmp_path, preset, model, o
     np.testing.assert_array_equal(sig["x_virtual"], sig["x_master"])
 
 
+def test_simulate_store_then_reproduce_is_faithful_sample_by_sample(tmp_path):
+    """The other route to an entry: 'palpate simulate --store' fits the slave's RFOB (with
+    the observer's timing and inertia residual modelled), and its HC damping is good enough
+    for the per-sample criterion."""
+    db = tmp_path / "h.db"
+    r = _cli("simulate", "hc-7.4.2", "--store", db, "--json")
+    assert r.returncode == 0, r.stderr
+    r = _cli("reproduce", db, "1", "--json")
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["entry"]["parameters"]["damping"] == pytest.approx(1e3, rel=0.01)
+    fid = s["fidelity"]
+    assert fid["force_nrmse"] <= 0.05 and fid["penetration_error"] <= 0.05, fid
+
+
 def test_bilateral_rendering_of_the_true_environment_is_the_source_run_bit_for_bit():
     """The virtual slave is the closed loop's: rendered with the source's own environment,
     the reproduction is the source run (the closed-loop kernel, itself bit-exact to the
