@@ -214,6 +214,10 @@ class Estimator:
         prm[_k.M_NMIN] = -np.inf
         prm[_k.M_NMAX] = np.inf
         p, th0 = self._configure(opts, prm)
+        fixed = _k.FIXED_MODEL.get(self._code)
+        if fixed is not None and prm[_k.M_MODEL] != fixed:  # a kernel compiled for one model
+            raise ValueError(f"{type(self).__name__}: the {self.method!r} kernel family has "
+                             f"only regression model {fixed}")
         self._p = p
         prm[_k.M_P] = p
         prm[_k.M_TH0:_k.M_TH0 + p] = th0

@@ -17,6 +17,10 @@ from .layout import (M_EPS, M_FF, M_MODEL, M_MU, M_NFIX, M_OBS, M_P, M_WIN, S_ER
 #: Method code of :func:`step_linear` (KV, LOG, KALMAN, NLMS or SW), a compile-time constant
 #: replaced per method by :func:`palpate.core.rls.kernels` (branches of the others are pruned).
 METHOD = KV
+#: Regression model (``codes.REG_*``) when the method family has only one (KV: REG_KV, LOG:
+#: REG_LOG), frozen by :func:`palpate.core.rls.kernels` so that numba prunes the other models'
+#: branches before typing them; -1: read from ``prm[M_MODEL]`` at run time (Kalman, NLMS, SW).
+MODEL = -1
 
 
 @njit(**JIT_NONRT)
@@ -57,7 +61,7 @@ def sliding_update(state, prm, buf, p0, p1, p2, y):
 @njit(**INLINE_NONRT)
 def linear_parameters(state, prm):
     """(stiffness, damping, exponent) of the regression ``model`` from the internal theta."""
-    model = int(prm[M_MODEL])
+    model = int(prm[M_MODEL]) if MODEL < 0 else MODEL
     if model == REG_LOG:
         return log_parameters(state[S_TH], state[S_TH + 1], state[S_TH + 2])
     if model == REG_HCN:
@@ -70,7 +74,7 @@ def step_linear(state, prm, buf, x, v, f, gate, row):
     """KV (4.26), logarithmic HC (4.30-4.32), Kalman, NLMS and sliding window regressions;
     the method is the compile-time constant :data:`METHOD`."""
     method = METHOD
-    model = int(prm[M_MODEL])
+    model = int(prm[M_MODEL]) if MODEL < 0 else MODEL
     obs = prm[M_OBS] != OBS_OFF
     if model == REG_LOG:
         valid = x > 0.0 and f > 0.0

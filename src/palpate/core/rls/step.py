@@ -10,7 +10,8 @@ from typing import NamedTuple
 
 from numba import njit
 
-from ..codes import DS, ESTIMATOR_KERNELS, GN, KALMAN, KV, LOG, NLMS, SW
+from ..codes import (DS, ESTIMATOR_KERNELS, GN, KALMAN, KV, LOG, NLMS, REG_KV, REG_LOG,
+                     SW)
 from ..jit import INLINE_NONRT, JIT_NONRT, specialise
 from ..samples import usable
 from .common import log_parameters, reset_covariance
@@ -170,6 +171,9 @@ class Kernels(NamedTuple):
 
 _FAMILIES = {}
 
+#: The regression model of the families that have only one (compiled in as a constant).
+FIXED_MODEL = {KV: REG_KV, LOG: REG_LOG}
+
 
 def kernels(method: int) -> Kernels:
     """``(update_one, update_block)`` compiled for the method code ``method`` (compiled, or
@@ -180,9 +184,10 @@ def kernels(method: int) -> Kernels:
             raise ValueError(f"no estimator kernel with code {method!r}")
         memo = {}
         tag = f"m{method}"
+        frozen = {"METHOD": method, "MODEL": FIXED_MODEL.get(method, -1)}
         k = _FAMILIES[method] = Kernels(
-            specialise(_update_one, {"METHOD": method}, tag, memo),
-            specialise(_update_block, {"METHOD": method}, tag, memo))
+            specialise(_update_one, frozen, tag, memo),
+            specialise(_update_block, frozen, tag, memo))
     return k
 
 
