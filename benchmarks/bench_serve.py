@@ -14,7 +14,10 @@ every request with a 13-double reply and does nothing else), measured with the s
 * Throughput: unpaced, 256 samples per datagram, at most ``--window`` datagrams in flight;
   samples per second (target >= 5e6).
 
-Run:  PYTHONPATH=src python benchmarks/bench_serve.py [--duration 10] [--segments 10] [--json]
+The signal is a 1 Hz press (half of the samples in contact, those update the estimator).
+
+Run:  PYTHONPATH=src python benchmarks/bench_serve.py [--model kv|hc] [--method NAME]
+      [--duration 10] [--segments 10] [--json]
 """
 from __future__ import annotations
 
@@ -89,7 +92,10 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=3, help="interleaved throughput rounds")
     ap.add_argument("--throughput-datagrams", type=int, default=20000)
     ap.add_argument("--window", type=int, default=4)
-    ap.add_argument("--method", default=None, help="palpate serve --method (default: its own)")
+    ap.add_argument("--model", choices=("kv", "hc"), default="kv",
+                    help="palpate serve --model (default kv; hc: profile least squares)")
+    ap.add_argument("--method", default=None,
+                    help="palpate serve --method (default: the model's own)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="bench_serve."))
@@ -98,9 +104,9 @@ def main(argv=None):
     n_seg = n_lat // args.segments
     lat_file = samples_file(tmp / "latency.bin", n_seg, args.rate)
     thr_file = samples_file(tmp / "throughput.bin", 256 * args.throughput_datagrams, 10000.0)
-    extra = ["--model", "kv", "--env-position", "0.01"]
+    extra = ["--model", args.model, "--env-position", "0.01"]
     if args.method:
-        extra = ["--method", args.method, "--env-position", "0.01"]
+        extra += ["--method", args.method]
     echo, echo_port = start_echo(echo_exe)
     pal, pal_port = start_palpate(extra)
     timeout_us = 1e6 / args.rate  # one period: the client loop never waits longer
@@ -125,6 +131,7 @@ def main(argv=None):
     server_stats = json.loads(out)
 
     report = {"rate_hz": args.rate, "duration_s": args.duration, "segments": args.segments,
+              "model": server_stats["server"]["model"],
               "method": server_stats["server"]["method"], "latency_us": {}, "ratio": {},
               "missing": {}, "throughput_samples_per_s": {},
               "server_processing_time_us": server_stats["processing_time_us"]}
@@ -152,7 +159,8 @@ def main(argv=None):
     else:
         lat = report["latency_us"]
         print(f"round trip at {args.rate:.0f} Hz, {n_seg * args.segments} datagrams per server "
-              f"in {args.segments} interleaved segments, method {report['method']}")
+              f"in {args.segments} interleaved segments, model {report['model']}, "
+              f"method {report['method']}")
         print(f"{'':10s}{'p50 us':>10s}{'p99 us':>10s}{'p99.9 us':>10s}{'missing':>9s}")
         for name in ("echo", "palpate"):
             print(f"{name:10s}{lat[name]['p50']:10.1f}{lat[name]['p99']:10.1f}"

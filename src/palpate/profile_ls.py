@@ -10,8 +10,11 @@ no linearisation, no log-transform bias and no dependence on the start: this is 
 log-linearised regression (4.31) is biased and a recursive Gauss-Newton can stall in the
 ln k + n ln δ valley.
 
-Cost per sample: a few multiply-adds and one 2×2 solve per grid exponent (one kernel call per
-block, :mod:`palpate.core.profile`).
+Cost per sample: a few multiply-adds per grid exponent to accumulate the statistics, plus, for
+an estimate after every sample (:meth:`update_many`, :meth:`trace`: ``palpate identify``), one
+2×2 solve per grid exponent.  :meth:`update_block` solves once per block instead (``palpate
+serve``, one reply per datagram) and ends on the same estimate, bit for bit.  One kernel call
+per block (:mod:`palpate.core.profile`).
 """
 from __future__ import annotations
 
@@ -86,13 +89,18 @@ class HuntCrossleyProfileLS:
         """Same as :meth:`reset` (the statistics are the covariance)."""
         self.reset()
 
-    def _block(self, x, v, f, want):
+    @staticmethod
+    def _arrays(x, v, f):
         x = np.ascontiguousarray(x, dtype=np.float64).reshape(-1)
         v = np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
         f = np.ascontiguousarray(f, dtype=np.float64).reshape(-1)
         if not (x.shape == v.shape == f.shape):
             raise ValueError(f"x, v and f must have the same length, got {x.size}, {v.size}, "
                              f"{f.size}")
+        return x, v, f
+
+    def _block(self, x, v, f, want):
+        x, v, f = self._arrays(x, v, f)
         th = np.empty((x.size, 3))
         tr = np.empty((x.size if want else 1, _k.T_COLS))
         _k.update_block(self._prm, self._stats, self._state, x, v, f, th, tr, want)
@@ -105,6 +113,18 @@ class HuntCrossleyProfileLS:
     def update_many(self, x, v, f):
         """A block of samples (one kernel call); theta after each, shape (N, 3)."""
         return self._block(x, v, f, False)[0]
+
+    def update_block(self, x, v, f):
+        """A block of samples with one estimate, after its last sample (one kernel call).
+
+        The statistics, the estimate and the a-priori prediction of the last sample that
+        passes the gate are bit-identical to :meth:`update_many` on the same samples; only the
+        estimates after the earlier samples of the block are not computed.  Returns theta
+        = [k, λ, n] after the block.
+        """
+        x, v, f = self._arrays(x, v, f)
+        _k.update_block_final(self._prm, self._stats, self._state, x, v, f)
+        return self.theta
 
     def trace(self, x, v, f):
         """A block of samples with the per-sample record (:class:`EstimatorTrace`)."""

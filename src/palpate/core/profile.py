@@ -1,14 +1,32 @@
 """Kernel of the profile least-squares Hunt-Crossley estimator (palpate.profile_ls).
 
-For each exponent n_j of a grid, the exact (forgetting-weighted) least-squares sufficient
-statistics of F = k δ^n_j + λ δ^n_j δ̇ are accumulated:
+For each exponent n_j = n0 + j h of a grid, the exact (forgetting-weighted) least-squares
+sufficient statistics of F = k δ^n_j + λ δ^n_j δ̇ are accumulated:
 S_j = Σ w ψψᵀ, b_j = Σ w ψ f, c = Σ w f², ψ = [δ^n_j, δ^n_j δ̇];  cost_j = c − b_jᵀ S_j⁻¹ b_j.
 The estimate is the grid minimum refined by a parabola through its neighbours.
+
+Two entry points share every arithmetic operation on the statistics:
+
+* :func:`update_block` -- an estimate after every sample (``palpate identify``'s per-sample
+  output, the a-priori prediction of each sample with the estimate of all before it);
+* :func:`update_block_final` -- one estimate per block (``palpate serve``: a reply carries the
+  estimate after the datagram's last sample).  The statistics are the same numbers bit for bit
+  (each statistic sees the same sequence of IEEE operations, in sample order: the block is
+  only swept in tiles of :data:`TILE` samples per pass over the exponents), so the estimate
+  after the block's last sample, and the a-priori prediction of that sample, are bit-identical
+  to :func:`update_block`'s.
+
+Layout: ``stats[r, j]`` (5, m), one contiguous row per statistic (S11, S12, S22, b1, b2) with
+the exponents innermost, so that the per-sample accumulation is a vectorised loop; the powers
+δ^n_j come from :func:`powers` (a doubling scheme, depth log2 m, vectorised), not from a serial
+``p *= δ^h`` chain.  fastmath is off: no reassociation and no fused multiply-add, so the
+vectorised and scalar code paths round alike.
 """
 from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 # prm layout
@@ -20,6 +38,149 @@ S_SIZE = 11
 # trace columns
 T_K, T_LAM, T_N, T_FHAT, T_ERR, T_UPD = range(6)
 T_COLS = 6
+#: samples per pass over the statistics in :func:`accumulate` (loads/stores per sample / TILE)
+TILE = 4
+
+
+@njit(cache=True, fastmath=False)
+def powers(prm, d, out):
+    """``out[j] = d ** (n0 + j h)`` for j < m, by doubling: out[0] = d**n0, then
+    out[s:2s] = out[0:s] · r_s with r_1 = d**h and r_2s = r_s², s = 1, 2, 4, ...  (m − 1
+    products, log2 m squarings; the relative error of out[j] is a few (j + log2 j) ulp, as
+    the serial chain's)."""
+    m = int(prm[P_M])
+    out[0] = d ** prm[P_N0]
+    r = d ** prm[P_STEP]
+    span = 1
+    while span < m:
+        cnt = min(span, m - span)
+        src = out[0:cnt]
+        dst = out[span:span + cnt]
+        for j in range(cnt):
+            dst[j] = src[j] * r
+        r = r * r
+        span *= 2
+
+
+@njit(cache=True, fastmath=False)
+def _pass4(stats, pw, i, v, f, beta, m):
+    """Add samples i..i+3 (powers pw[i..i+3], velocities v, forces f) to all exponents'
+    statistics, in sample order, in one pass: s ← s·β + term per sample and statistic."""
+    s0 = stats[0]
+    s1 = stats[1]
+    s2 = stats[2]
+    s3 = stats[3]
+    s4 = stats[4]
+    p0 = pw[i]
+    p1 = pw[i + 1]
+    p2 = pw[i + 2]
+    p3 = pw[i + 3]
+    v0, v1, v2, v3 = v[i], v[i + 1], v[i + 2], v[i + 3]
+    f0, f1, f2, f3 = f[i], f[i + 1], f[i + 2], f[i + 3]
+    for j in range(m):
+        a0, a1, a2, a3, a4 = s0[j], s1[j], s2[j], s3[j], s4[j]
+        p = p0[j]
+        pp = p * p
+        pf = p * f0
+        ppv = pp * v0
+        a0 = a0 * beta + pp
+        a1 = a1 * beta + ppv
+        a2 = a2 * beta + ppv * v0
+        a3 = a3 * beta + pf
+        a4 = a4 * beta + pf * v0
+        p = p1[j]
+        pp = p * p
+        pf = p * f1
+        ppv = pp * v1
+        a0 = a0 * beta + pp
+        a1 = a1 * beta + ppv
+        a2 = a2 * beta + ppv * v1
+        a3 = a3 * beta + pf
+        a4 = a4 * beta + pf * v1
+        p = p2[j]
+        pp = p * p
+        pf = p * f2
+        ppv = pp * v2
+        a0 = a0 * beta + pp
+        a1 = a1 * beta + ppv
+        a2 = a2 * beta + ppv * v2
+        a3 = a3 * beta + pf
+        a4 = a4 * beta + pf * v2
+        p = p3[j]
+        pp = p * p
+        pf = p * f3
+        ppv = pp * v3
+        s0[j] = a0 * beta + pp
+        s1[j] = a1 * beta + ppv
+        s2[j] = a2 * beta + ppv * v3
+        s3[j] = a3 * beta + pf
+        s4[j] = a4 * beta + pf * v3
+
+
+@njit(cache=True, fastmath=False)
+def _pass1(stats, pw, i, v, f, beta, m):
+    """Add sample i to all exponents' statistics (the one-sample case of :func:`_pass4`)."""
+    s0 = stats[0]
+    s1 = stats[1]
+    s2 = stats[2]
+    s3 = stats[3]
+    s4 = stats[4]
+    p0 = pw[i]
+    v0 = v[i]
+    f0 = f[i]
+    for j in range(m):
+        p = p0[j]
+        pp = p * p
+        pf = p * f0
+        ppv = pp * v0
+        s0[j] = s0[j] * beta + pp
+        s1[j] = s1[j] * beta + ppv
+        s2[j] = s2[j] * beta + ppv * v0
+        s3[j] = s3[j] * beta + pf
+        s4[j] = s4[j] * beta + pf * v0
+
+
+@njit(cache=True, fastmath=False)
+def accumulate(prm, stats, pw, v, f, n):
+    """Add samples 0..n−1 (rows of ``pw`` from :func:`powers`, velocities ``v``, forces
+    ``f``) to the statistics, in order: per sample and statistic s ← s·β + term, with
+    term = (p², p²v, p²v², p f, p f v), p = δ^n_j.  Tiles of :data:`TILE` samples per pass;
+    the arithmetic of each statistic does not depend on the tiling (β = 1 takes the same path
+    with the literal 1.0, and s·1.0 = s exactly)."""
+    m = int(prm[P_M])
+    beta = prm[P_BETA]
+    i = 0
+    if beta == 1.0:
+        while i + TILE <= n:
+            _pass4(stats, pw, i, v, f, 1.0, m)
+            i += TILE
+        while i < n:
+            _pass1(stats, pw, i, v, f, 1.0, m)
+            i += 1
+    else:
+        while i + TILE <= n:
+            _pass4(stats, pw, i, v, f, beta, m)
+            i += TILE
+        while i < n:
+            _pass1(stats, pw, i, v, f, beta, m)
+            i += 1
+
+
+@njit(cache=True, fastmath=False)
+def _gated(prm, d, f, v):
+    """Whether a sample updates the estimator: δ > min_penetration, f > min_force, v finite."""
+    return d > prm[P_MINPEN] and f > prm[P_MINF] and math.isfinite(v)
+
+
+@njit(cache=True, fastmath=False)
+def _predict(state, d, v, f):
+    """A-priori prediction of a gated sample with the current estimate (S_FHAT, S_ERR)."""
+    if state[S_COUNT] > 0.0 and math.isfinite(state[S_K]):
+        fh = (state[S_K] + state[S_LAM] * v) * d ** state[S_N]
+    else:
+        fh = 0.0
+    state[S_FHAT] = fh
+    state[S_ERR] = f - fh
 
 
 @njit(cache=True, fastmath=False)
@@ -92,40 +253,25 @@ def _estimate(prm, stats, state):
 
 @njit(cache=True, fastmath=False)
 def update_block(prm, stats, state, x, v, f, theta, trace, want_trace):
-    """Process samples sequentially; theta[i] = (k, λ, n) after sample i."""
+    """Process samples sequentially with an estimate after each: theta[i] = (k, λ, n) after
+    sample i (and, with ``want_trace``, the per-sample record ``trace[i, T_*]``)."""
     m = int(prm[P_M])
     beta = prm[P_BETA]
-    n0 = prm[P_N0]
-    h = prm[P_STEP]
+    pw = np.empty((1, m))
+    one_v = np.empty(1)
+    one_f = np.empty(1)
     for i in range(x.shape[0]):
         d = x[i]
         vi = v[i]
         fi = f[i]
         upd = False
-        if d > prm[P_MINPEN] and fi > prm[P_MINF] and math.isfinite(vi):
-            # a-priori prediction with the current estimate
-            if state[S_COUNT] > 0.0 and math.isfinite(state[S_K]):
-                fh = (state[S_K] + state[S_LAM] * vi) * d ** state[S_N]
-            else:
-                fh = 0.0
-            state[S_FHAT] = fh
-            state[S_ERR] = fi - fh
-            if beta != 1.0:
-                state[S_C] *= beta
-                for j in range(m):
-                    for r in range(5):
-                        stats[r, j] *= beta
-            state[S_C] += fi * fi
-            p = d ** n0
-            ratio = d ** h
-            for j in range(m):
-                q = p * vi
-                stats[0, j] += p * p
-                stats[1, j] += p * q
-                stats[2, j] += q * q
-                stats[3, j] += p * fi
-                stats[4, j] += q * fi
-                p *= ratio
+        if _gated(prm, d, fi, vi):
+            _predict(state, d, vi, fi)
+            state[S_C] = state[S_C] * beta + fi * fi
+            powers(prm, d, pw[0])
+            one_v[0] = vi
+            one_f[0] = fi
+            accumulate(prm, stats, pw, one_v, one_f, 1)
             state[S_COUNT] += 1.0
             _estimate(prm, stats, state)
             upd = True
@@ -139,3 +285,58 @@ def update_block(prm, stats, state, x, v, f, theta, trace, want_trace):
             trace[i, T_FHAT] = state[S_FHAT]
             trace[i, T_ERR] = state[S_ERR]
             trace[i, T_UPD] = 1.0 if upd else 0.0
+
+
+@njit(cache=True, fastmath=False)
+def update_block_final(prm, stats, state, x, v, f):
+    """Process a block of samples with one estimate, after its last sample; returns the
+    number of samples that passed the gate.
+
+    The statistics and the final state (estimate, S_FHAT/S_ERR: the a-priori prediction of the
+    block's last gated sample with the estimate of all samples before it) are bit-identical to
+    :func:`update_block` on the same samples: the gated samples before the last one are
+    accumulated in tiles (:func:`accumulate`), the estimate is solved once before the last
+    gated sample (for its prediction, only when samples were added since the last solve) and
+    once after it."""
+    m = int(prm[P_M])
+    beta = prm[P_BETA]
+    n = x.shape[0]
+    last = -1
+    for i in range(n - 1, -1, -1):
+        if _gated(prm, x[i], f[i], v[i]):
+            last = i
+            break
+    if last < 0:
+        return 0
+    pw = np.empty((TILE, m))
+    tv = np.empty(TILE)
+    tf = np.empty(TILE)
+    k = 0
+    count = 0
+    for i in range(last):
+        d = x[i]
+        if _gated(prm, d, f[i], v[i]):
+            state[S_C] = state[S_C] * beta + f[i] * f[i]
+            state[S_COUNT] += 1.0
+            powers(prm, d, pw[k])
+            tv[k] = v[i]
+            tf[k] = f[i]
+            k += 1
+            count += 1
+            if k == TILE:
+                accumulate(prm, stats, pw, tv, tf, k)
+                k = 0
+    if k > 0:
+        accumulate(prm, stats, pw, tv, tf, k)
+    if count > 0:
+        _estimate(prm, stats, state)
+    d = x[last]
+    _predict(state, d, v[last], f[last])
+    state[S_C] = state[S_C] * beta + f[last] * f[last]
+    powers(prm, d, pw[0])
+    tv[0] = v[last]
+    tf[0] = f[last]
+    accumulate(prm, stats, pw, tv, tf, 1)
+    state[S_COUNT] += 1.0
+    _estimate(prm, stats, state)
+    return count + 1

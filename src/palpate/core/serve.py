@@ -327,9 +327,12 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
     det_out = np.empty((1, _d.C_NCOLS))
     det_in = np.empty(3)
     profile = int(conf[CF_KIND]) == EST_PROFILE
-    one = np.empty(3)
-    th1 = np.empty((1, 3))
-    tr1 = np.empty((1, _p.T_COLS))
+    # the profile estimator's samples of this datagram, solved once after the last one
+    # (update_block_final: the same statistics and final estimate as one solve per sample)
+    pd = np.empty(m if profile else 0)
+    pv = np.empty(m if profile else 0)
+    pf = np.empty(m if profile else 0)
+    npro = 0
     threshold = int(conf[CF_MODE]) == CONTACT_THRESHOLD
     gpd = conf[CF_GPD]
     logging = conf[CF_LOG] != 0.0
@@ -395,10 +398,10 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             if not delta > 0.0:
                 delta = 0.0
             if profile:
-                one[0] = delta
-                one[1] = vu
-                one[2] = fu
-                _p.update_block(prm, buf, est, one[0:1], one[1:2], one[2:3], th1, tr1, False)
+                pd[npro] = delta
+                pv[npro] = vu
+                pf[npro] = fu
+                npro += 1
             else:
                 _k.update_one(est, prm, buf, delta, vu, fu, row)
         st[SV_INC] = 1.0 if delta > 0.0 else 0.0
@@ -415,6 +418,8 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             log[r, L_F] = f
             log[r, L_VU] = vu
             log[r, L_DELTA] = delta
+    if npro > 0:
+        _p.update_block_final(prm, buf, est, pd[:npro], pv[:npro], pf[:npro])
     st[SV_XINT] = xint
     st[SV_VPD] = vpd
     st[SV_SAMPLES] += m
