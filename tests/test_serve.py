@@ -187,6 +187,33 @@ def test_online_equals_offline(m):
     assert stats["datagrams"] == stats["replies"] == (t.size + m - 1) // m
 
 
+@pytest.mark.parametrize("m", [1, 10, 256])
+def test_online_equals_offline_hc_profile(m):
+    """--model hc with its default method (profile least squares, solved once per datagram):
+    the last reply equals palpate identify (a solve after every sample) with the same options
+    on the same samples, and the estimator's per-sample trace: the parameters, the a-priori
+    force estimate of the last sample in contact and the standard deviations."""
+    t, x, v, f = hc_recording(n=2560)
+    with running(StreamPipeline("hc", env_position=0.02)) as (server, stats):
+        with EstimatorClient(*server.address) as c:
+            last = stream_blocks(c, t, x, v, f, m)
+    ident = palpate.identify((t, x, f, v), model="hc", env_position=0.02, force_sign="keep",
+                             tare="none").summary
+    assert ident["method"] == "profile"
+    for name in ("stiffness", "damping", "exponent"):
+        assert rel(getattr(last, name), ident["parameters"][name]) <= 1e-12
+    from palpate.profile_ls import HuntCrossleyProfileLS
+    inside = x > 0.02
+    e = HuntCrossleyProfileLS()
+    tr = e.trace(x[inside] - 0.02, v[inside], f[inside])
+    assert (last.stiffness, last.damping, last.exponent) == tuple(e.theta)
+    assert last.force_estimate == tr.f_hat[-1]
+    for name, val in e.std.items():
+        assert getattr(last, "std_" + name) == val
+    assert last.status == 0 and last.sequence == (t.size + m - 1) // m - 1
+    assert stats["samples"] == t.size and stats["lost"] == 0 and stats["rejected"] == 0
+
+
 @pytest.mark.parametrize("m, method", [(1, "gauss-newton"), (10, "gauss-newton"),
                                        (256, "gauss-newton"), (10, None), (1, "double-stage")])
 def test_online_equals_offline_derived_velocity(m, method):
