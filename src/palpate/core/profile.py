@@ -44,13 +44,15 @@ TILE = 4
 
 @njit(cache=True, fastmath=False)
 def powers(prm, d, out):
-    """``out[j] = d ** (n0 + j h)`` for j < m, by doubling: out[0] = d**n0, then
-    out[s:2s] = out[0:s] · r_s with r_1 = d**h and r_2s = r_s², s = 1, 2, 4, ...  (m − 1
-    products, log2 m squarings; the relative error of out[j] is a few (j + log2 j) ulp, as
-    the serial chain's)."""
+    """``out[j] = d ** (n0 + j h)`` for j < m (d > 0), by doubling: out[0] = exp(n0 ln d),
+    then out[s:2s] = out[0:s] · r_s with r_1 = exp(h ln d) and r_2s = r_s², s = 1, 2, 4, ...
+    (one log, two exp, m − 1 products in vectorised loops, log2 m squarings; the relative
+    error of out[j] is a few (j + log2 j) ulp, as a serial ``p *= d**h`` chain's, whose m − 1
+    dependent products it replaces)."""
     m = int(prm[P_M])
-    out[0] = d ** prm[P_N0]
-    r = d ** prm[P_STEP]
+    lnd = math.log(d)
+    out[0] = math.exp(prm[P_N0] * lnd)
+    r = math.exp(prm[P_STEP] * lnd)
     span = 1
     while span < m:
         cnt = min(span, m - span)
@@ -62,7 +64,7 @@ def powers(prm, d, out):
         span *= 2
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _pass4(stats, pw, i, v, f, beta, m):
     """Add samples i..i+3 (powers pw[i..i+3], velocities v, forces f) to all exponents'
     statistics, in sample order, in one pass: s ← s·β + term per sample and statistic."""
@@ -117,7 +119,7 @@ def _pass4(stats, pw, i, v, f, beta, m):
         s4[j] = a4 * beta + pf * v3
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")
 def _pass1(stats, pw, i, v, f, beta, m):
     """Add sample i to all exponents' statistics (the one-sample case of :func:`_pass4`)."""
     s0 = stats[0]
@@ -183,40 +185,66 @@ def _predict(state, d, v, f):
     state[S_ERR] = f - fh
 
 
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _cost(s11, s12, s22, b1, b2, c):
+    """Residual cost c − bᵀS⁻¹b of one exponent (≥ 0), and whether S is regular (else the
+    elastic part alone, λ = 0: cost c − b1²/s11); inf when s11 is not positive.  Branch-free,
+    so that :func:`_costs` vectorises; :func:`_solve` uses the same expressions."""
+    det = s11 * s22 - s12 * s12
+    q = (s22 * b1 - s12 * b2) * b1 + (s11 * b2 - s12 * b1) * b2     # det · bᵀS⁻¹b
+    full = (det > 1e-12 * s11 * s22) & (s22 != 0.0)
+    cf = c - q / det
+    cf = 0.0 if cf < 0.0 else cf
+    ce = c - (b1 / s11) * b1
+    ce = ce if ce > 0.0 else 0.0
+    cost = cf if full else ce
+    return (cost if s11 > 0.0 else math.inf), full
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _costs(stats, c, m, out):
+    """out[j] = the cost of exponent j (:func:`_cost`), for all j < m."""
+    s0 = stats[0]
+    s1 = stats[1]
+    s2 = stats[2]
+    s3 = stats[3]
+    s4 = stats[4]
+    for j in range(m):
+        out[j] = _cost(s0[j], s1[j], s2[j], s3[j], s4[j], c)[0]
+
+
 @njit(cache=True, fastmath=False)
 def _solve(stats, j, c):
-    """(k, λ, cost) of exponent j; cost = inf when S_j is singular."""
+    """(k, λ, cost) of exponent j; cost = inf when S_j is singular (the cost is bit for bit
+    :func:`_costs`'s)."""
     s11 = stats[0, j]
     s12 = stats[1, j]
     s22 = stats[2, j]
-    det = s11 * s22 - s12 * s12
-    if not (s11 > 0.0):
-        return 0.0, 0.0, math.inf
     b1 = stats[3, j]
     b2 = stats[4, j]
-    if not (det > 1e-12 * s11 * s22) or s22 == 0.0:
+    cost, full = _cost(s11, s12, s22, b1, b2, c)
+    if not (s11 > 0.0):
+        return 0.0, 0.0, cost
+    if not full:
         # damping not excited (e.g. a zero velocity): the elastic part alone, lambda = 0
-        k = b1 / s11
-        cost = c - k * b1
-        return k, 0.0, cost if cost > 0.0 else 0.0
-    k = (s22 * b1 - s12 * b2) / det
-    lam = (s11 * b2 - s12 * b1) / det
-    cost = c - (k * b1 + lam * b2)
-    if cost < 0.0:
-        cost = 0.0
-    return k, lam, cost
+        return b1 / s11, 0.0, cost
+    det = s11 * s22 - s12 * s12
+    return (s22 * b1 - s12 * b2) / det, (s11 * b2 - s12 * b1) / det, cost
 
 
 @njit(cache=True, fastmath=False)
-def _estimate(prm, stats, state):
+def _estimate(prm, stats, state, work):
+    """The estimate from the statistics: the grid exponent of least cost (``work``: m
+    scratch doubles), refined by the parabola through its neighbours' costs; state[S_K,
+    S_LAM, S_N, S_BEST, S_COST, S_CURV].  Unchanged when no exponent has a finite cost."""
     m = int(prm[P_M])
     c = state[S_C]
+    _costs(stats, c, m, work)
     best = -1
     bc = math.inf
     for j in range(m):
-        k, lam, cost = _solve(stats, j, c)
-        if cost < bc:
-            bc = cost
+        if work[j] < bc:
+            bc = work[j]
             best = j
     if best < 0:
         return
@@ -258,6 +286,7 @@ def update_block(prm, stats, state, x, v, f, theta, trace, want_trace):
     m = int(prm[P_M])
     beta = prm[P_BETA]
     pw = np.empty((1, m))
+    work = np.empty(m)
     one_v = np.empty(1)
     one_f = np.empty(1)
     for i in range(x.shape[0]):
@@ -273,7 +302,7 @@ def update_block(prm, stats, state, x, v, f, theta, trace, want_trace):
             one_f[0] = fi
             accumulate(prm, stats, pw, one_v, one_f, 1)
             state[S_COUNT] += 1.0
-            _estimate(prm, stats, state)
+            _estimate(prm, stats, state, work)
             upd = True
         theta[i, 0] = state[S_K]
         theta[i, 1] = state[S_LAM]
@@ -309,6 +338,7 @@ def update_block_final(prm, stats, state, x, v, f):
     if last < 0:
         return 0
     pw = np.empty((TILE, m))
+    work = np.empty(m)
     tv = np.empty(TILE)
     tf = np.empty(TILE)
     k = 0
@@ -329,7 +359,7 @@ def update_block_final(prm, stats, state, x, v, f):
     if k > 0:
         accumulate(prm, stats, pw, tv, tf, k)
     if count > 0:
-        _estimate(prm, stats, state)
+        _estimate(prm, stats, state, work)
     d = x[last]
     _predict(state, d, v[last], f[last])
     state[S_C] = state[S_C] * beta + f[last] * f[last]
@@ -338,5 +368,5 @@ def update_block_final(prm, stats, state, x, v, f):
     tf[0] = f[last]
     accumulate(prm, stats, pw, tv, tf, 1)
     state[S_COUNT] += 1.0
-    _estimate(prm, stats, state)
+    _estimate(prm, stats, state, work)
     return count + 1
