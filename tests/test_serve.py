@@ -208,8 +208,8 @@ def test_online_equals_offline_hc_profile(m):
     tr = e.trace(x[inside] - 0.02, v[inside], f[inside])
     assert (last.stiffness, last.damping, last.exponent) == tuple(e.theta)
     assert last.force_estimate == tr.f_hat[-1]
-    for name, val in e.std.items():
-        assert getattr(last, "std_" + name) == val
+    for name, val in e.std.items():  # the compiled twin of .std (S⁻¹ in closed form)
+        assert rel(getattr(last, "std_" + name), val) <= 1e-12
     assert last.status == 0 and last.sequence == (t.size + m - 1) // m - 1
     assert stats["samples"] == t.size and stats["lost"] == 0 and stats["rejected"] == 0
 
