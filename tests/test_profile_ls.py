@@ -157,3 +157,27 @@ def test_noise_free_recovers_the_truth():
     assert p["stiffness"] == pytest.approx(1e4, rel=0.01)
     assert p["damping"] == pytest.approx(800.0, rel=0.01)
     assert math.isfinite(e.std["exponent"])
+
+
+def test_damping_not_excited_fits_the_elastic_part():
+    """A zero velocity (S22 = 0): every exponent fits k alone (lstsq on δ^n), λ = 0; the
+    per-block path agrees bit for bit."""
+    d, _, f = press(n=1200, seed=6, noise=0.01)
+    v = np.zeros_like(d)
+    e = HuntCrossleyProfileLS()
+    e.update_many(d, v, f)
+    blk = HuntCrossleyProfileLS()
+    for a in range(0, d.size, 100):
+        blk.update_block(d[a:a + 100], v[a:a + 100], f[a:a + 100])
+    np.testing.assert_array_equal(blk._state, e._state)
+    g = gated(d, v, f, e)
+    nj = grid(e)
+    costs = []
+    for j, n in enumerate(nj):
+        p = d[g] ** n
+        sol, *_ = np.linalg.lstsq(p[:, None], f[g], rcond=None)
+        k, lam, cost = P._solve(e._stats, j, e._state[P.S_C])
+        assert lam == 0.0 and k == pytest.approx(sol[0], rel=1e-9)
+        costs.append(np.sum((f[g] - p * sol[0]) ** 2))
+    assert int(e._state[P.S_BEST]) == int(np.argmin(costs))
+    assert e.parameters["damping"] == 0.0

@@ -189,7 +189,7 @@ def _predict(state, d, v, f):
 def _cost(s11, s12, s22, b1, b2, c):
     """Residual cost c − bᵀS⁻¹b of one exponent (≥ 0), and whether S is regular (else the
     elastic part alone, λ = 0: cost c − b1²/s11); inf when s11 is not positive.  Branch-free,
-    so that :func:`_costs` vectorises; :func:`_solve` uses the same expressions."""
+    the expressions of :func:`_costs` (bit for bit); :func:`_solve` uses it."""
     det = s11 * s22 - s12 * s12
     q = (s22 * b1 - s12 * b2) * b1 + (s11 * b2 - s12 * b1) * b2     # det · bᵀS⁻¹b
     full = (det > 1e-12 * s11 * s22) & (s22 != 0.0)
@@ -203,14 +203,27 @@ def _cost(s11, s12, s22, b1, b2, c):
 
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _costs(stats, c, m, out):
-    """out[j] = the cost of exponent j (:func:`_cost`), for all j < m."""
+    """out[j] = the cost of exponent j where S_j is regular (:func:`_cost`'s expression),
+    inf where s11 is not positive, and −1 where only the elastic part is fitted (rare: the
+    caller computes that one with :func:`_cost`); one vectorised division per exponent."""
     s0 = stats[0]
     s1 = stats[1]
     s2 = stats[2]
     s3 = stats[3]
     s4 = stats[4]
     for j in range(m):
-        out[j] = _cost(s0[j], s1[j], s2[j], s3[j], s4[j], c)[0]
+        s11 = s0[j]
+        s12 = s1[j]
+        s22 = s2[j]
+        b1 = s3[j]
+        b2 = s4[j]
+        det = s11 * s22 - s12 * s12
+        q = (s22 * b1 - s12 * b2) * b1 + (s11 * b2 - s12 * b1) * b2
+        full = (det > 1e-12 * s11 * s22) & (s22 != 0.0)
+        cf = c - q / det
+        cf = 0.0 if cf < 0.0 else cf
+        cf = cf if full else -1.0
+        out[j] = cf if s11 > 0.0 else math.inf
 
 
 @njit(cache=True, fastmath=False)
@@ -243,8 +256,11 @@ def _estimate(prm, stats, state, work):
     best = -1
     bc = math.inf
     for j in range(m):
-        if work[j] < bc:
-            bc = work[j]
+        cj = work[j]
+        if cj == -1.0:  # damping not excited at this exponent: the elastic fit's cost
+            cj = _cost(stats[0, j], stats[1, j], stats[2, j], stats[3, j], stats[4, j], c)[0]
+        if cj < bc:
+            bc = cj
             best = j
     if best < 0:
         return
