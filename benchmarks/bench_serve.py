@@ -14,10 +14,11 @@ every request with a 13-double reply and does nothing else), measured with the s
 * Throughput: unpaced, 256 samples per datagram, at most ``--window`` datagrams in flight;
   samples per second (target >= 5e6).
 
-The signal is a 1 Hz press (half of the samples in contact, those update the estimator).
+The signal is a 1 Hz press: half of the samples are in contact and update the estimator
+(``--full-contact``: all of them).
 
 Run:  PYTHONPATH=src python benchmarks/bench_serve.py [--model kv|hc] [--method NAME]
-      [--duration 10] [--segments 10] [--json]
+      [--full-contact] [--duration 10] [--segments 10] [--json]
 """
 from __future__ import annotations
 
@@ -44,11 +45,13 @@ def build(tmp: Path) -> tuple[Path, Path]:
     return client, echo
 
 
-def samples_file(path: Path, n: int, rate: float) -> Path:
-    """A Kelvin-Voigt press-and-release signal (t, x, v, f) at ``rate`` Hz."""
+def samples_file(path: Path, n: int, rate: float, full_contact: bool = False) -> Path:
+    """A Kelvin-Voigt press-and-release signal (t, x, v, f) at ``rate`` Hz (environment at
+    0.01 m; in contact half of the time, or always with ``full_contact``)."""
     t = np.arange(n) / rate
-    x = 0.01 + 2e-3 * np.sin(2 * np.pi * 1.0 * t)
-    v = 2e-3 * 2 * np.pi * np.cos(2 * np.pi * 1.0 * t)
+    x0, a = (0.0115, 1e-3) if full_contact else (0.01, 2e-3)
+    x = x0 + a * np.sin(2 * np.pi * 1.0 * t)
+    v = a * 2 * np.pi * np.cos(2 * np.pi * 1.0 * t)
     d = np.maximum(x - 0.01, 0.0)
     f = np.where(d > 0, np.maximum(2500.0 * d + 35.0 * v, 0.0), 0.0)
     np.column_stack((t, x, v, f)).astype("<f8").tofile(path)
@@ -96,14 +99,17 @@ def main(argv=None):
                     help="palpate serve --model (default kv; hc: profile least squares)")
     ap.add_argument("--method", default=None,
                     help="palpate serve --method (default: the model's own)")
+    ap.add_argument("--full-contact", action="store_true",
+                    help="a signal always in contact (every sample updates the estimator)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="bench_serve."))
     client, echo_exe = build(tmp)
     n_lat = int(args.duration * args.rate)
     n_seg = n_lat // args.segments
-    lat_file = samples_file(tmp / "latency.bin", n_seg, args.rate)
-    thr_file = samples_file(tmp / "throughput.bin", 256 * args.throughput_datagrams, 10000.0)
+    lat_file = samples_file(tmp / "latency.bin", n_seg, args.rate, args.full_contact)
+    thr_file = samples_file(tmp / "throughput.bin", 256 * args.throughput_datagrams, 10000.0,
+                            args.full_contact)
     extra = ["--model", args.model, "--env-position", "0.01"]
     if args.method:
         extra += ["--method", args.method]
@@ -131,6 +137,7 @@ def main(argv=None):
     server_stats = json.loads(out)
 
     report = {"rate_hz": args.rate, "duration_s": args.duration, "segments": args.segments,
+              "full_contact": args.full_contact,
               "model": server_stats["server"]["model"],
               "method": server_stats["server"]["method"], "latency_us": {}, "ratio": {},
               "missing": {}, "throughput_samples_per_s": {},
