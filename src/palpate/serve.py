@@ -88,7 +88,9 @@ class StreamPipeline:
     Per sample: the velocity (the sender's, or the pseudo-derivative of the position where it
     sent NaN), the contact (``env_position`` known, or the force threshold of §5.1 on the
     stream's own samples), the penetration δ = x − x_contact (0 before contact) and one
-    estimator update (:meth:`palpate.estimators.Estimator.update_many` on δ, v, f).
+    estimator update (:meth:`palpate.estimators.Estimator.update_many` on δ, v, f; the profile
+    least squares solves once per block, :meth:`palpate.profile_ls.HuntCrossleyProfileLS.
+    update_block`, with the same final estimate).
 
     Parameters
     ----------

@@ -4,8 +4,10 @@ One call of :func:`process_datagram` handles one well-formed request of ``m`` sa
 stream: it validates the samples, resets the stream at sequence 0, counts sequence gaps, derives
 the velocity where the sender gave NaN (the controller's pseudo-derivative, Appendix A), detects
 the contact (known environment position, or the force threshold of §5.1), updates the estimator
-(:mod:`palpate.core.rls`, the same per-sample step as ``Estimator.update_many``), writes the
-13-double reply and, optionally, one log row per sample.  :func:`serve_loop` is the whole
+(:mod:`palpate.core.rls`, the same per-sample step as ``Estimator.update_many``; the profile
+least squares, :mod:`palpate.core.profile`, gets the datagram's samples in contact in one
+``update_block_final`` call, one solve of its grid per datagram and bit for bit the estimate
+of a solve per sample), writes the 13-double reply and, optionally, one log row per sample.  :func:`serve_loop` is the whole
 receive loop (libc ``recvfrom``/``sendto``, request checks, the stream table with LRU eviction
 and idle expiry, the processing-time histogram), run without the GIL; Python never touches
 the samples.
