@@ -143,12 +143,25 @@ def _pass1(stats, pw, i, v, f, beta, m):
 
 
 @njit(cache=True, fastmath=False)
+def accumulate_one(prm, stats, pw, v, f):
+    """Add one sample (powers ``pw[0]`` from :func:`powers`, velocity ``v[0]``, force
+    ``f[0]``) to the statistics: per statistic s ← s·β + term, term = (p², p²v, p²v², p f,
+    p f v), p = δ^n_j.  β = 1 takes the same code with the literal 1.0 (s·1.0 = s exactly,
+    folded by the compiler)."""
+    m = int(prm[P_M])
+    beta = prm[P_BETA]
+    if beta == 1.0:
+        _pass1(stats, pw, 0, v, f, 1.0, m)
+    else:
+        _pass1(stats, pw, 0, v, f, beta, m)
+
+
+@njit(cache=True, fastmath=False)
 def accumulate(prm, stats, pw, v, f, n):
-    """Add samples 0..n−1 (rows of ``pw`` from :func:`powers`, velocities ``v``, forces
-    ``f``) to the statistics, in order: per sample and statistic s ← s·β + term, with
-    term = (p², p²v, p²v², p f, p f v), p = δ^n_j.  Tiles of :data:`TILE` samples per pass;
-    the arithmetic of each statistic does not depend on the tiling (β = 1 takes the same path
-    with the literal 1.0, and s·1.0 = s exactly)."""
+    """Add samples 0..n−1 (rows of ``pw``, velocities ``v``, forces ``f``) to the statistics,
+    in order, :data:`TILE` samples per pass over the exponents (:func:`_pass4`: for each
+    statistic exactly the operations of :func:`accumulate_one` on those samples in turn, so
+    the statistics do not depend on the tiling), the rest one by one."""
     m = int(prm[P_M])
     beta = prm[P_BETA]
     i = 0
@@ -316,7 +329,7 @@ def update_block(prm, stats, state, x, v, f, theta, trace, want_trace):
             powers(prm, d, pw[0])
             one_v[0] = vi
             one_f[0] = fi
-            accumulate(prm, stats, pw, one_v, one_f, 1)
+            accumulate_one(prm, stats, pw, one_v, one_f)
             state[S_COUNT] += 1.0
             _estimate(prm, stats, state, work)
             upd = True
@@ -382,7 +395,7 @@ def update_block_final(prm, stats, state, x, v, f):
     powers(prm, d, pw[0])
     tv[0] = v[last]
     tf[0] = f[last]
-    accumulate(prm, stats, pw, tv, tf, 1)
+    accumulate_one(prm, stats, pw, tv, tf)
     state[S_COUNT] += 1.0
     _estimate(prm, stats, state, work)
     return count + 1
