@@ -331,9 +331,10 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
     profile = int(conf[CF_KIND]) == EST_PROFILE
     # the profile estimator's samples of this datagram, solved once after the last one
     # (update_block_final: the same statistics and final estimate as one solve per sample)
-    pd = np.empty(m if profile else 0)
-    pv = np.empty(m if profile else 0)
-    pf = np.empty(m if profile else 0)
+    gathered = np.empty((3, m if profile else 0))
+    pd = gathered[0]
+    pv = gathered[1]
+    pf = gathered[2]
     npro = 0
     threshold = int(conf[CF_MODE]) == CONTACT_THRESHOLD
     gpd = conf[CF_GPD]
