@@ -360,16 +360,21 @@ def update_block_final(prm, stats, state, x, v, f):
     beta = prm[P_BETA]
     n = x.shape[0]
     last = -1
-    for i in range(n - 1, -1, -1):
+    ngated = 0
+    for i in range(n):
         if _gated(prm, x[i], f[i], v[i]):
             last = i
-            break
+            ngated += 1
     if last < 0:
         return 0
-    pw = np.empty((TILE, m))
-    work = np.empty(m)
-    tv = np.empty(TILE)
-    tf = np.empty(TILE)
+    # one scratch block (small for a single sample: less memory to touch per datagram)
+    rows = min(TILE, ngated)
+    scratch = np.empty((rows + 1, m))
+    pw = scratch[:rows]
+    work = scratch[rows]
+    tvf = np.empty((2, TILE))
+    tv = tvf[0]
+    tf = tvf[1]
     k = 0
     count = 0
     for i in range(last):
