@@ -1,9 +1,11 @@
 """Speed of the profile least-squares Hunt-Crossley estimator (palpate.profile_ls).
 
 Run:  PYTHONPATH=src python benchmarks/bench_profile_ls.py [--samples 100000] [--rounds 5]
+      [--clock cpu|wall]
 
 Times, on a Hunt-Crossley press signal at 10 kHz with the default grid (171 exponents), in
-interleaved rounds (medians, ns per sample; JIT compilation excluded by a warm-up call):
+interleaved rounds (medians, ns per sample of process CPU time -- robust to other jobs on a
+shared machine; ``--clock wall`` for wall time; JIT compilation excluded by a warm-up call):
 
 * ``trace``: the per-sample path of ``palpate identify`` (one estimate after every sample,
   with the per-sample record);
@@ -38,7 +40,9 @@ def main(argv=None):
     ap.add_argument("--samples", type=int, default=100000)
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--block", type=int, default=256)
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu")
     args = ap.parse_args(argv)
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
     d, v, f = data(args.samples)
     n = d.size
     B = args.block
@@ -71,11 +75,11 @@ def main(argv=None):
     last = {}
     for _ in range(args.rounds):
         for name, fn in cases.items():
-            t0 = time.perf_counter()
+            t0 = clock()
             last[name] = fn()
-            times[name].append(time.perf_counter() - t0)
+            times[name].append(clock() - t0)
     print(f"profile least squares, {n} samples, {HuntCrossleyProfileLS()._stats.shape[1]} "
-          f"exponents, median of {args.rounds} interleaved rounds")
+          f"exponents, median of {args.rounds} interleaved rounds, {args.clock} time")
     for name, ts in times.items():
         med = statistics.median(ts)
         print(f"{name:12s} {med / n * 1e9:9.1f} ns/sample  {n / med:10.3g} samples/s")
