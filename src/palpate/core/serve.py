@@ -7,10 +7,10 @@ the contact (known environment position, or the force threshold of §5.1), updat
 (:mod:`palpate.core.rls`, the same per-sample step as ``Estimator.update_many``; the profile
 least squares, :mod:`palpate.core.profile`, gets the datagram's samples in contact in one
 ``update_block_final`` call, one solve of its grid per datagram and bit for bit the estimate
-of a solve per sample), writes the 13-double reply and, optionally, one log row per sample.  :func:`serve_loop` is the whole
-receive loop (libc ``recvfrom``/``sendto``, request checks, the stream table with LRU eviction
-and idle expiry, the processing-time histogram), run without the GIL; Python never touches
-the samples.
+of a solve per sample), writes the 13-double reply and, optionally, one log row per sample.
+:func:`serve_loop` is the whole receive loop (libc ``recvfrom``/``sendto``, request checks,
+the stream table with LRU eviction and idle expiry, the processing-time histogram), run
+without the GIL; Python never touches the samples.
 
 Packed arrays (layouts ``CF_*``, ``SV_*``, ``G_*`` below):
 
