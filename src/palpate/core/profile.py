@@ -146,14 +146,9 @@ def _pass1(stats, pw, i, v, f, beta, m):
 def accumulate_one(prm, stats, pw, v, f):
     """Add one sample (powers ``pw[0]`` from :func:`powers`, velocity ``v[0]``, force
     ``f[0]``) to the statistics: per statistic s ← s·β + term, term = (p², p²v, p²v², p f,
-    p f v), p = δ^n_j.  β = 1 takes the same code with the literal 1.0 (s·1.0 = s exactly,
-    folded by the compiler)."""
-    m = int(prm[P_M])
-    beta = prm[P_BETA]
-    if beta == 1.0:
-        _pass1(stats, pw, 0, v, f, 1.0, m)
-    else:
-        _pass1(stats, pw, 0, v, f, beta, m)
+    p f v), p = δ^n_j.  (With β = 1, s·β = s exactly: the same numbers as :func:`accumulate`,
+    where the compiler drops that product.)"""
+    _pass1(stats, pw, 0, v, f, prm[P_BETA], int(prm[P_M]))
 
 
 @njit(cache=True, fastmath=False)
