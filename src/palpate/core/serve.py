@@ -4,11 +4,13 @@ One call of :func:`process_datagram` handles one well-formed request of ``m`` sa
 stream: it validates the samples, resets the stream at sequence 0, counts sequence gaps, derives
 the velocity where the sender gave NaN (the controller's pseudo-derivative, Appendix A), detects
 the contact (known environment position, or the force threshold of §5.1), updates the estimator
-(:mod:`palpate.core.rls`, the same per-sample step as ``Estimator.update_many``), writes the
-13-double reply and, optionally, one log row per sample.  :func:`serve_loop` is the whole
-receive loop (libc ``recvfrom``/``sendto``, request checks, the stream table with LRU eviction
-and idle expiry, the processing-time histogram), run without the GIL; Python never touches
-the samples.
+(:mod:`palpate.core.rls`, the same per-sample step as ``Estimator.update_many``; the profile
+least squares, :mod:`palpate.core.profile`, gets the datagram's samples in contact in one
+``update_block_final`` call, one solve of its grid per datagram and bit for bit the estimate
+of a solve per sample), writes the 13-double reply and, optionally, one log row per sample.
+:func:`serve_loop` is the whole receive loop (libc ``recvfrom``/``sendto``, request checks,
+the stream table with LRU eviction and idle expiry, the processing-time histogram), run
+without the GIL; Python never touches the samples.
 
 Packed arrays (layouts ``CF_*``, ``SV_*``, ``G_*`` below):
 
@@ -327,9 +329,13 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
     det_out = np.empty((1, _d.C_NCOLS))
     det_in = np.empty(3)
     profile = int(conf[CF_KIND]) == EST_PROFILE
-    one = np.empty(3)
-    th1 = np.empty((1, 3))
-    tr1 = np.empty((1, _p.T_COLS))
+    # the profile estimator's samples of this datagram, solved once after the last one
+    # (update_block_final: the same statistics and final estimate as one solve per sample)
+    gathered = np.empty((3, m if profile else 0))
+    pd = gathered[0]
+    pv = gathered[1]
+    pf = gathered[2]
+    npro = 0
     threshold = int(conf[CF_MODE]) == CONTACT_THRESHOLD
     gpd = conf[CF_GPD]
     logging = conf[CF_LOG] != 0.0
@@ -395,10 +401,10 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             if not delta > 0.0:
                 delta = 0.0
             if profile:
-                one[0] = delta
-                one[1] = vu
-                one[2] = fu
-                _p.update_block(prm, buf, est, one[0:1], one[1:2], one[2:3], th1, tr1, False)
+                pd[npro] = delta
+                pv[npro] = vu
+                pf[npro] = fu
+                npro += 1
             else:
                 _k.update_one(est, prm, buf, delta, vu, fu, row)
         st[SV_INC] = 1.0 if delta > 0.0 else 0.0
@@ -415,6 +421,8 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             log[r, L_F] = f
             log[r, L_VU] = vu
             log[r, L_DELTA] = delta
+    if npro > 0:
+        _p.update_block_final(prm, buf, est, pd[:npro], pv[:npro], pf[:npro])
     st[SV_XINT] = xint
     st[SV_VPD] = vpd
     st[SV_SAMPLES] += m
