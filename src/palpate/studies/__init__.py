@@ -7,6 +7,7 @@ metrics of each run (:mod:`palpate.studies.metrics`) and returns the results tab
 """
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 import time
@@ -43,9 +44,27 @@ class _Bar:
             self.bar.close()
 
 
-def _batch_size(n_runs: int, workers: int) -> int:
-    """Runs per task: amortises the round trip, keeps ~4 tasks per worker for balance."""
-    return max(1, min(32, n_runs // (4 * max(workers, 1))))
+#: Largest batch (runs per task): bounds the work an interruption or a dead worker loses.
+MAX_BATCH = 32
+
+
+def batch_sizes(n_runs: int, workers: int, size: int | None = None) -> list[int]:
+    """Runs per task, in submission order: ``size`` each, or guided self-scheduling.
+
+    Guided (Polychronopoulos & Kuck, 1987): each batch takes ``ceil(remaining / (2 workers))``
+    runs, at most :data:`MAX_BATCH`: large batches first, where they amortise the round trip,
+    then smaller ones down to single runs, so the workers finish together (the last batch
+    is one run, not a fixed-size batch that leaves the other workers idle). 40 runs on 2
+    workers: 10 8 6 4 3 3 2 1 1 1 1.
+    """
+    out, left = [], n_runs
+    w = max(int(workers), 1)
+    while left > 0:
+        k = size if size else min(MAX_BATCH, max(1, math.ceil(left / (2 * w))))
+        k = min(k, left)
+        out.append(k)
+        left -= k
+    return out
 
 
 def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
@@ -132,10 +151,11 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
         interrupted = True
         try:
             executor.start()
-            size = batch or _batch_size(len(todo), executor.capacity())
+            sizes = batch_sizes(len(todo), executor.capacity(), batch)
+            starts = [0, *itertools.accumulate(sizes)]
             # built as they are submitted: only the batches in flight hold their scenarios
-            batches = ((j, [task(r) for r in todo[i:i + size]])
-                       for j, i in enumerate(range(0, len(todo), size)))
+            batches = ((j, [task(r) for r in todo[starts[j]:starts[j + 1]]])
+                       for j in range(len(sizes)))
             bar = _Bar(len(spec.runs), reused, progress)
             executor.run(batches, on_result)
             interrupted = False

@@ -4,8 +4,9 @@ Both executors take batches of run tasks (:func:`palpate.studies.runner.execute_
 call back with each batch's results as they complete, keeping a bounded number of batches in
 flight. Both warm the numba cache once per worker, and both survive a worker that dies: Dask
 reschedules the batch itself; the local pool (``concurrent.futures`` breaks on a dead worker)
-is restarted and the unfinished batches are submitted again. The results depend on the
-scenarios only, never on the worker or the order, so every executor gives the same table.
+is restarted and the runs of the unfinished batches are submitted again, one by one. The
+results depend on the scenarios only, never on the worker, the batching or the order, so
+every executor gives the same table.
 """
 from __future__ import annotations
 
@@ -19,10 +20,10 @@ from concurrent.futures.process import BrokenProcessPool
 
 from .runner import execute_batch, warm_up
 
-__all__ = ["LocalPool", "DaskExecutor", "default_workers", "make_executor", "MAX_ATTEMPTS"]
+__all__ = ["LocalPool", "DaskExecutor", "default_workers", "make_executor", "ALONE_DEATHS"]
 
-#: A batch whose worker died this many times is recorded as failed (it may be the cause).
-MAX_ATTEMPTS = 4
+#: A run whose worker died this many times while it ran alone is recorded as failed.
+ALONE_DEATHS = 2
 
 
 def default_workers() -> int:
@@ -54,6 +55,10 @@ def _init_worker(warm):
     if parent is not None and parent.pid is not None:
         _exit_with_parent(parent.pid)
     warm_up(warm)
+
+
+def _worker_pid() -> int:
+    return os.getpid()
 
 
 def _died(batch, attempts):
@@ -97,13 +102,18 @@ class LocalPool:
         """Start the processes and wait until each has warmed up."""
         if self._pool is None:
             self._start()
-            # one empty batch per worker: returns once the initializers ran
-            futures = [self._pool.submit(execute_batch, []) for _ in range(self.workers)]
-            wait(futures)
-            if any(f.exception() is not None for f in futures):
-                exc = next(f.exception() for f in futures if f.exception() is not None)
-                self.close(kill=True)
-                raise RuntimeError(f"the sweep's worker processes could not start: {exc}")
+            # a task runs once its worker's initializer did: probe until every worker answered
+            seen = set()
+            while len(seen) < self.workers:
+                futures = [self._pool.submit(_worker_pid) for _ in range(self.workers)]
+                wait(futures)
+                exc = next((f.exception() for f in futures if f.exception() is not None), None)
+                if exc is not None:
+                    self.close(kill=True)
+                    raise RuntimeError(f"the sweep's worker processes could not start: {exc}")
+                seen.update(f.result() for f in futures)
+                if len(seen) < self.workers:
+                    time.sleep(0.02)
 
     def close(self, kill: bool = False):
         """Stop the workers (``kill``: at once, without finishing their runs)."""
@@ -124,62 +134,95 @@ class LocalPool:
         """Process ids of the workers (for tests and monitoring)."""
         return [p.pid for p in getattr(self._pool, "_processes", {}).values()]
 
-    def run(self, batches, on_result, window: int | None = None):
-        """Execute ``batches`` (lists of tasks); ``on_result(results)`` per finished batch."""
+    def run(self, batches, on_result, window: int | None = None, fn=execute_batch):
+        """Execute ``batches`` (``(key, tasks)`` pairs); ``on_result(results)`` per batch.
+
+        ``fn(tasks) -> results`` runs on the workers (default: :func:`execute_batch`).
+
+        A worker that dies breaks the whole ``concurrent.futures`` pool: the pool is restarted,
+        and every batch in flight that had not finished is lost. Its runs are submitted again
+        one by one, so that a run that kills its worker cannot take a batch of others with it;
+        a run lost twice is then run alone (nothing else in flight), where a death can only be
+        its own, and after ``ALONE_DEATHS`` such deaths it is recorded as failed.
+        """
         self.start()
         fresh = iter(batches)
-        pending = collections.deque()   # batches to submit again, first
-
-        def more():
-            if not pending:
-                nxt = next(fresh, None)
-                if nxt is not None:
-                    pending.append(nxt)
-            return bool(pending)
-
+        pending = collections.deque()   # single runs lost with a broken pool: submitted first
+        alone = collections.deque()     # runs lost twice: each runs with nothing else in flight
+        losses = collections.Counter()  # run_id -> batches lost with it
+        deaths = collections.Counter()  # run_id -> deaths while it ran alone
         window = window or 2 * self.workers
-        inflight = {}
-        attempts = collections.Counter()
-        while more() or inflight:
+        inflight = {}                   # future -> (key, tasks, ran alone)
+
+        def lose(item):
+            key, tasks, was_alone = item
+            for t in reversed(tasks):
+                rid = t["run_id"]
+                if was_alone:
+                    deaths[rid] += 1
+                    if deaths[rid] >= ALONE_DEATHS:
+                        on_result(_died([t], losses[rid] + deaths[rid]))
+                    else:
+                        alone.appendleft((key, [t], True))
+                else:
+                    losses[rid] += 1
+                    if losses[rid] >= 2:
+                        alone.appendleft((key, [t], True))
+                    else:
+                        pending.appendleft((key, [t], False))
+
+        def take():
+            if any(it[2] for it in inflight.values()):
+                return None  # a run is on its own
+            if alone:
+                return alone.popleft() if not inflight else None
+            if pending:
+                return pending.popleft()
+            nxt = next(fresh, None)
+            return None if nxt is None else (nxt[0], nxt[1], False)
+
+        while True:
             broken = False
+            item = None
             try:
-                while len(inflight) < window and more():
-                    f = self._pool.submit(execute_batch, pending[0][1])
-                    inflight[f] = pending.popleft()
+                while len(inflight) < window:
+                    item = take()
+                    if item is None:
+                        break
+                    inflight[self._pool.submit(fn, item[1])] = item
+                    if item[2]:
+                        break
+                    item = None
             except BrokenProcessPool:
                 broken = True
-                if not inflight:  # died before anything was in flight: blame the next batch
-                    self._retry(*pending.popleft(), attempts, pending, on_result)
+                if inflight:  # not submitted: not its fault
+                    (alone if item[2] else pending).appendleft(item)
+                else:  # the pool broke with nothing in flight: bound the restarts
+                    lose(item)
             if not broken:
+                if not inflight:
+                    break
                 done, _ = wait(inflight, return_when=FIRST_COMPLETED)
                 for f in done:
-                    i, batch = inflight.pop(f)
+                    item = inflight.pop(f)
                     try:
                         results = f.result()
                     except BrokenProcessPool:
                         broken = True
-                        self._retry(i, batch, attempts, pending, on_result)
+                        lose(item)
                     else:
                         on_result(results)
             if broken:
                 # every batch in flight is lost with the pool, except those already finished
-                for f, (i, batch) in list(inflight.items()):
+                for f, item in list(inflight.items()):
                     if f.done() and not f.cancelled() and f.exception() is None:
                         on_result(f.result())
                     else:
-                        self._retry(i, batch, attempts, pending, on_result)
+                        lose(item)
                 inflight.clear()
                 self.close(kill=True)
                 self.restarts += 1
                 self._start()
-
-    @staticmethod
-    def _retry(i, batch, attempts, pending, on_result):
-        attempts[i] += 1
-        if attempts[i] >= MAX_ATTEMPTS:
-            on_result(_died(batch, attempts[i]))
-        else:
-            pending.appendleft((i, batch))
 
 
 class _WarmUpPlugin:
@@ -208,6 +251,7 @@ class DaskExecutor:
         self.warm = warm
         self.client = None
         self.cluster = None
+        self._threads = None
 
     def __enter__(self):
         self.start()
@@ -258,9 +302,10 @@ class DaskExecutor:
         self.client.register_plugin(WarmUp(self.warm), name="palpate-warm-up")
 
     def capacity(self) -> int:
-        """How many runs execute at once (the cluster's threads)."""
+        """How many runs execute at once (the cluster's threads; asked once per sweep)."""
         self.start()
-        return sum(self.client.nthreads().values()) or 1
+        self._threads = sum(self.client.nthreads().values()) or 1
+        return self._threads
 
     def close(self):
         client, self.client = self.client, None
@@ -270,20 +315,27 @@ class DaskExecutor:
         if cluster is not None:
             cluster.close()
 
-    def run(self, batches, on_result, window: int | None = None):
-        """Execute ``batches`` on the cluster; ``on_result(results)`` per finished batch."""
+    def run(self, batches, on_result, window: int | None = None, fn=execute_batch):
+        """Execute ``batches`` (``(key, tasks)`` pairs) on the cluster; ``on_result(results)``
+        per finished batch.
+
+        The results are gathered by :class:`distributed.as_completed` in the background
+        (``with_results``): one round trip per batch, overlapped with the runs, instead of a
+        blocking ``Future.result()`` each. The window keeps about 4 batches per thread in the
+        scheduler's queue; Dask itself hands a worker its next batch as it finishes one.
+        """
         from distributed import as_completed
-        from distributed.client import FutureCancelledError
         self.start()
-        threads = sum(self.client.nthreads().values()) or 1
+        threads = getattr(self, "_threads", None) or self.capacity()
+        self._threads = None  # the next sweep asks again (workers may come and go)
         window = window or 4 * threads
         fresh = iter(batches)
         futures = {}
 
         def submit(item):
             i, batch = item
-            key = f"palpate-sweep-{batch[0]['run_id']}-{len(batch)}"
-            f = self.client.submit(execute_batch, batch, key=key, pure=False, retries=0)
+            key = f"palpate-sweep-{batch[0]['run_id']}-{len(batch)}-{i}"
+            f = self.client.submit(fn, batch, key=key, pure=False, retries=0)
             futures[f] = (i, batch)
             return f
 
@@ -292,19 +344,17 @@ class DaskExecutor:
             first.append(submit(nxt))
             if len(first) >= window:
                 break
-        ac = as_completed(first)
+        ac = as_completed(first, with_results=True, raise_errors=False)
         try:
-            for f in ac:
+            for f, res in ac:
                 i, batch = futures.pop(f)
-                try:
-                    results = f.result()
-                except (FutureCancelledError, Exception) as exc:
+                if f.status != "finished":
                     # KilledWorker: the workers running the batch died too many times
                     from .runner import _one_line
-                    results = [{"index": t["index"], "run_id": t["run_id"], "status": "failed",
-                                "error": f"dask: {_one_line(exc)}", "metrics": {}}
-                               for t in batch]
-                on_result(results)
+                    exc = res[1] if isinstance(res, tuple) else res
+                    res = [{"index": t["index"], "run_id": t["run_id"], "status": "failed",
+                            "error": f"dask: {_one_line(exc)}", "metrics": {}} for t in batch]
+                on_result(res)
                 f.release()
                 nxt = next(fresh, None)
                 if nxt is not None:
