@@ -1,7 +1,7 @@
 """Sweep machinery speed: local pool 1 vs 2 workers, overhead vs a loop, Dask vs the pool.
 
 A 40-run sweep of ``appendix-a``-sized runs (100 000 steps each; the environment stiffness
-varied log-uniformly so that every run differs). Each round times, interleaved:
+varied log-uniformly so that every run differs). Each round times, in a shuffled order:
 
 - ``loop``: ``palpate.simulate`` on the 40 scenarios (built beforehand) in a loop in this
   process: the issue's baseline;
@@ -11,22 +11,27 @@ varied log-uniformly so that every run differs). Each round times, interleaved:
   the cost of the process pool itself; inproc - loop that of the work the loop skips;
 - ``pool1`` / ``pool2``: ``palpate.sweep`` on a started local pool of 1 / 2 workers;
 - ``dask2``: ``palpate.sweep`` on a started Dask ``LocalCluster`` of 2 worker processes;
-
-and, as a control, the same runs split over 2 independent processes started together against
-1 process: the parallel speed-up the machine itself gives at the moment (the ceiling).
+- ``raw1`` / ``raw2``: the control, the machine's own parallel ceiling at that moment: the same
+  runs split over 1 / 2 plain processes (started once, scenarios built, kernel loaded), each
+  told to go by a pipe and answering with nothing but its time: no sweep machinery.
 
 Executors are started (and their numba caches warmed) once, outside the timings; their start-up
-time is printed separately. Printed: medians, the median paired ratios (speed-up pool1/pool2,
-overhead pool1/loop - 1, dask2/pool2) and runs per second. Targets (issue 13): speed-up >= 1.85,
-overhead <= 5 %, dask2/pool2 <= 1.15. The speed-up needs two idle cores: on a loaded machine
-it measures the load.
+time is printed separately. ``palpate.sweep`` is timed whole: spec expansion, batching,
+dispatch, the results and the table (no ``-o``: no Parquet parts are written). Printed: the
+load average, medians, runs per second, and the paired per-round ratios as median [quartiles]:
+speed-up pool1/pool2 beside raw1/raw2 in the same rounds, overhead pool1/loop - 1, dask2/pool2;
+and CPU time per run (less sensitive to other load than wall time). Targets (issue 13):
+speed-up >= 1.85, overhead <= 5 %, dask2/pool2 <= 1.15. The speed-up needs two idle cores: on
+a loaded machine it measures the load (read it against raw1/raw2).
 
-Usage: python benchmarks/bench_sweep.py [--runs 40] [--rounds 5] [--steps 100000]
-                                        [--kernel exact|fast]
+Usage: python benchmarks/bench_sweep.py [--runs 40] [--rounds 15] [--steps 100000]
+                                        [--kernel exact|fast] [--no-dask] [--seed 0]
 """
 from __future__ import annotations
 
 import argparse
+import os
+import random
 import statistics
 import time
 
@@ -52,40 +57,61 @@ def make_spec(runs: int, steps: int, kernel: str | None) -> dict:
                         "k_err": {"relative_error": ["k", "environment.stiffness"]}}}
 
 
-def _ceiling_worker(values, barrier, queue):
+def _raw_worker(values, conn):
+    """A plain process: build its scenarios, load the kernel, then simulate them on each 'go'."""
     scs = [scenario_from_dict(v) for v in values]
     simulate(scs[0], progress=False)
-    barrier.wait()
-    t0 = time.perf_counter()
-    for sc in scs:
-        simulate(sc, progress=False)
-    queue.put(time.perf_counter() - t0)
+    conn.send("ready")
+    while conn.recv() == "go":
+        t0 = time.perf_counter()
+        for sc in scs:
+            simulate(sc, progress=False)
+        conn.send(time.perf_counter() - t0)
 
 
-def ceiling(values: list, procs: int) -> float:
-    """Wall time of ``procs`` independent processes simulating ``values`` split between them,
-    started together: the machine's own parallel ceiling, without any sweep machinery."""
-    import multiprocessing
-    ctx = multiprocessing.get_context("spawn")
-    barrier, queue = ctx.Barrier(procs), ctx.Queue()
-    parts = [values[i::procs] for i in range(procs)]
-    ps = [ctx.Process(target=_ceiling_worker, args=(p, barrier, queue)) for p in parts]
-    for p in ps:
-        p.start()
-    times = [queue.get(timeout=600) for _ in ps]
-    for p in ps:
-        p.join()
-    return max(times)
+class RawProcesses:
+    """``procs`` independent processes simulating ``values`` split between them (the ceiling)."""
+
+    def __init__(self, values: list, procs: int):
+        import multiprocessing
+        ctx = multiprocessing.get_context("spawn")
+        self.conns, self.procs = [], []
+        for i in range(procs):
+            a, b = ctx.Pipe()
+            p = ctx.Process(target=_raw_worker, args=(values[i::procs], b), daemon=True)
+            p.start()
+            self.conns.append(a)
+            self.procs.append(p)
+        for c in self.conns:
+            assert c.recv() == "ready"
+
+    def __call__(self):
+        for c in self.conns:
+            c.send("go")
+        for c in self.conns:
+            c.recv()
+
+    def close(self):
+        for c, p in zip(self.conns, self.procs):
+            c.send("stop")
+            p.join(timeout=10)
+
+
+def _quartiles(xs):
+    q = statistics.quantiles(xs, n=4) if len(xs) > 1 else [xs[0]] * 3
+    return q[0], statistics.median(xs), q[2]
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=40)
-    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=15)
     ap.add_argument("--steps", type=int, default=100_000)
     ap.add_argument("--kernel", choices=("exact", "fast"), default=None)
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster")
+    ap.add_argument("--seed", type=int, default=0, help="of the order shuffled in each round")
     args = ap.parse_args()
+    load0 = os.getloadavg()
 
     doc = make_spec(args.runs, args.steps, args.kernel)
     spec = load_spec(doc)
@@ -107,73 +133,96 @@ def main():
         return results_table(sp, done)
 
     values = [r.scenario for r in spec.runs]
-    c1 = statistics.median(ceiling(values, 1) for _ in range(3))
-    c2 = statistics.median(ceiling(values, 2) for _ in range(3))
-
-    executors = {}
-    startup = {}
-    for name, make in (("pool1", lambda: LocalPool(1, spec.runs[0].scenario)),
-                       ("pool2", lambda: LocalPool(2, spec.runs[0].scenario)),
-                       ("dask2", lambda: DaskExecutor("local", 2, spec.runs[0].scenario))):
-        if name == "dask2" and args.no_dask:
-            continue
-        t0 = time.perf_counter()
-        ex = make()
-        ex.start()
-        sweep(doc, executor=ex, progress=False)  # the first sweep: lazy imports on the workers
-        startup[name] = time.perf_counter() - t0
-        executors[name] = ex
-
-    times = {"loop": [], "inproc": []} | {k: [] for k in executors}
-    cpu = {"loop": [], "pool1": []}
+    cases = {"loop": loop, "inproc": inproc}
+    startup, closers = {}, []
+    cpu = {}
     try:
-        for _ in range(args.rounds):
-            t0, c0 = time.perf_counter(), time.process_time()
-            loop()
-            times["loop"].append(time.perf_counter() - t0)
-            cpu["loop"].append(time.process_time() - c0)
+        for name, procs in (("raw1", 1), ("raw2", 2)):
             t0 = time.perf_counter()
-            inproc()
-            times["inproc"].append(time.perf_counter() - t0)
-            for name, ex in executors.items():
-                t0 = time.perf_counter()
+            raw = RawProcesses(values, procs)
+            closers.append(raw.close)
+            startup[name] = time.perf_counter() - t0
+            cases[name] = raw
+        for name, make in (("pool1", lambda: LocalPool(1, spec.runs[0].scenario)),
+                           ("pool2", lambda: LocalPool(2, spec.runs[0].scenario)),
+                           ("dask2", lambda: DaskExecutor("local", 2, spec.runs[0].scenario))):
+            if name == "dask2" and args.no_dask:
+                continue
+            t0 = time.perf_counter()
+            ex = make()
+            ex.start()
+            closers.append(ex.close)
+            sweep(doc, executor=ex, progress=False)  # the first sweep: lazy imports on workers
+            startup[name] = time.perf_counter() - t0
+
+            def run_sweep(ex=ex, name=name):
                 st = {}
                 df = sweep(doc, executor=ex, progress=False, stats=st)
-                times[name].append(time.perf_counter() - t0)
-                if name == "pool1":
-                    cpu["pool1"].append(st["worker_cpu"] + st["client_cpu"])
                 assert (df["status"] == "ok").all() and len(df) == args.runs
+                cpu.setdefault(name, []).append(st["worker_cpu"] + st["client_cpu"])
+            cases[name] = run_sweep
+
+        times = {k: [] for k in cases}
+        order = list(cases)
+        rng = random.Random(args.seed)
+        for _ in range(args.rounds):
+            rng.shuffle(order)
+            for name in order:
+                c0 = time.process_time()
+                t0 = time.perf_counter()
+                cases[name]()
+                times[name].append(time.perf_counter() - t0)
+                if name == "loop":
+                    cpu.setdefault("loop", []).append(time.process_time() - c0)
     finally:
-        for ex in executors.values():
-            ex.close()
+        for close in reversed(closers):
+            close()
+    load1 = os.getloadavg()
 
     n = args.runs
-    print(f"{n} runs x {args.steps} steps, {args.rounds} interleaved rounds "
-          f"(executor start-up incl. warm-up: "
-          + ", ".join(f"{k} {v:.2f} s" for k, v in startup.items()) + ")")
+    kernel = args.kernel or "exact (default)"
+    print(f"{n} runs x {args.steps} steps, kernel {kernel}, {args.rounds} rounds in shuffled "
+          f"order; load average {load0[0]:.2f} {load0[1]:.2f} {load0[2]:.2f} before, "
+          f"{load1[0]:.2f} {load1[1]:.2f} {load1[2]:.2f} after")
+    print("start-up incl. warm-up (not timed below): "
+          + ", ".join(f"{k} {v:.2f} s" for k, v in startup.items()))
     for name, t in times.items():
-        med = statistics.median(t)
-        print(f"  {name:6s} median {med * 1e3:8.1f} ms   {n / med:7.1f} runs/s   "
-              f"{med / n * 1e3:6.2f} ms/run")
+        lo, med, hi = _quartiles(t)
+        print(f"  {name:6s} median {med * 1e3:8.1f} ms [{lo * 1e3:7.1f} .. {hi * 1e3:7.1f}]  "
+              f"{n / med:7.1f} runs/s   {med / n * 1e3:6.2f} ms/run")
 
-    def ratio(a, b):
-        return statistics.median(x / y for x, y in zip(times[a], times[b]))
+    def ratio(a, b, shift=0.0):
+        return _quartiles([x / y - shift for x, y in zip(times[a], times[b])])
 
-    sp = ratio("pool1", "pool2")
-    ov = ratio("pool1", "loop") - 1
-    per_run = statistics.median((x - y) / n for x, y in zip(times["pool1"], times["loop"]))
-    print(f"speed-up pool2 vs pool1: {sp:.3f}x (target >= 1.85); this machine's ceiling now: "
-          f"{c1 / c2:.3f}x (2 independent processes vs 1, no sweep machinery)")
-    print(f"overhead pool1 vs simulate loop: {ov * 100:+.1f} % ({per_run * 1e3:+.2f} ms/run; "
-          "target <= 5 %)")
-    print(f"  of which the work the loop skips (inproc vs loop): "
-          f"{(ratio('inproc', 'loop') - 1) * 100:+.1f} %; the pool itself (pool1 vs inproc): "
-          f"{(ratio('pool1', 'inproc') - 1) * 100:+.1f} %")
-    cov = statistics.median(x / y for x, y in zip(cpu["pool1"], cpu["loop"])) - 1
-    print(f"CPU time, pool1 (worker runs + client) vs simulate loop: {cov * 100:+.1f} % "
-          "(less sensitive to other load than wall time)")
+    def fmt(q, pct=False):
+        if pct:
+            return f"{q[1] * 100:+.1f} % [{q[0] * 100:+.1f} .. {q[2] * 100:+.1f}]"
+        return f"{q[1]:.3f} [{q[0]:.3f} .. {q[2]:.3f}]"
+
+    print("paired per-round ratios, median [quartiles]:")
+    sp, ceil = ratio("pool1", "pool2"), ratio("raw1", "raw2")
+    rel = _quartiles([(a / b) / (c / d) for a, b, c, d in
+                      zip(times["pool1"], times["pool2"], times["raw1"], times["raw2"])])
+    print(f"  speed-up pool1/pool2      {fmt(sp)}   (target >= 1.85)")
+    print(f"  machine's ceiling raw1/raw2 {fmt(ceil)} (2 plain processes vs 1, same rounds)")
+    print(f"  speed-up / ceiling        {fmt(rel)}")
+    print(f"  overhead pool1/loop - 1   {fmt(ratio('pool1', 'loop', 1.0), True)}   "
+          "(target <= 5 %)")
+    print(f"    the work the loop skips, inproc/loop - 1  {fmt(ratio('inproc', 'loop', 1), True)}")
+    print(f"    the pool itself, pool1/inproc - 1         {fmt(ratio('pool1', 'inproc', 1), True)}")
+    print(f"    raw1/loop - 1 (a process of its own)      {fmt(ratio('raw1', 'loop', 1), True)}")
     if "dask2" in times:
-        print(f"dask LocalCluster(2) / pool2: {ratio('dask2', 'pool2'):.3f} (target <= 1.15)")
+        print(f"  dask2/pool2               {fmt(ratio('dask2', 'pool2'))}   (target <= 1.15)")
+    print("CPU time per run (workers' runs + this process), median:")
+    for name in ("loop", "pool1", "pool2", "dask2"):
+        if name in cpu:
+            print(f"  {name:6s} {statistics.median(cpu[name]) / n * 1e3:6.2f} ms/run")
+    c = {k: statistics.median(v) for k, v in cpu.items()}
+    line = f"  pool1/loop - 1 {(c['pool1'] / c['loop'] - 1) * 100:+.1f} %"
+    line += f", pool2/pool1 - 1 {(c['pool2'] / c['pool1'] - 1) * 100:+.1f} %"
+    if "dask2" in c:
+        line += f", dask2/pool2 - 1 {(c['dask2'] / c['pool2'] - 1) * 100:+.1f} %"
+    print(line)
 
 
 if __name__ == "__main__":

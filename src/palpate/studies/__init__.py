@@ -16,7 +16,7 @@ from pathlib import Path
 from .spec import SweepSpec, SweepSpecError, load_spec, run_id, studies
 
 __all__ = ["sweep", "load_spec", "SweepSpec", "SweepSpecError", "studies", "run_id",
-           "SweepStats"]
+           "SweepStats", "batch_sizes"]
 
 
 class SweepStats(dict):
@@ -44,26 +44,45 @@ class _Bar:
             self.bar.close()
 
 
-#: Largest batch (runs per task): bounds the work an interruption or a dead worker loses.
+#: Most runs in one task, and most simulated steps (about 0.4 s of ``appendix-a`` runs): a
+#: batch's results are recorded when it ends, so this bounds what an interruption or a dead
+#: worker loses, and how coarsely the progress bar moves.
 MAX_BATCH = 32
+MAX_BATCH_STEPS = 4_000_000
 
 
-def batch_sizes(n_runs: int, workers: int, size: int | None = None) -> list[int]:
+def batch_sizes(steps, workers: int, size: int | None = None) -> list[int]:
     """Runs per task, in submission order: ``size`` each, or guided self-scheduling.
 
     Guided (Polychronopoulos & Kuck, 1987): each batch takes ``ceil(remaining / (2 workers))``
-    runs, at most :data:`MAX_BATCH`: large batches first, where they amortise the round trip,
-    then smaller ones down to single runs, so the workers finish together (the last batch
-    is one run, not a fixed-size batch that leaves the other workers idle). 40 runs on 2
-    workers: 10 8 6 4 3 3 2 1 1 1 1.
+    runs, at most :data:`MAX_BATCH` runs and :data:`MAX_BATCH_STEPS` steps (one run at least):
+    large batches first, where they amortise the round trip to the worker, then smaller ones
+    down to single runs, so that the workers finish together instead of one idling while
+    another ends a full-sized batch. 40 equal runs on 2 workers: 10 8 6 4 3 3 2 1 1 1 1.
+
+    Parameters
+    ----------
+    steps : sequence of int
+        ``simulation.steps`` of each run, in order.
+    workers : int
+        Runs that execute at once.
+    size : int, optional
+        A fixed batch size instead.
     """
-    out, left = [], n_runs
+    n, out, i = len(steps), [], 0
     w = max(int(workers), 1)
-    while left > 0:
-        k = size if size else min(MAX_BATCH, max(1, math.ceil(left / (2 * w))))
-        k = min(k, left)
+    while i < n:
+        if size:
+            k = min(size, n - i)
+        else:
+            k = min(MAX_BATCH, max(1, math.ceil((n - i) / (2 * w))))
+            total, j = steps[i], i + 1
+            while j < i + k and total + steps[j] <= MAX_BATCH_STEPS:
+                total += steps[j]
+                j += 1
+            k = j - i
         out.append(k)
-        left -= k
+        i += k
     return out
 
 
@@ -151,7 +170,8 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
         interrupted = True
         try:
             executor.start()
-            sizes = batch_sizes(len(todo), executor.capacity(), batch)
+            steps = [r.values.get("simulation.steps", r.base.simulation.steps) for r in todo]
+            sizes = batch_sizes(steps, executor.capacity(), batch)
             starts = [0, *itertools.accumulate(sizes)]
             # built as they are submitted: only the batches in flight hold their scenarios
             batches = ((j, [task(r) for r in todo[starts[j]:starts[j + 1]]])

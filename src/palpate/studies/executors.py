@@ -11,6 +11,7 @@ every executor gives the same table.
 from __future__ import annotations
 
 import collections
+import itertools
 import multiprocessing
 import os
 import signal
@@ -74,8 +75,8 @@ class LocalPool:
     ----------
     workers : int, optional
         Number of processes (default: one per core).
-    warm : dict, optional
-        Scenario values to warm the numba cache with (default: ``appendix-a``).
+    warm : dict or False, optional
+        Scenario values to warm the numba cache with (default: ``appendix-a``; False: none).
     """
 
     name = "local"
@@ -276,10 +277,13 @@ class DaskExecutor:
             # block arrays are mapped and page-faulted afresh: +10 % CPU per appendix-a run.
             # Not for the local cluster (a value in the environment still wins). The nannies
             # live in this process and write their variables into os.environ: undone below.
+            # Nor the workers' statistical profiler: a thread that samples the stacks every
+            # 10 ms and needs the GIL, which a run's numba kernel holds (+5 % CPU per run).
             saved = dict(os.environ)
-            key = "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_"
+            config = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                      "distributed.worker.profile.enabled": False}
             try:
-                with dask.config.set({key: None}):
+                with dask.config.set(config):
                     self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                                 processes=True, dashboard_address=None,
                                                 host="127.0.0.1")
@@ -320,9 +324,10 @@ class DaskExecutor:
         per finished batch.
 
         The results are gathered by :class:`distributed.as_completed` in the background
-        (``with_results``): one round trip per batch, overlapped with the runs, instead of a
-        blocking ``Future.result()`` each. The window keeps about 4 batches per thread in the
-        scheduler's queue; Dask itself hands a worker its next batch as it finishes one.
+        (``with_results``), overlapped with the runs, instead of a blocking ``Future.result()``
+        each. Batches are submitted by ``Client.map``, many in one message to the scheduler;
+        the window keeps about 4 batches per thread in the scheduler's queue, and Dask hands a
+        worker its next batch as it finishes one.
         """
         from distributed import as_completed
         self.start()
@@ -332,19 +337,17 @@ class DaskExecutor:
         fresh = iter(batches)
         futures = {}
 
-        def submit(item):
-            i, batch = item
-            key = f"palpate-sweep-{batch[0]['run_id']}-{len(batch)}-{i}"
-            f = self.client.submit(fn, batch, key=key, pure=False, retries=0)
-            futures[f] = (i, batch)
-            return f
+        def submit(count):
+            """Up to ``count`` more batches, in one ``update-graph`` message (``Client.map``)."""
+            items = list(itertools.islice(fresh, count))
+            if not items:
+                return []
+            keys = [f"palpate-sweep-{b[0]['run_id']}-{len(b)}-{i}" for i, b in items]
+            fs = self.client.map(fn, [b for _, b in items], key=keys, pure=False, retries=0)
+            futures.update(zip(fs, items))
+            return fs
 
-        first = []
-        for nxt in fresh:
-            first.append(submit(nxt))
-            if len(first) >= window:
-                break
-        ac = as_completed(first, with_results=True, raise_errors=False)
+        ac = as_completed(submit(window), with_results=True, raise_errors=False)
         try:
             for f, res in ac:
                 i, batch = futures.pop(f)
@@ -356,9 +359,8 @@ class DaskExecutor:
                             "error": f"dask: {_one_line(exc)}", "metrics": {}} for t in batch]
                 on_result(res)
                 f.release()
-                nxt = next(fresh, None)
-                if nxt is not None:
-                    ac.add(submit(nxt))
+                if len(futures) <= window // 2:  # refill the window, half of it at a time
+                    ac.update(submit(window - len(futures)))
         except BaseException:
             self.client.cancel(list(futures))
             raise

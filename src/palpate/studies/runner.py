@@ -32,12 +32,15 @@ def scenario_from_dict(values: dict, name: str = "sweep", *, trusted: bool = Fal
     return Scenario(name, full, explicit=values)
 
 
-def warm_up(values: dict | None) -> None:
+def warm_up(values: dict | None | bool) -> None:
     """Load (or compile) the numba kernels a sweep's runs need, once per worker process.
 
-    Runs the first scenario of the sweep for a few blocks' worth of steps, which loads the same
-    kernel specialisations from the numba cache as the full runs.
+    Runs the first scenario of the sweep (``values``; None: ``appendix-a``; False: nothing)
+    for a few blocks' worth of steps, which loads the same kernel specialisations from the
+    numba cache as the full runs.
     """
+    if values is False:
+        return
     from ..simulation import simulate
     if values is None:
         values = {}

@@ -1,0 +1,69 @@
+"""palpate sweep (issue 13): how runs are batched, and the local pool's retries per run."""
+import math
+import os
+
+import pytest
+
+from palpate.studies import MAX_BATCH, MAX_BATCH_STEPS, batch_sizes
+from palpate.studies.executors import ALONE_DEATHS, LocalPool
+
+
+@pytest.mark.parametrize("n, workers", [(1, 1), (12, 2), (40, 1), (40, 2), (400, 2),
+                                        (1000, 8), (7, 16)])
+def test_guided_batches_cover_every_run_once_large_first_single_last(n, workers):
+    sizes = batch_sizes([100_000] * n, workers)
+    assert sum(sizes) == n and min(sizes) >= 1 and max(sizes) <= MAX_BATCH
+    assert all(a >= b for a, b in zip(sizes, sizes[1:]))   # large first, never growing
+    assert sizes[-1] == 1                                    # the workers end together
+    left = n
+    for k in sizes:  # each batch is ceil(remaining / (2 workers)), within the caps
+        assert k == min(MAX_BATCH, math.ceil(left / (2 * workers)))
+        left -= k
+
+
+def test_batches_are_bounded_in_steps_and_can_be_fixed():
+    steps = [10**6] * 30 + [10**7] + [10] * 9
+    sizes = batch_sizes(steps, 2)
+    starts = [0]
+    for k in sizes:
+        starts.append(starts[-1] + k)
+    for a, b in zip(starts, starts[1:]):
+        assert b - a == 1 or sum(steps[a:b]) <= MAX_BATCH_STEPS  # one long run: alone
+    assert sum(sizes) == len(steps)
+    assert batch_sizes([1] * 10, 4, size=3) == [3, 3, 3, 1]
+    assert batch_sizes([], 2) == []
+
+
+POISON = "poison"
+
+
+def kill_on_poison(tasks):
+    """A worker function: results for every run, except that the poisoned one kills it."""
+    out = []
+    for t in tasks:
+        if t["run_id"] == POISON:
+            os._exit(3)
+        out.append({"index": t["index"], "run_id": t["run_id"], "status": "ok",
+                    "error": None, "metrics": {"pid": os.getpid()}})
+    return out
+
+
+def test_a_run_that_kills_its_worker_fails_alone_and_the_others_of_its_batch_complete():
+    ids = [f"r{i}" for i in range(9)]
+    ids.insert(3, POISON)
+    tasks = [{"index": i, "run_id": r} for i, r in enumerate(ids)]
+    batches = [(0, tasks[:6]), (1, tasks[6:8]), (2, tasks[8:])]
+    got = []
+    with LocalPool(2, warm=False) as pool:
+        pool.run(iter(batches), got.extend, fn=kill_on_poison)
+        restarts = pool.restarts
+    by_id = {}
+    for r in got:
+        assert r["run_id"] not in by_id, f"{r['run_id']} reported twice"
+        by_id[r["run_id"]] = r
+    assert set(by_id) == set(ids)
+    assert all(by_id[r]["status"] == "ok" for r in ids if r != POISON)
+    bad = by_id[POISON]
+    assert bad["status"] == "failed" and "worker process died" in bad["error"]
+    # killed once in its batch, once beside other single runs, then ALONE_DEATHS times alone
+    assert restarts == 2 + ALONE_DEATHS and f"({2 + ALONE_DEATHS} times)" in bad["error"]
