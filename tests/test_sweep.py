@@ -427,6 +427,35 @@ def dask_cluster(tmp_path):
         log.close()
 
 
+def _kill_mid_sweep(address, victim, proc, parts, timeout=120.0):
+    """Kill the worker process ``victim`` once the sweep has finished a batch and ``victim``
+    holds one of its unfinished batches: asked of the scheduler, not guessed from the clock."""
+    from distributed import Client
+
+    def sweep_tasks(dask_scheduler):  # local: pickled by value for the scheduler
+        """On the scheduler: the sweep's tasks it holds, those finished, each worker's."""
+        mine = [ts for key, ts in dask_scheduler.tasks.items()
+                if str(key).startswith("palpate-sweep-")]
+        return {"held": len(mine), "finished": sum(ts.state == "memory" for ts in mine),
+                "processing": {ws.pid: sum(str(ts.key).startswith("palpate-sweep-")
+                                           for ts in ws.processing)
+                               for ws in dask_scheduler.workers.values()}}
+
+    with Client(address, timeout=30) as c:
+        t0, most, st = time.monotonic(), 0, None
+        while time.monotonic() - t0 < timeout:
+            st = c.run_on_scheduler(sweep_tasks)
+            most = max(most, st["held"])
+            some_done = st["finished"] > 0 or st["held"] < most or (
+                parts.is_dir() and any(parts.glob("part-*.parquet")))
+            if some_done and st["processing"].get(victim.pid, 0) > 0:
+                victim.kill()
+                return st
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.01)
+    raise AssertionError(f"the sweep never had a batch done while the victim held one: {st}")
+
+
 def test_dask_cluster_gives_the_same_table_and_survives_a_killed_worker(twelve, tmp_path,
                                                                         dask_cluster):
     spec, baseline = twelve
@@ -441,13 +470,14 @@ def test_dask_cluster_gives_the_same_table_and_survives_a_killed_worker(twelve, 
                              str(out2), "--scheduler", address, "--json"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        done = _wait_for_parts(out2.with_name("dask-killed.parquet.parts"), proc)
-        assert done < 12
-        workers[0].kill()
+        st = _kill_mid_sweep(address, workers[0], proc,
+                             out2.with_name("dask-killed.parquet.parts"))
+        workers[0].wait(timeout=10)
         stdout, err = proc.communicate(timeout=180)
     finally:
         proc.kill()
     assert proc.returncode == 0, err
+    assert workers[0].returncode is not None and st["processing"][workers[0].pid] > 0
     assert json.loads(stdout)["failed"] == 0
     pd.testing.assert_frame_equal(pd.read_parquet(out2), baseline)
 
