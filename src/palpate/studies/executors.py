@@ -277,11 +277,15 @@ class DaskExecutor:
             # block arrays are mapped and page-faulted afresh: +10 % CPU per appendix-a run.
             # Not for the local cluster (a value in the environment still wins). The nannies
             # live in this process and write their variables into os.environ: undone below.
-            # Nor the workers' statistical profiler: a thread that samples the stacks every
-            # 10 ms and needs the GIL, which a run's numba kernel holds (+5 % CPU per run).
+            # Nor the workers' statistical profiler (a thread that samples the stacks every
+            # 10 ms, with the GIL), and slower health ticks and system monitors (for the
+            # dashboard, which this cluster has not): a worker waiting idle then costs 0.8 %
+            # of a core instead of 2 %, and the cores are the runs'.
             saved = dict(os.environ)
             config = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
-                      "distributed.worker.profile.enabled": False}
+                      "distributed.worker.profile.enabled": False,
+                      "distributed.admin.tick.interval": "200ms",
+                      "distributed.admin.system-monitor.interval": "2s"}
             try:
                 with dask.config.set(config):
                     self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
