@@ -135,7 +135,7 @@ def main():
     values = [r.scenario for r in spec.runs]
     cases = {"loop": loop, "inproc": inproc}
     startup, closers = {}, []
-    cpu = {}
+    cpu, split = {}, {}
     try:
         for name, procs in (("raw1", 1), ("raw2", 2)):
             t0 = time.perf_counter()
@@ -160,6 +160,7 @@ def main():
                 df = sweep(doc, executor=ex, progress=False, stats=st)
                 assert (df["status"] == "ok").all() and len(df) == args.runs
                 cpu.setdefault(name, []).append(st["worker_cpu"] + st["client_cpu"])
+                split.setdefault(name, []).append((st["worker_cpu"], st["client_cpu"]))
             cases[name] = run_sweep
 
         times = {k: [] for k in cases}
@@ -217,6 +218,11 @@ def main():
     for name in ("loop", "pool1", "pool2", "dask2"):
         if name in cpu:
             print(f"  {name:6s} {statistics.median(cpu[name]) / n * 1e3:6.2f} ms/run")
+    for name in ("pool2", "dask2"):
+        if name in split:
+            w, c = (statistics.median(x) for x in zip(*split[name]))
+            print(f"  {name}: workers {w / n * 1e3:.2f} ms/run, this process {c * 1e3:.1f} ms "
+                  "per sweep")
     c = {k: statistics.median(v) for k, v in cpu.items()}
     line = f"  pool1/loop - 1 {(c['pool1'] / c['loop'] - 1) * 100:+.1f} %"
     line += f", pool2/pool1 - 1 {(c['pool2'] / c['pool1'] - 1) * 100:+.1f} %"
