@@ -402,6 +402,7 @@ def load_spec(spec) -> SweepSpec:
     if BASE_KEY in vary and "base" in doc:
         raise _err(origin, "key 'base' is both at the top level and in [vary]")
 
+    @functools.lru_cache(maxsize=None)  # per base name, not per run
     def resolve_base(b):
         p = Path(b)
         if spec_dir is not None and p.suffix and not p.is_absolute():
