@@ -20,7 +20,8 @@ time is printed separately. ``palpate.sweep`` is timed whole: spec expansion, ba
 dispatch, the results and the table (no ``-o``: no Parquet parts are written). Printed: the
 load average, medians, runs per second, and the paired per-round ratios as median [quartiles]:
 speed-up pool1/pool2 beside raw1/raw2 in the same rounds, overhead pool1/loop - 1, dask2/pool2;
-and CPU time per run (less sensitive to other load than wall time). Targets (issue 13):
+the same from the fastest quartile of each configuration (the times least disturbed by other
+jobs); and CPU time per run (less sensitive to other load than wall time). Targets (issue 13):
 speed-up >= 1.85, overhead <= 5 %, dask2/pool2 <= 1.15. The speed-up needs two idle cores: on
 a loaded machine it measures the load (read it against raw1/raw2).
 
@@ -214,6 +215,13 @@ def main():
     print(f"    raw1/loop - 1 (a process of its own)      {fmt(ratio('raw1', 'loop', 1), True)}")
     if "dask2" in times:
         print(f"  dask2/pool2               {fmt(ratio('dask2', 'pool2'))}   (target <= 1.15)")
+    # the fastest quartile of each: the estimate least disturbed by other jobs (unpaired)
+    q1 = {k: _quartiles(v)[0] for k, v in times.items()}
+    line = (f"fastest quartile of each: speed-up {q1['pool1'] / q1['pool2']:.3f}, ceiling "
+            f"{q1['raw1'] / q1['raw2']:.3f}, overhead {(q1['pool1'] / q1['loop'] - 1) * 100:+.1f} %")
+    if "dask2" in q1:
+        line += f", dask2/pool2 {q1['dask2'] / q1['pool2']:.3f}"
+    print(line)
     print("CPU time per run (workers' runs + this process), median:")
     for name in ("loop", "pool1", "pool2", "dask2"):
         if name in cpu:
