@@ -29,7 +29,11 @@ def scenario_from_dict(values: dict, name: str = "sweep", *, trusted: bool = Fal
         return sc
     full = {s: {k: values.get(s, {}).get(k, spec.default) for k, spec in keys.items()}
             for s, keys in SCHEMA.items()}
-    return Scenario(name, full, explicit=values)
+    sc = Scenario(name, full)
+    # every key counts as given, as in the validated scenario; Scenario(explicit=values) would
+    # deep-copy the task's own dict (0.1 ms, 1.5 % of a fast-kernel appendix-a run)
+    sc._explicit = values
+    return sc
 
 
 def warm_up(values: dict | None | bool) -> None:
