@@ -164,6 +164,11 @@ def main():
                 split.setdefault(name, []).append((st["worker_cpu"], st["client_cpu"]))
             cases[name] = run_sweep
 
+        # what this process spends while nobody runs (the in-process Dask scheduler and
+        # nannies): part of every configuration's "this process" CPU below
+        c0, t0 = time.process_time(), time.perf_counter()
+        time.sleep(2.0)
+        idle = (time.process_time() - c0) / (time.perf_counter() - t0)
         times = {k: [] for k in cases}
         order = list(cases)
         rng = random.Random(args.seed)
@@ -226,6 +231,7 @@ def main():
     for name in ("loop", "pool1", "pool2", "dask2"):
         if name in cpu:
             print(f"  {name:6s} {statistics.median(cpu[name]) / n * 1e3:6.2f} ms/run")
+    print(f"  (this process idle: {idle * 1e3:.1f} ms of CPU per second, in every figure)")
     for name in ("pool2", "dask2"):
         if name in split:
             w, c = (statistics.median(x) for x in zip(*split[name]))
