@@ -278,14 +278,15 @@ class DaskExecutor:
             # Not for the local cluster (a value in the environment still wins). The nannies
             # live in this process and write their variables into os.environ: undone below.
             # Nor the workers' statistical profiler (a thread that samples the stacks every
-            # 10 ms, with the GIL), and slower health ticks and system monitors (for the
-            # dashboard, which this cluster has not): a worker waiting idle then costs 0.8 %
-            # of a core instead of 2 %, and the cores are the runs'.
+            # 10 ms, with the GIL), and slower health ticks, system monitors (for the
+            # dashboard, which this cluster has not) and memory checks: a worker waiting idle
+            # then costs 0.5 % of a core instead of 2 %, this process 1.5 % instead of 2.7 %.
             saved = dict(os.environ)
             config = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
                       "distributed.worker.profile.enabled": False,
                       "distributed.admin.tick.interval": "200ms",
-                      "distributed.admin.system-monitor.interval": "2s"}
+                      "distributed.admin.system-monitor.interval": "2s",
+                      "distributed.worker.memory.monitor-interval": "500ms"}
             try:
                 with dask.config.set(config):
                     self.cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
