@@ -7,6 +7,7 @@ metrics of each run (:mod:`palpate.studies.metrics`) and returns the results tab
 """
 from __future__ import annotations
 
+import itertools
 import math
 import sys
 import time
@@ -15,7 +16,7 @@ from pathlib import Path
 from .spec import SweepSpec, SweepSpecError, load_spec, run_id, studies
 
 __all__ = ["sweep", "load_spec", "SweepSpec", "SweepSpecError", "studies", "run_id",
-           "SweepStats"]
+           "SweepStats", "batch_sizes"]
 
 
 class SweepStats(dict):
@@ -43,9 +44,46 @@ class _Bar:
             self.bar.close()
 
 
-def _batch_size(n_runs: int, workers: int) -> int:
-    """Runs per task: amortises the round trip, keeps ~4 tasks per worker for balance."""
-    return max(1, min(32, n_runs // (4 * max(workers, 1))))
+#: Most runs in one task, and most simulated steps (about 0.4 s of ``appendix-a`` runs): a
+#: batch's results are recorded when it ends, so this bounds what an interruption or a dead
+#: worker loses, and how coarsely the progress bar moves.
+MAX_BATCH = 32
+MAX_BATCH_STEPS = 4_000_000
+
+
+def batch_sizes(steps, workers: int, size: int | None = None) -> list[int]:
+    """Runs per task, in submission order: ``size`` each, or guided self-scheduling.
+
+    Guided (Polychronopoulos & Kuck, 1987): each batch takes ``ceil(remaining / (2 workers))``
+    runs, at most :data:`MAX_BATCH` runs and :data:`MAX_BATCH_STEPS` steps (one run at least):
+    large batches first, where they amortise the round trip to the worker, then smaller ones
+    down to single runs, so that the workers finish together instead of one idling while
+    another ends a full-sized batch. 40 equal runs on 2 workers: 10 8 6 4 3 3 2 1 1 1 1.
+
+    Parameters
+    ----------
+    steps : sequence of int
+        ``simulation.steps`` of each run, in order.
+    workers : int
+        Runs that execute at once.
+    size : int, optional
+        A fixed batch size instead.
+    """
+    n, out, i = len(steps), [], 0
+    w = max(int(workers), 1)
+    while i < n:
+        if size:
+            k = min(size, n - i)
+        else:
+            k = min(MAX_BATCH, max(1, math.ceil((n - i) / (2 * w))))
+            total, j = steps[i], i + 1
+            while j < i + k and total + steps[j] <= MAX_BATCH_STEPS:
+                total += steps[j]
+                j += 1
+            k = j - i
+        out.append(k)
+        i += k
+    return out
 
 
 def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
@@ -132,10 +170,12 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
         interrupted = True
         try:
             executor.start()
-            size = batch or _batch_size(len(todo), executor.capacity())
+            steps = [r.values.get("simulation.steps", r.base.simulation.steps) for r in todo]
+            sizes = batch_sizes(steps, executor.capacity(), batch)
+            starts = [0, *itertools.accumulate(sizes)]
             # built as they are submitted: only the batches in flight hold their scenarios
-            batches = ((j, [task(r) for r in todo[i:i + size]])
-                       for j, i in enumerate(range(0, len(todo), size)))
+            batches = ((j, [task(r) for r in todo[starts[j]:starts[j + 1]]])
+                       for j in range(len(sizes)))
             bar = _Bar(len(spec.runs), reused, progress)
             executor.run(batches, on_result)
             interrupted = False

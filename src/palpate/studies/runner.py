@@ -29,15 +29,22 @@ def scenario_from_dict(values: dict, name: str = "sweep", *, trusted: bool = Fal
         return sc
     full = {s: {k: values.get(s, {}).get(k, spec.default) for k, spec in keys.items()}
             for s, keys in SCHEMA.items()}
-    return Scenario(name, full, explicit=values)
+    sc = Scenario(name, full)
+    # every key counts as given, as in the validated scenario; Scenario(explicit=values) would
+    # deep-copy the task's own dict (0.1 ms, 1.5 % of a fast-kernel appendix-a run)
+    sc._explicit = values
+    return sc
 
 
-def warm_up(values: dict | None) -> None:
+def warm_up(values: dict | None | bool) -> None:
     """Load (or compile) the numba kernels a sweep's runs need, once per worker process.
 
-    Runs the first scenario of the sweep for a few blocks' worth of steps, which loads the same
-    kernel specialisations from the numba cache as the full runs.
+    Runs the first scenario of the sweep (``values``; None: ``appendix-a``; False: nothing)
+    for a few blocks' worth of steps, which loads the same kernel specialisations from the
+    numba cache as the full runs.
     """
+    if values is False:
+        return
     from ..simulation import simulate
     if values is None:
         values = {}
