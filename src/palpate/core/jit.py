@@ -45,7 +45,7 @@ def source_digest() -> str:
     return _DIGEST
 
 
-def specialise(disp, replace, tag, memo=None, fastmath=None):
+def specialise(disp, replace, tag, memo=None, fastmath=None, inline=frozenset()):
     """``disp`` (an njit function) compiled with the globals in ``replace`` substituted,
     recursively through the njit functions it calls; ``disp`` itself when nothing it reaches
     changes.  This is how a kernel is specialised at compile time (a constant frozen, a helper
@@ -64,6 +64,11 @@ def specialise(disp, replace, tag, memo=None, fastmath=None):
     fastmath : bool or set, optional
         fastmath of the rebuilt functions that are compiled on their own (the inlined ones
         take the caller's).
+    inline : collection of str, optional
+        Names of njit functions compiled on their own elsewhere that are rebuilt, wherever
+        they are reached, as ``inline="always"`` copies (inlined at the numba-IR level into
+        their caller, with the caller's fastmath): a loop that calls one per step keeps its
+        registers instead of spilling them around a call.
 
     Returns
     -------
@@ -85,19 +90,22 @@ def specialise(disp, replace, tag, memo=None, fastmath=None):
             if g.get(name) is not replace[name]:
                 new[name] = replace[name]
         elif isinstance(g.get(name), CPUDispatcher):
-            sub = specialise(g[name], replace, tag, memo, fastmath)
+            sub = specialise(g[name], replace, tag, memo, fastmath, inline)
             if sub is not g[name]:
                 new[name] = sub
-    if not new:
+    inlined = py.__name__ in inline
+    if not new and not inlined:
         memo[key] = disp
         return disp
     opts = {k: v for k, v in disp.targetoptions.items() if k in ("inline", "boundscheck", "_nrt")}
+    if inlined:
+        opts["inline"] = "always"
     if opts.get("inline", "never") != "always":
         opts["cache"] = True
         if fastmath is not None:
             opts["fastmath"] = fastmath
     import types
-    suffix = f"{tag}_{source_digest()}"
+    suffix = f"{tag}{'_inl' if inlined else ''}_{source_digest()}"
     fn = types.FunctionType(py.__code__, dict(g, **new), f"{py.__name__}__{suffix}",
                             py.__defaults__, py.__closure__)
     fn.__qualname__ = f"{py.__qualname__}__{suffix}"

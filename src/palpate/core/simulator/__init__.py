@@ -47,6 +47,13 @@ ARITHMETIC = {"exact": ({}, False),
               "fast": (arithmetic_fast.REPLACE, set(arithmetic_fast.FASTMATH))}
 assert tuple(ARITHMETIC) == KERNELS
 
+#: Functions the template calls once per step that are compiled on their own elsewhere (the
+#: estimators' kernels share them): each kernel inlines a copy at the numba-IR level, so the
+#: loop keeps its state in registers across them instead of spilling it around a call (and
+#: the fast kernel's fastmath reaches their arithmetic).  Inlining does not change the
+#: arithmetic: the exact kernel stays bit-exact.
+INLINED = frozenset({"listing_double_stage", "listing_stage1", "listing_stage2"})
+
 _KERNELS = {}
 
 
@@ -100,13 +107,13 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
         env, st1, st2, law, pd, prof, extras = switches
         g = dict(_template.run_block_template.__globals__)
         subs = dict(helpers, **(replace or {}))
-        if subs:
-            memo = {}
-            for name, value in list(g.items()):
-                if name in subs:
-                    g[name] = subs[name]
-                elif isinstance(value, CPUDispatcher):
-                    g[name] = specialise(value, subs, f"{kernel}_{variant}", memo, fastmath)
+        memo = {}
+        for name, value in list(g.items()):
+            if name in subs:
+                g[name] = subs[name]
+            elif isinstance(value, CPUDispatcher):
+                g[name] = specialise(value, subs, f"{kernel}_{variant}", memo, fastmath,
+                                     INLINED)
         g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_FORGETTING=law,
                  SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
         fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
