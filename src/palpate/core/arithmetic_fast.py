@@ -25,6 +25,10 @@ from .jit import INLINE
 
 #: fastmath flags of the fast kernel (LLVM fast-math flags that keep NaN/inf semantics).
 FASTMATH = frozenset({"nsz", "arcp", "contract", "afn", "reassoc"})
+#: Other numba options of the fast kernel: IEEE division (x / 0 is ±inf or NaN, caught by the
+#: per-block divergence check) instead of a test and a branch to ZeroDivisionError before
+#: every division.
+OPTIONS = {"error_model": "numpy"}
 #: An oscillator is reseeded from math.cos/math.sin at least every this many steps.
 RESEED_STEPS = 4096
 _RESEED_MASK = RESEED_STEPS - 1

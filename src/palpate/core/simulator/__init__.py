@@ -43,8 +43,9 @@ EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
 
 #: ``simulation.kernel`` -> (arithmetic helpers replaced at compile time, numba fastmath).
 #: "exact" is the listing's arithmetic (:mod:`palpate.core.arithmetic`), bit-exact.
-ARITHMETIC = {"exact": ({}, False),
-              "fast": (arithmetic_fast.REPLACE, set(arithmetic_fast.FASTMATH))}
+ARITHMETIC = {"exact": ({}, False, {}),
+              "fast": (arithmetic_fast.REPLACE, set(arithmetic_fast.FASTMATH),
+                       arithmetic_fast.OPTIONS)}
 assert tuple(ARITHMETIC) == KERNELS
 
 #: Functions the template calls once per step that are compiled on their own elsewhere (the
@@ -100,7 +101,7 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
     kern = _KERNELS.get(key)
     if kern is None:
         try:
-            helpers, fastmath = ARITHMETIC[kernel]
+            helpers, fastmath, options = ARITHMETIC[kernel]
         except KeyError:
             raise ValueError(f"kernel {kernel!r} is not one of {', '.join(ARITHMETIC)}") \
                 from None
@@ -124,7 +125,7 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
         fn.__qualname__ = fn.__name__ = name
         fn.__doc__ = _template.run_block_template.__doc__
         fn.__module__ = _template.__name__
-        kern = _KERNELS[key] = njit(**dict(JIT, fastmath=fastmath))(fn)
+        kern = _KERNELS[key] = njit(**dict(JIT, fastmath=fastmath, **options))(fn)
     return kern
 
 
