@@ -6,7 +6,8 @@ Same configuration on both sides (the listing's defaults with STEP steps); C is 
 palpate/C are printed.  JIT compilation is excluded (one warm-up call).  The C time is the
 wall time of its process (exec + run), measured as the minimum-overhead ``subprocess.run``.
 
-``--kernel fast`` times the fast kernel (``simulation.kernel = "fast"``), and also times it on
+``--kernel fast`` times the fast kernel (``simulation.kernel = "fast"``), ``--kernel both`` the two
+kernels in the same rounds (C, exact, fast), and also times the fast kernel on
 the kv-7.4.1 and hc-7.4.3 presets' closed loops against the exact kernel (kernel calls only,
 the library estimators that run beside those presets excluded), and the runs per second of
 whole ``palpate.simulate`` calls with each kernel (what a sweep sees).  Pin the process to one CPU
@@ -17,7 +18,7 @@ Also times the whole command ``palpate simulate appendix-a -o run.parquet`` with
 cache, and once with an empty cache (the first-ever run, compiling included); ``--no-cli``
 skips that part (see ``benchmarks/bench_startup.py`` for every preset).
 
-Usage: python benchmarks/bench_simulator.py [--steps 2000000] [--rounds 7] [--kernel fast]
+Usage: python benchmarks/bench_simulator.py [--steps 2000000] [--rounds 7] [--kernel fast|both]
 """
 from __future__ import annotations
 
@@ -69,8 +70,9 @@ def main():
     ap.add_argument("--steps", type=int, default=2_000_000)
     ap.add_argument("--rounds", type=int, default=7)
     ap.add_argument("--count", type=int, default=1000, help="log one row every COUNT steps")
-    ap.add_argument("--kernel", choices=("exact", "fast"), default="exact",
-                    help="simulation.kernel timed against the C listing")
+    ap.add_argument("--kernel", choices=("exact", "fast", "both"), default="exact",
+                    help="simulation.kernel timed against the C listing (both: the two "
+                         "kernels in the same rounds)")
     ap.add_argument("--no-cli", action="store_true", help="skip the command-line timings")
     args = ap.parse_args()
     src = find_reference_source()
@@ -79,27 +81,32 @@ def main():
     work = Path(tempfile.mkdtemp(prefix="palpate-bench-"))
     exe = compile_reference({"STEP": args.steps, "COUNT": args.count}, work, src, write=False)
 
-    time_palpate(1000, args.count, args.kernel)  # JIT (or cache load), excluded
+    kernels = ("exact", "fast") if args.kernel == "both" else (args.kernel,)
+    for kern in kernels:
+        time_palpate(1000, args.count, kern)  # JIT (or cache load), excluded
     load0 = os.getloadavg()[0]
-    c_times, p_times, ratios = [], [], []
+    c_times, p_times, ratios = [], {k: [] for k in kernels}, {k: [] for k in kernels}
     for _ in range(args.rounds):
         tc = time_c(exe)
-        tp = time_palpate(args.steps, args.count, args.kernel)
         c_times.append(tc)
-        p_times.append(tp)
-        ratios.append(tp / tc)
-    mc, mp = statistics.median(c_times), statistics.median(p_times)
-    target = 1.05 if args.kernel == "exact" else 0.6
+        for kern in kernels:
+            tp = time_palpate(args.steps, args.count, kern)
+            p_times[kern].append(tp)
+            ratios[kern].append(tp / tc)
+    mc = statistics.median(c_times)
     print(f"closed loop, {args.steps} steps, log every {args.count}, {args.rounds} rounds, "
           f"kernel {args.kernel}; load average {load0:.2f} -> {os.getloadavg()[0]:.2f} "
           f"on {os.cpu_count()} CPUs, affinity {sorted(os.sched_getaffinity(0))}")
     print(f"  C (gcc -O2, WRITE=0) median {mc * 1e3:8.2f} ms  ({mc / args.steps * 1e9:.1f} ns/step)")
-    print(f"  palpate {args.kernel:<5} kernel median {mp * 1e3:8.2f} ms  "
-          f"({mp / args.steps * 1e9:.1f} ns/step)")
-    print(f"  median paired ratio palpate/C = {statistics.median(ratios):.3f}  "
-          f"(target <= {target})")
+    for kern in kernels:
+        mp = statistics.median(p_times[kern])
+        target = 1.05 if kern == "exact" else 0.6
+        print(f"  palpate {kern:<5} kernel median {mp * 1e3:8.2f} ms  "
+              f"({mp / args.steps * 1e9:.1f} ns/step)")
+        print(f"  median paired ratio palpate {kern}/C = {statistics.median(ratios[kern]):.3f}  "
+              f"(target <= {target})")
 
-    if args.kernel == "fast":
+    if "fast" in kernels:
         for preset in ("kv-7.4.1", "hc-7.4.3"):
             for kern in ("exact", "fast"):
                 time_palpate(1000, args.count, kern, preset)
@@ -114,7 +121,7 @@ def main():
                   f"fast {statistics.median(fa) / args.steps * 1e9:.1f} ns/step, median "
                   f"paired ratio fast/exact = {statistics.median(rs):.3f}")
 
-    if args.kernel == "fast":
+    if "fast" in kernels:
         # what a sweep sees: whole palpate.simulate calls (scenario, kernel, summary) per second
         from palpate import simulate
         for preset in ("appendix-a", "kv-7.4.1", "hc-7.4.3"):
@@ -134,7 +141,7 @@ def main():
         return
     cwd = Path(tempfile.mkdtemp(prefix="palpate-cli-"))
     cmd = [sys.executable, "-m", "palpate", "simulate", "appendix-a", "-o",
-           str(cwd / "run.parquet"), "--set", f"simulation.kernel={args.kernel}"]
+           str(cwd / "run.parquet"), "--set", f"simulation.kernel={kernels[-1]}"]
     time_command(cmd)  # make sure the cache is warm
     warm = [time_command(cmd) for _ in range(args.rounds)]
     print(f"  'palpate simulate appendix-a -o run.parquet', warm cache: median "
