@@ -129,6 +129,62 @@ def test_inlined_atan():
     np.testing.assert_array_equal(out, np.arctan(special))
 
 
+def _correctly_rounded(fn, x):
+    """``fn`` (a decimal method name) of each float of ``x``, 40 digits, rounded to float."""
+    from decimal import Decimal, localcontext
+    with localcontext() as ctx:
+        ctx.prec = 40
+        return np.array([float(getattr(Decimal(float(v)), fn)()) for v in x])
+
+
+def test_inlined_exp_and_log():
+    """The fast kernel's exp and ln (no libm call in the loop): within 1 ulp of the correctly
+    rounded value (40-digit decimal reference) over the normal, huge, subnormal and near-1
+    ranges, compiled with the fast kernel's flags; special values as numpy."""
+    from palpate.core.arithmetic_fast import exp, ln
+
+    @njit(fastmath=set(FASTMATH))
+    def many(f, x, out):
+        for i in range(x.size):
+            out[i] = f(x[i])
+
+    rng = np.random.default_rng(1414)
+    cases = [(exp, "exp", rng.uniform(-40.0, 40.0, 2000)),
+             (exp, "exp", rng.uniform(512.0, 709.78, 500)),  # scaled, near overflow
+             (exp, "exp", rng.uniform(-745.0, -512.0, 500)),  # scaled, subnormal results
+             (exp, "exp", rng.uniform(-1e-17, 1e-17, 200)),
+             (ln, "ln", np.exp(rng.uniform(-700.0, 700.0, 2000))),
+             (ln, "ln", rng.uniform(1.0 - 1.0 / 16.0, 1.0 + 1.0 / 15.0, 1000)),  # near 1
+             (ln, "ln", rng.uniform(1e-320, 2.2e-308, 300))]  # subnormal
+    for f, name, x in cases:
+        out = np.empty_like(x)
+        many(f, x, out)
+        ref = _correctly_rounded(name, x)
+        assert np.all(np.abs(out - ref) <= np.spacing(np.abs(ref))), name
+    special = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 1e-300, 709.79, 800.0, -746.0,
+                        -1e4, 1e4])
+    out = np.empty_like(special)
+    many(exp, special, out)
+    with np.errstate(over="ignore"):
+        np.testing.assert_array_equal(out, np.exp(special))
+    special = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, -1.0, 1.0])
+    out = np.empty_like(special)
+    many(ln, special, out)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        np.testing.assert_array_equal(out, np.log(special))
+    ends = np.array([5e-324, np.finfo(float).max])  # the least subnormal, the largest double
+    out = np.empty_like(ends)
+    many(ln, ends, out)
+    ref = _correctly_rounded("ln", ends)
+    assert np.all(np.abs(out - ref) <= np.spacing(np.abs(ref)))
+
+
+def test_exp_and_log_tables_are_generated():
+    """The literal tables of the fast exp and log are what their generator computes."""
+    from palpate.core import arithmetic_tables as T
+    assert T.generate() == (T._EXP_SBITS, T._EXP_TAIL, T._LOG_INVC, T._LOG_LOGC)
+
+
 def test_fast_kernel_keeps_nan():
     """No nnan/ninf: a NaN in the state reaches the logged signals (the divergence check of
     a block can see it)."""

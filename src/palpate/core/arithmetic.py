@@ -59,6 +59,12 @@ def log_of(delta, ln_delta):
 
 
 @njit(**INLINE)
+def ln(x):
+    """Natural logarithm: the listing's ``log(x)`` (the fast arithmetic's is inlined)."""
+    return math.log(x)
+
+
+@njit(**INLINE)
 def atan(x):
     """Arc tangent (rad): the listing's ``atan(x)``."""
     return math.atan(x)

@@ -7,7 +7,7 @@ import math
 
 from numba import njit
 
-from ..arithmetic import log_of, power
+from ..arithmetic import ln, log_of, power
 from ..codes import AW_NONE, OBS_OFF, STAGE_BASIC, STAGE_FIXED, STAGE_STANDARD
 from ..jit import INLINE_NONRT, JIT_NONRT
 from .common import residual_variance
@@ -97,7 +97,7 @@ def listing_double_stage(stage1, stage2, error_law, x, ln_x, v, f, ek, elambda, 
     ek, elambda, r11, r12, r22 = listing_stage1(stage1, ek, elambda, r11, r12, r22, mu1, mu2,
                                                 eF_err, beta)
     if stage2 != STAGE_FIXED:
-        phi = math.log(f / (ek + elambda * v))
+        phi = ln(f / (ek + elambda * v))
         mu = log_of(x, ln_x)
         en, r = listing_stage2(stage2, en, r, mu, phi - mu * en, beta, 1.0, math.inf)
     if error_law:
