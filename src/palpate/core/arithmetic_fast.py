@@ -9,8 +9,10 @@ versions are in :mod:`.arithmetic`):
   step (its phase reference may have changed, e.g. at the contact trigger);
 * ln δ is computed once per step and shared by the environment force (δⁿ = exp(n ln δ)),
   the in-loop estimator's regressor (δ^n̂ = exp(n̂ ln δ)) and its stage 2 (ln δ);
+* exp and ln are inlined (glibc's table algorithms, within 1 ulp, special values as libm):
+  no libm call is left in the loop, so its state stays in registers;
 * divisions by constants (the masses) are multiplications by their inverse (hoisted out of
-  the loop);
+  the loop), and divisions follow IEEE (:data:`OPTIONS`);
 * the kernel is compiled with :data:`FASTMATH` (reassociation, contraction, reciprocals,
   approximate functions, no signed zeros) but never ``nnan``/``ninf``: NaN and infinity still
   propagate, so a per-block divergence check sees them.
