@@ -43,9 +43,17 @@ EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
 
 #: ``simulation.kernel`` -> (arithmetic helpers replaced at compile time, numba fastmath).
 #: "exact" is the listing's arithmetic (:mod:`palpate.core.arithmetic`), bit-exact.
-ARITHMETIC = {"exact": ({}, False),
-              "fast": (arithmetic_fast.REPLACE, set(arithmetic_fast.FASTMATH))}
+ARITHMETIC = {"exact": ({}, False, {}),
+              "fast": (arithmetic_fast.REPLACE, set(arithmetic_fast.FASTMATH),
+                       arithmetic_fast.OPTIONS)}
 assert tuple(ARITHMETIC) == KERNELS
+
+#: Functions the template calls once per step that are compiled on their own elsewhere (the
+#: estimators' kernels share them): each kernel inlines a copy at the numba-IR level, so the
+#: loop keeps its state in registers across them instead of spilling it around a call (and
+#: the fast kernel's fastmath reaches their arithmetic).  Inlining does not change the
+#: arithmetic: the exact kernel stays bit-exact.
+INLINED = frozenset({"listing_double_stage", "listing_stage1", "listing_stage2"})
 
 _KERNELS = {}
 
@@ -93,20 +101,20 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
     kern = _KERNELS.get(key)
     if kern is None:
         try:
-            helpers, fastmath = ARITHMETIC[kernel]
+            helpers, fastmath, options = ARITHMETIC[kernel]
         except KeyError:
             raise ValueError(f"kernel {kernel!r} is not one of {', '.join(ARITHMETIC)}") \
                 from None
         env, st1, st2, law, pd, prof, extras = switches
         g = dict(_template.run_block_template.__globals__)
         subs = dict(helpers, **(replace or {}))
-        if subs:
-            memo = {}
-            for name, value in list(g.items()):
-                if name in subs:
-                    g[name] = subs[name]
-                elif isinstance(value, CPUDispatcher):
-                    g[name] = specialise(value, subs, f"{kernel}_{variant}", memo, fastmath)
+        memo = {}
+        for name, value in list(g.items()):
+            if name in subs:
+                g[name] = subs[name]
+            elif isinstance(value, CPUDispatcher):
+                g[name] = specialise(value, subs, f"{kernel}_{variant}", memo, fastmath,
+                                     INLINED)
         g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_FORGETTING=law,
                  SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
         fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
@@ -117,7 +125,7 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
         fn.__qualname__ = fn.__name__ = name
         fn.__doc__ = _template.run_block_template.__doc__
         fn.__module__ = _template.__name__
-        kern = _KERNELS[key] = njit(**dict(JIT, fastmath=fastmath))(fn)
+        kern = _KERNELS[key] = njit(**dict(JIT, fastmath=fastmath, **options))(fn)
     return kern
 
 
