@@ -591,35 +591,45 @@ class DeformationDetector:
                                  trigger=out[:, K.DO_EVENT] == K.EVENT_DROP, events=ev)
 
 
-def _shape_residuals(tt, ff, taus, with_step):
-    """Squared residuals (taus × exponents) of ``ff = b ((tt - tau)+)^m`` (b > 0) or, with
-    ``with_step``, ``ff = s H(tt - tau) + b ((tt - tau)+)^m`` (s >= 0, b > 0); inf where the
-    constraints fail.  All onsets (rows) at once, one exponent (column) at a time."""
+def _shape_residuals(tt, ff, taus, with_step, with_offset=False):
+    """Squared residuals (taus × exponents) of ``ff = b ((tt - tau)+)^m`` (b > 0), with
+    ``with_step`` plus ``s H(tt - tau)`` (s >= 0), with ``with_offset`` plus a constant ``c``;
+    inf where the constraints fail or the regressors are degenerate.  All onsets (rows) at
+    once, one exponent (column) at a time."""
     ms = np.arange(1.0, 2.51, 0.25)
     Dm = np.maximum(tt[None, :] - taus[:, None], 0.0)
     f2 = float(ff @ ff)
-    if with_step:
-        H = (tt[None, :] >= taus[:, None]).astype(float)
-        hh, hf = H.sum(axis=1), H @ ff
+    H = (tt[None, :] >= taus[:, None]).astype(float)
+    cols = (["c"] if with_offset else []) + (["s"] if with_step else [])
     R = np.full((taus.size, ms.size), np.inf)
     for jm, m in enumerate(ms):
         G = Dm ** m
-        gg = np.einsum("ij,ij->i", G, G)
-        gf = G @ ff
-        if not with_step:
+        if not cols:
+            gg = np.einsum("ij,ij->i", G, G)
+            gf = G @ ff
             ok = gg > 0.0
             b = np.where(ok, gf / np.where(ok, gg, 1.0), 0.0)
             ok &= b > 0.0
             R[:, jm] = np.where(ok, np.maximum(f2 - b * gf, 0.0), np.inf)
             continue
-        hg = G.sum(axis=1)  # H = 1 wherever G > 0
-        det = hh * gg - hg * hg
-        ok = det > 1e-12 * np.maximum(hh * gg, 1e-300)
-        dd = np.where(ok, det, 1.0)
-        st = (gg * hf - hg * gf) / dd
-        b = (hh * gf - hg * hf) / dd
-        ok &= (st >= 0.0) & (b > 0.0)
-        R[:, jm] = np.where(ok, np.maximum(f2 - st * hf - b * gf, 0.0), np.inf)
+        # normal equations of the regressors [c, s, g] per onset (stacked, 2x2 or 3x3),
+        # scaled to a unit diagonal; collinear regressors (e.g. H = 1 throughout) are refused
+        reg = np.stack([np.ones_like(G) if c == "c" else H for c in cols] + [G])
+        A = np.einsum("kij,lij->ikl", reg, reg)
+        rhs = np.einsum("kij,j->ik", reg, ff)
+        d = np.sqrt(np.einsum("ikk->ik", A))
+        ok = np.all(d > 0.0, axis=1)
+        d = np.where(d > 0.0, d, 1.0)
+        An = A / (d[:, :, None] * d[:, None, :])
+        ok &= np.linalg.det(An) > 1e-10
+        An[~ok] = np.eye(len(reg))
+        theta = np.linalg.solve(An, (rhs / d)[:, :, None])[:, :, 0] / d
+        b = theta[:, -1]
+        ok &= b > 0.0
+        if with_step:
+            ok &= theta[:, len(cols) - 1] >= 0.0
+        r = f2 - np.einsum("ik,ik->i", theta, rhs)
+        R[:, jm] = np.where(ok, np.maximum(r, 0.0), np.inf)
     return R
 
 
@@ -709,8 +719,9 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
             # (not before the search): the samples before an onset stay at the median
             w0 = max(int(np.searchsorted(t, taus[0], "left")), int(idx[0]))
             tt, ff = t[w0:end + 1], f[w0:end + 1] - med
-            both = _shape_residuals(tt, ff, taus, False)
-            step = _shape_residuals(tt, ff, taus, True)
+            # (both with a free offset, so that a shifted baseline is not taken for a step)
+            both = _shape_residuals(tt, ff, taus, False, with_offset=True)
+            step = _shape_residuals(tt, ff, taus, True, with_offset=True)
             ra, rs = float(np.min(both)), float(np.min(step))
             if np.isfinite(rs) and ra - rs > 25.0 * ra / tt.size:  # a 5-sigma better fit
                 onset = _best_tau(taus, step)
