@@ -591,46 +591,59 @@ class DeformationDetector:
                                  trigger=out[:, K.DO_EVENT] == K.EVENT_DROP, events=ev)
 
 
-def _shape_residuals(tt, ff, taus, with_step, with_offset=False):
-    """Squared residuals (taus × exponents) of ``ff = b ((tt - tau)+)^m`` (b > 0), with
-    ``with_step`` plus ``s H(tt - tau)`` (s >= 0), with ``with_offset`` plus a constant ``c``;
-    inf where the constraints fail or the regressors are degenerate.  All onsets (rows) at
-    once, one exponent (column) at a time."""
+def _shape_fits(tt, ff, taus, post):
+    """Squared residuals (taus × exponents m in {1, 1.25, ..., 2.5}) of three shapes of a rise:
+
+    * ``ramp``: ``ff = b ((tt - tau)+)^m`` (b > 0) on the samples ``tt[post:]`` (the rise);
+    * ``both``: ``ff = c + b ((tt - tau)+)^m`` on all samples;
+    * ``step``: ``ff = c + s H(tt - tau) + b ((tt - tau)+)^m`` (s >= 0) on all samples.
+
+    inf where the constraints fail or the regressors are collinear.  All onsets (rows) at once,
+    one exponent (column) at a time, from the sums of one power matrix; the free offset ``c``
+    keeps a shifted baseline from being taken for a step.
+    """
     ms = np.arange(1.0, 2.51, 0.25)
     Dm = np.maximum(tt[None, :] - taus[:, None], 0.0)
-    f2 = float(ff @ ff)
+    ffp = ff[post:]
+    n, sf, f2 = float(tt.size), float(ff.sum()), float(ff @ ff)
     H = (tt[None, :] >= taus[:, None]).astype(float)
-    cols = (["c"] if with_offset else []) + (["s"] if with_step else [])
-    R = np.full((taus.size, ms.size), np.inf)
+    hh, hf = H.sum(axis=1), H @ ff
+    shape = (taus.size, ms.size)
+    ramp, both, step = np.full(shape, np.inf), np.full(shape, np.inf), np.full(shape, np.inf)
+    eye = np.eye(3)
     for jm, m in enumerate(ms):
         G = Dm ** m
-        if not cols:
-            gg = np.einsum("ij,ij->i", G, G)
-            gf = G @ ff
-            ok = gg > 0.0
-            b = np.where(ok, gf / np.where(ok, gg, 1.0), 0.0)
-            ok &= b > 0.0
-            R[:, jm] = np.where(ok, np.maximum(f2 - b * gf, 0.0), np.inf)
-            continue
-        # normal equations of the regressors [c, s, g] per onset (stacked, 2x2 or 3x3),
-        # scaled to a unit diagonal; collinear regressors (e.g. H = 1 throughout) are refused
-        reg = np.stack([np.ones_like(G) if c == "c" else H for c in cols] + [G])
-        A = np.einsum("kij,lij->ikl", reg, reg)
-        rhs = np.einsum("kij,j->ik", reg, ff)
-        d = np.sqrt(np.einsum("ikk->ik", A))
+        Gp = G[:, post:]
+        ggp = np.einsum("ij,ij->i", Gp, Gp)
+        gfp = Gp @ ffp
+        ok = ggp > 0.0
+        b = np.where(ok, gfp / np.where(ok, ggp, 1.0), 0.0)
+        ok &= b > 0.0
+        e = ffp[None, :] - b[:, None] * Gp
+        ramp[:, jm] = np.where(ok, np.einsum("ij,ij->i", e, e), np.inf)
+        gg, gf, sg = np.einsum("ij,ij->i", G, G), G @ ff, G.sum(axis=1)
+        det = n * gg - sg * sg
+        ok = det > 1e-10 * n * gg
+        dd = np.where(ok, det, 1.0)
+        c, b = (gg * sf - sg * gf) / dd, (n * gf - sg * sf) / dd
+        ok &= b > 0.0
+        both[:, jm] = np.where(ok, np.maximum(f2 - c * sf - b * gf, 0.0), np.inf)
+        # [c, s, g]: H G = G (G > 0 only where H = 1); scaled to a unit diagonal
+        A = np.empty((taus.size, 3, 3))
+        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2] = n, hh, sg
+        A[:, 1, 0], A[:, 1, 1], A[:, 1, 2] = hh, hh, sg
+        A[:, 2, 0], A[:, 2, 1], A[:, 2, 2] = sg, sg, gg
+        rhs = np.stack((np.full(taus.size, sf), hf, gf), axis=1)
+        d = np.sqrt(np.maximum(np.stack((np.full(taus.size, n), hh, gg), axis=1), 0.0))
         ok = np.all(d > 0.0, axis=1)
         d = np.where(d > 0.0, d, 1.0)
         An = A / (d[:, :, None] * d[:, None, :])
         ok &= np.linalg.det(An) > 1e-10
-        An[~ok] = np.eye(len(reg))
-        theta = np.linalg.solve(An, (rhs / d)[:, :, None])[:, :, 0] / d
-        b = theta[:, -1]
-        ok &= b > 0.0
-        if with_step:
-            ok &= theta[:, len(cols) - 1] >= 0.0
-        r = f2 - np.einsum("ik,ik->i", theta, rhs)
-        R[:, jm] = np.where(ok, np.maximum(r, 0.0), np.inf)
-    return R
+        An[~ok] = eye
+        th = np.linalg.solve(An, (rhs / d)[:, :, None])[:, :, 0] / d
+        ok &= (th[:, 1] >= 0.0) & (th[:, 2] > 0.0)
+        step[:, jm] = np.where(ok, np.maximum(f2 - np.einsum("ik,ik->i", th, rhs), 0.0), np.inf)
+    return ramp, both, step
 
 
 def _best_tau(taus, R):
@@ -711,17 +724,14 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
         dt = t[1] - t[0] if t.size > 1 else 1e-4
         span = max(t[end] - tj, dt)
         taus = np.linspace(tj - 2.0 * span, tj, 201)
-        # the ramp alone, on the rise
-        ramp = _shape_residuals(t[j:end + 1], f[j:end + 1] - med, taus, False)
+        # the ramp alone on the rise; against a step at the onset on a window from the
+        # earliest candidate onset (not before the search), where the samples before an
+        # onset stay at the baseline
+        w0 = min(max(int(np.searchsorted(t, taus[0], "left")), int(idx[0])), j)
+        tt, ff = t[w0:end + 1], f[w0:end + 1] - med
+        ramp, both, step = _shape_fits(tt, ff, taus, j - w0)
         if np.isfinite(ramp).any():
             onset = _best_tau(taus, ramp)
-            # against a step at the onset, on a window from the earliest candidate onset
-            # (not before the search): the samples before an onset stay at the median
-            w0 = max(int(np.searchsorted(t, taus[0], "left")), int(idx[0]))
-            tt, ff = t[w0:end + 1], f[w0:end + 1] - med
-            # (both with a free offset, so that a shifted baseline is not taken for a step)
-            both = _shape_residuals(tt, ff, taus, False, with_offset=True)
-            step = _shape_residuals(tt, ff, taus, True, with_offset=True)
             ra, rs = float(np.min(both)), float(np.min(step))
             if np.isfinite(rs) and ra - rs > 25.0 * ra / tt.size:  # a 5-sigma better fit
                 onset = _best_tau(taus, step)
