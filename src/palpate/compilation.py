@@ -192,7 +192,8 @@ def compile_ahead(job: tuple, dispatcher, sig) -> CompileAhead | None:
         None when it would not pay: one CPU, ``PALPATE_COMPILE_AHEAD=0``, the kernel already
         cached (or already compiled in this process), or the child could not be started.
     """
-    if os.environ.get("PALPATE_COMPILE_AHEAD", "1") == "0" or _cpus() < 2:
+    if os.environ.get("PALPATE_COMPILE_AHEAD", "1") == "0" or _cpus() < 2 \
+            or not hasattr(dispatcher, "overloads"):  # (NUMBA_DISABLE_JIT: plain functions)
         return None
     if tuple(sig) in dispatcher.overloads or is_cached(dispatcher, sig):
         return None
