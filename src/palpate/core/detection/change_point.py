@@ -113,11 +113,12 @@ def hinge_change_point(f, lo, hi, n, step=False):
 
     Fits ``f[i] = c + s H(i - tau) + b ((i - tau)+ / L)^n`` (constant before the onset tau;
     with ``step``, a step ``s >= 0`` for the KV damping force ``D v`` at impact; rising
-    power-law ramp ``b > 0`` after it).  With ``step`` the best step model replaces the best
-    ramp-only model only when it lowers the residual by more than 25 residual variances. for every candidate ``tau`` in ``[lo, hi]`` (coarse grid of about
-    200 candidates, then full resolution around the best) and returns the tau of least
-    residual, or -1 if no candidate gives a rising force.  ``n > 0`` fixes the exponent; ``n <= 0``
-    also searches n in {1, 1.1, ..., 2} (KV ramp ... HC-like curvature).
+    power-law ramp ``b > 0`` after it) for every candidate ``tau`` in ``[lo, hi]`` (coarse
+    grid of about 200 candidates, then full resolution around the best) and returns the tau of
+    least residual, or -1 if no candidate gives a rising force.  With ``step`` the best step
+    model replaces the best ramp-only model only when it lowers the residual by more than 25
+    residual variances.  ``n > 0`` fixes the exponent; ``n <= 0`` also searches n in
+    {1, 1.1, ..., 2} (KV ramp ... HC-like curvature).
     """
     L = f.shape[0]
     if L < 4 or hi < lo or lo < 0:
