@@ -156,7 +156,33 @@ def _format_of(path: Path) -> str:
                             "(allowed: .parquet, .csv, .tsv)")
 
 
-class SignalWriter:
+class _AtomicOutput:
+    """The temporary-file life of a writer (:func:`atomic_path`): ``_tmp`` beside ``path``,
+    moved into place by :meth:`_commit`, or removed with its open handles by :meth:`_discard`
+    (nothing is left behind)."""
+
+    def _open(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self._ctx = atomic_path(self.path)
+        self._tmp = self._ctx.__enter__()
+
+    def _commit(self) -> Path:
+        ctx, self._ctx = self._ctx, None
+        ctx.__exit__(None, None, None)
+        return self.path
+
+    def _discard(self, handles, kind=None, exc=None, tb=None) -> None:
+        for h in handles:
+            with contextlib.suppress(Exception):
+                if h is not None:
+                    h.close()
+        if self._ctx is not None:
+            ctx, self._ctx = self._ctx, None
+            with contextlib.suppress(BaseException):
+                ctx.__exit__(kind or RuntimeError, exc or RuntimeError("aborted"), tb)
+
+
+class SignalWriter(_AtomicOutput):
     """Write signals to Parquet, CSV or TSV in chunks, atomically, in bounded memory.
 
     ``write(chunk)`` takes ``{name: 1-D array}`` with the same names every time; rows are
@@ -167,11 +193,9 @@ class SignalWriter:
     """
 
     def __init__(self, path: str | Path, names):
-        self.path = Path(path)
+        self._open(path)
         self.fmt = _format_of(self.path)
         self.names = list(names)
-        self._ctx = atomic_path(self.path)
-        self._tmp = self._ctx.__enter__()
         self._buf: list[dict] = []
         self._rows = 0
         self._writer = None
@@ -249,21 +273,12 @@ class SignalWriter:
         except BaseException as exc:
             self.abort(type(exc), exc, exc.__traceback__)
             raise
-        ctx, self._ctx = self._ctx, None
-        ctx.__exit__(None, None, None)
-        return self.path
+        return self._commit()
 
     def abort(self, kind=None, exc=None, tb=None) -> None:
         """Drop the temporary file (nothing is left behind)."""
-        for h in (self._writer, self._fh):
-            with contextlib.suppress(Exception):
-                if h is not None:
-                    h.close()
+        self._discard((self._writer, self._fh), kind, exc, tb)
         self._writer = self._fh = None
-        if self._ctx is not None:
-            ctx, self._ctx = self._ctx, None
-            with contextlib.suppress(BaseException):
-                ctx.__exit__(kind or RuntimeError, exc or RuntimeError("aborted"), tb)
 
 
 def write_signals(path: str | Path, signals: dict, metadata: dict | None = None) -> Path:
@@ -311,7 +326,7 @@ def _write_text(tmp, signals: dict, delim: str) -> None:
     np.savetxt(tmp, data, fmt="%.17g", delimiter=delim, header=delim.join(names), comments="")
 
 
-class BackgroundWrite:
+class BackgroundWrite(_AtomicOutput):
     """:func:`write_signals` split in two, so that the bulk of a Parquet file is encoded in a
     worker thread (pyarrow releases the GIL) while the caller computes what goes into its
     metadata; :meth:`finish` adds the metadata, closes the file and renames it into place,
@@ -326,10 +341,8 @@ class BackgroundWrite:
     """
 
     def __init__(self, path: str | Path, signals: dict):
-        self.path = Path(path)
+        self._open(path)
         self._signals = signals
-        self._ctx = atomic_path(self.path)
-        self._tmp = self._ctx.__enter__()
         self._writer = None
         self._error = None
         self._thread = None
@@ -365,22 +378,14 @@ class BackgroundWrite:
         except BaseException as exc:
             self.abort(type(exc), exc, exc.__traceback__)
             raise
-        ctx, self._ctx = self._ctx, None
-        ctx.__exit__(None, None, None)
-        return self.path
+        return self._commit()
 
     def abort(self, kind=None, exc=None, tb=None) -> None:
         """Stop and remove the temporary file."""
         if self._thread is not None:
             self._thread.join()
-        if self._writer is not None:
-            with contextlib.suppress(Exception):
-                self._writer.close()
-            self._writer = None
-        if self._ctx is not None:
-            ctx, self._ctx = self._ctx, None
-            with contextlib.suppress(BaseException):
-                ctx.__exit__(kind or RuntimeError, exc or RuntimeError("aborted"), tb)
+        self._discard((self._writer,), kind, exc, tb)
+        self._writer = None
 
 
 _ARROW_TYPES = {"f8": "float64", "f4": "float32", "i8": "int64", "i4": "int32", "i2": "int16",
