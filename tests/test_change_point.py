@@ -121,3 +121,46 @@ def test_hinge_change_point_refuses_what_it_cannot_fit():
     assert hinge_change_point(f, 0, 90, 1.0, False) == -1
     assert hinge_change_point(np.ones(3), 0, 2, 1.0, False) == -1      # too short
     assert hinge_change_point(np.ones(50), 30, 10, 1.0, False) == -1   # empty interval
+
+
+def _lstsq_shape(tt, ff, tau, m, post, kind):
+    """Residual of one rise shape by numpy.linalg.lstsq (inf where the constraints fail)."""
+    g = np.clip(tt - tau, 0.0, None) ** m
+    if kind == "ramp":
+        A, y = g[post:, None], ff[post:]
+    elif kind == "both":
+        A, y = np.column_stack([np.ones_like(g), g]), ff
+    else:
+        A, y = np.column_stack([np.ones_like(g), (tt >= tau).astype(float), g]), ff
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    if coef[-1] <= 0 or (kind == "step" and coef[1] < 0):
+        return np.inf
+    return float(np.sum((A @ coef - y) ** 2))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rise_shape_residuals_equal_lstsq(seed):
+    # the force_onset kernel's three shape fits, onset by onset and exponent by exponent,
+    # against numpy.linalg.lstsq on the same samples
+    from palpate.core.detection.change_point import RISE_EXPONENTS, rise_shape_residuals
+    rng = np.random.default_rng(seed)
+    N, post = 400, 260
+    tt = 0.2 + T * np.arange(N) + T * 0.3 * rng.random(N).cumsum() / N  # slightly uneven
+    tau0 = tt[180] + 0.4 * T
+    m0 = 1.0 + 0.25 * seed
+    ff = (0.3 * (seed % 2) * (tt >= tau0) + 2e3 * np.clip(tt - tau0, 0, None) ** m0
+          + 0.02 * rng.standard_normal(N))
+    taus = np.linspace(tt[0] - 3 * T, tt[post], 61)
+    out = [np.empty((taus.size, RISE_EXPONENTS)) for _ in range(3)]
+    rise_shape_residuals(tt, ff, taus, post, *out)
+    for kind, R in zip(("ramp", "both", "step"), out):
+        for i in range(0, taus.size, 4):
+            for jm in range(RISE_EXPONENTS):
+                ref = _lstsq_shape(tt, ff, taus[i], 1.0 + 0.25 * jm, post, kind)
+                if np.isfinite(ref):
+                    assert R[i, jm] == pytest.approx(ref, rel=1e-7, abs=1e-12), (kind, i, jm)
+                else:
+                    assert R[i, jm] == np.inf, (kind, i, jm)
+    # the truth is among the best: the least residual onset lies next to tau0
+    i, jm = np.unravel_index(np.argmin(out[2]), out[2].shape)
+    assert abs(taus[i] - tau0) < 3 * T and jm == seed

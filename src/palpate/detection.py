@@ -592,57 +592,15 @@ class DeformationDetector:
 
 
 def _shape_fits(tt, ff, taus, post):
-    """Squared residuals (taus × exponents m in {1, 1.25, ..., 2.5}) of three shapes of a rise:
-
-    * ``ramp``: ``ff = b ((tt - tau)+)^m`` (b > 0) on the samples ``tt[post:]`` (the rise);
-    * ``both``: ``ff = c + b ((tt - tau)+)^m`` on all samples;
-    * ``step``: ``ff = c + s H(tt - tau) + b ((tt - tau)+)^m`` (s >= 0) on all samples.
-
-    inf where the constraints fail or the regressors are collinear.  All onsets (rows) at once,
-    one exponent (column) at a time, from the sums of one power matrix; the free offset ``c``
-    keeps a shifted baseline from being taken for a step.
-    """
-    ms = np.arange(1.0, 2.51, 0.25)
-    Dm = np.maximum(tt[None, :] - taus[:, None], 0.0)
-    ffp = ff[post:]
-    n, sf, f2 = float(tt.size), float(ff.sum()), float(ff @ ff)
-    H = (tt[None, :] >= taus[:, None]).astype(float)
-    hh, hf = H.sum(axis=1), H @ ff
-    shape = (taus.size, ms.size)
-    ramp, both, step = np.full(shape, np.inf), np.full(shape, np.inf), np.full(shape, np.inf)
-    eye = np.eye(3)
-    for jm, m in enumerate(ms):
-        G = Dm ** m
-        Gp = G[:, post:]
-        ggp = np.einsum("ij,ij->i", Gp, Gp)
-        gfp = Gp @ ffp
-        ok = ggp > 0.0
-        b = np.where(ok, gfp / np.where(ok, ggp, 1.0), 0.0)
-        ok &= b > 0.0
-        e = ffp[None, :] - b[:, None] * Gp
-        ramp[:, jm] = np.where(ok, np.einsum("ij,ij->i", e, e), np.inf)
-        gg, gf, sg = np.einsum("ij,ij->i", G, G), G @ ff, G.sum(axis=1)
-        det = n * gg - sg * sg
-        ok = det > 1e-10 * n * gg
-        dd = np.where(ok, det, 1.0)
-        c, b = (gg * sf - sg * gf) / dd, (n * gf - sg * sf) / dd
-        ok &= b > 0.0
-        both[:, jm] = np.where(ok, np.maximum(f2 - c * sf - b * gf, 0.0), np.inf)
-        # [c, s, g]: H G = G (G > 0 only where H = 1); scaled to a unit diagonal
-        A = np.empty((taus.size, 3, 3))
-        A[:, 0, 0], A[:, 0, 1], A[:, 0, 2] = n, hh, sg
-        A[:, 1, 0], A[:, 1, 1], A[:, 1, 2] = hh, hh, sg
-        A[:, 2, 0], A[:, 2, 1], A[:, 2, 2] = sg, sg, gg
-        rhs = np.stack((np.full(taus.size, sf), hf, gf), axis=1)
-        d = np.sqrt(np.maximum(np.stack((np.full(taus.size, n), hh, gg), axis=1), 0.0))
-        ok = np.all(d > 0.0, axis=1)
-        d = np.where(d > 0.0, d, 1.0)
-        An = A / (d[:, :, None] * d[:, None, :])
-        ok &= np.linalg.det(An) > 1e-10
-        An[~ok] = eye
-        th = np.linalg.solve(An, (rhs / d)[:, :, None])[:, :, 0] / d
-        ok &= (th[:, 1] >= 0.0) & (th[:, 2] > 0.0)
-        step[:, jm] = np.where(ok, np.maximum(f2 - np.einsum("ik,ik->i", th, rhs), 0.0), np.inf)
+    """Squared residuals (taus × exponents m in {1, 1.25, ..., 2.5}) of the three shapes of a
+    rise (ramp on ``tt[post:]``; offset + ramp; offset + step + ramp), inf where a constraint
+    fails: :func:`palpate.core.detection.change_point.rise_shape_residuals`."""
+    from .core.detection.change_point import RISE_EXPONENTS, rise_shape_residuals
+    shape = (taus.size, RISE_EXPONENTS)
+    ramp, both, step = np.empty(shape), np.empty(shape), np.empty(shape)
+    rise_shape_residuals(np.ascontiguousarray(tt, dtype=float),
+                         np.ascontiguousarray(ff, dtype=float),
+                         np.ascontiguousarray(taus, dtype=float), int(post), ramp, both, step)
     return ramp, both, step
 
 

@@ -139,3 +139,123 @@ def hinge_change_point(f, lo, hi, n, step=False):
             bj = j
         with_step = True
     return bj
+
+
+#: Exponents of the rise shapes tried by :func:`rise_shape_residuals`: 1, 1.25, ..., 2.5.
+RISE_EXPONENTS = 7
+
+
+@nb.njit(**JIT)
+def rise_shape_residuals(tt, ff, taus, post, ramp, both, step):
+    """Squared residuals of three shapes of a rising force, for every onset ``taus[i]`` and
+    exponent ``m = 1 + 0.25 jm`` (``jm < RISE_EXPONENTS``), into ``ramp``, ``both`` and
+    ``step`` (each ``(taus.size, RISE_EXPONENTS)``):
+
+    * ``ramp``: ``ff = b ((tt - tau)+)^m`` (b > 0) on the samples ``tt[post:]`` (the rise);
+    * ``both``: ``ff = c + b ((tt - tau)+)^m`` (b > 0) on all samples;
+    * ``step``: ``ff = c + s H(tt - tau) + b ((tt - tau)+)^m`` (s >= 0, b > 0) on all samples.
+
+    inf where a constraint fails or the regressors are collinear.  ``tt`` is increasing (s),
+    ``ff`` the force above its baseline (N).  Each onset takes one pass over the samples after
+    it: the powers come from ``d`` and ``d^(1/4) = sqrt(sqrt(d))`` by repeated products, and
+    the residuals from the sums of the normal equations (the step model's 3 x 3 system scaled
+    to a unit diagonal, solved by Cramer's rule).
+    """
+    N = tt.shape[0]
+    M = RISE_EXPONENTS
+    n = float(N)
+    sf = 0.0
+    f2 = 0.0
+    fp2 = 0.0
+    for k in range(N):
+        sf += ff[k]
+        f2 += ff[k] * ff[k]
+        if k >= post:
+            fp2 += ff[k] * ff[k]
+    gg = np.empty(M)
+    gf = np.empty(M)
+    sg = np.empty(M)
+    ggp = np.empty(M)
+    gfp = np.empty(M)
+    k0 = 0
+    for i in range(taus.shape[0]):
+        tau = taus[i]
+        while k0 < N and tt[k0] < tau:  # taus increase: the first sample at or after tau
+            k0 += 1
+        gg[:] = 0.0
+        gf[:] = 0.0
+        sg[:] = 0.0
+        ggp[:] = 0.0
+        gfp[:] = 0.0
+        hh = 0.0
+        hf = 0.0
+        for k in range(k0, N):
+            d = tt[k] - tau
+            q = np.sqrt(np.sqrt(d))
+            fk = ff[k]
+            hh += 1.0
+            hf += fk
+            g = d
+            if k >= post:
+                for jm in range(M):
+                    g2 = g * g
+                    gf_ = g * fk
+                    gg[jm] += g2
+                    gf[jm] += gf_
+                    sg[jm] += g
+                    ggp[jm] += g2
+                    gfp[jm] += gf_
+                    g *= q
+            else:
+                for jm in range(M):
+                    gg[jm] += g * g
+                    gf[jm] += g * fk
+                    sg[jm] += g
+                    g *= q
+        for jm in range(M):
+            # ramp on the rise, through the origin
+            r = np.inf
+            if ggp[jm] > 0.0:
+                b = gfp[jm] / ggp[jm]
+                if b > 0.0:
+                    r = max(fp2 - b * gfp[jm], 0.0)
+            ramp[i, jm] = r
+            # offset + ramp
+            r = np.inf
+            det = n * gg[jm] - sg[jm] * sg[jm]
+            if det > 1e-10 * n * gg[jm]:
+                c = (gg[jm] * sf - sg[jm] * gf[jm]) / det
+                b = (n * gf[jm] - sg[jm] * sf) / det
+                if b > 0.0:
+                    r = max(f2 - c * sf - b * gf[jm], 0.0)
+            both[i, jm] = r
+            # offset + step + ramp: [c, s, b] on [1, H, g]; H g = g (g > 0 only where H = 1)
+            r = np.inf
+            if hh > 0.0 and gg[jm] > 0.0:
+                d1 = np.sqrt(n)
+                d2 = np.sqrt(hh)
+                d3 = np.sqrt(gg[jm])
+                a12 = hh / (d1 * d2)
+                a13 = sg[jm] / (d1 * d3)
+                a23 = sg[jm] / (d2 * d3)
+                # unit diagonal: det = 1 - a12^2 - a13^2 - a23^2 + 2 a12 a13 a23
+                dt = 1.0 - a12 * a12 - a13 * a13 - a23 * a23 + 2.0 * a12 * a13 * a23
+                if dt > 1e-10:
+                    y1 = sf / d1
+                    y2 = hf / d2
+                    y3 = gf[jm] / d3
+                    # adjugate of [[1, a12, a13], [a12, 1, a23], [a13, a23, 1]]
+                    c11 = 1.0 - a23 * a23
+                    c12 = a13 * a23 - a12
+                    c13 = a12 * a23 - a13
+                    c22 = 1.0 - a13 * a13
+                    c23 = a12 * a13 - a23
+                    c33 = 1.0 - a12 * a12
+                    z1 = (c11 * y1 + c12 * y2 + c13 * y3) / dt
+                    z2 = (c12 * y1 + c22 * y2 + c23 * y3) / dt
+                    z3 = (c13 * y1 + c23 * y2 + c33 * y3) / dt
+                    s = z2 / d2
+                    b = z3 / d3
+                    if s >= 0.0 and b > 0.0:
+                        r = max(f2 - (z1 / d1) * sf - s * hf - b * gf[jm], 0.0)
+            step[i, jm] = r
