@@ -79,6 +79,24 @@ def test_module_entry_point_and_scenarios():
     assert all(len(line.split(None, 1)) == 2 for line in lines)
 
 
+@pytest.mark.parametrize("fast", ["1", "0"])
+def test_executable_exit_keeps_output_and_code(tmp_path, fast):
+    # the prompt exit (os._exit once the command returned) must flush what was printed and
+    # keep the exit code, exactly like the normal interpreter teardown
+    import json
+    import os
+    env = {**os.environ, "PALPATE_FAST_EXIT": fast}
+    out = tmp_path / "run.csv"
+    ok = subprocess.run([sys.executable, "-m", "palpate", "simulate", "appendix-a", "--set",
+                         "simulation.steps=2000", "-o", str(out), "--json"],
+                        capture_output=True, text=True, env=env)
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads(ok.stdout)["scenario"] == "appendix-a" and out.exists()
+    bad = subprocess.run([sys.executable, "-m", "palpate", "simulate", "no-such-preset"],
+                         capture_output=True, text=True, env=env)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and bad.stdout == ""
+
+
 def test_figures_are_written(tmp_path):
     figs = tmp_path / "figs"
     assert main(["simulate", "kv-7.4.1", "--set", "simulation.steps=20000", "--figures",

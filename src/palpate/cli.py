@@ -87,5 +87,35 @@ def main(argv: list[str] | None = None) -> int:
                 signal.signal(signal.SIGTERM, previous)
 
 
+def run() -> None:
+    """The ``palpate`` executable: :func:`main`, then a prompt exit.
+
+    Once the command has returned and stdout and stderr are flushed, nothing is left to do
+    but the interpreter's teardown of every imported module (numba, scipy, pyarrow: about
+    0.2 s, longer than many commands). When no other thread or child process is alive, the
+    process ends there with ``os._exit``; ``PALPATE_FAST_EXIT=0`` keeps the normal teardown
+    (for tools that work at exit, such as coverage).
+    """
+    rc = main()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # a closed pipe: let the normal exit report nothing more
+        sys.exit(rc)
+    if os.environ.get("PALPATE_FAST_EXIT", "1") != "0" and _alone():
+        os._exit(rc if isinstance(rc, int) else 1)
+    sys.exit(rc)
+
+
+def _alone() -> bool:
+    """True when this is the only thread and no child process was left running."""
+    import threading
+    if any(t is not threading.main_thread() and t.is_alive() and not t.daemon
+           for t in threading.enumerate()):
+        return False
+    mp = sys.modules.get("multiprocessing")
+    return mp is None or not mp.active_children()
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
