@@ -132,7 +132,8 @@ class _Reader:
         return self._value
 
 
-def _as_recording(recording, time, position, force, velocity, position_scale, force_scale):
+def _as_recording(recording, time, position, force, velocity, position_scale, force_scale,
+                  threads=True):
     if isinstance(recording, Recording):
         return recording
     if isinstance(recording, (str, Path)):
@@ -143,7 +144,7 @@ def _as_recording(recording, time, position, force, velocity, position_scale, fo
                 f"--{m}" for m in missing) + " (see 'palpate inspect')")
         return read_recording(recording, time=time, position=position, force=force,
                               velocity=velocity, position_scale=position_scale,
-                              force_scale=force_scale)
+                              force_scale=force_scale, threads=threads)
     if isinstance(recording, dict):
         r = recording
         return Recording.from_arrays(r["t"], np.asarray(r["x"]) * position_scale,
@@ -270,8 +271,12 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     # The file is read in a worker thread (the CSV/Parquet readers run without the GIL) while
     # this one checks the method and options, which loads the compiled kernels (numba's
     # start-up).  Bad options are still reported before anything about the file.
+    # While numba starts up (the first call in a process), that takes one core: the file is
+    # then parsed in one thread (with pyarrow's pool the two would fight for the other core).
+    import sys
+    starting = "palpate.core.rls" not in sys.modules
     reader = _Reader(_as_recording, recording, time, position, force, velocity, position_scale,
-                     force_scale)
+                     force_scale, not starting)
     try:
         make_estimator(model, method, opts)  # unknown method/option: fail before reading
     except BaseException:

@@ -247,6 +247,8 @@ class _TextTable(RecordingTable):
         self._data = data
         self._cache: dict[str, np.ndarray] = {}
         self.format = {"\t": "tsv", " ": "whitespace"}.get(self.delimiter, "csv")
+        #: Parse with pyarrow's thread pool (else one thread, e.g. beside other CPU work).
+        self.threads = True
 
     def _split(self, line: str) -> list[str]:
         if self.delimiter == " ":
@@ -312,7 +314,8 @@ class _TextTable(RecordingTable):
         want = [n for n in names if n not in self._cache]
         if not want:
             return
-        ro = pacsv.ReadOptions(column_names=self.names, block_size=1 << 20)
+        ro = pacsv.ReadOptions(column_names=self.names, block_size=1 << 20,
+                               use_threads=self.threads)
         po = pacsv.ParseOptions(delimiter="," if self.delimiter == " " else self.delimiter,
                                 invalid_row_handler=None)
         co = pacsv.ConvertOptions(include_columns=want,
@@ -770,7 +773,7 @@ def _check_scale(name, value):
 
 
 def read_recording(path, *, time, position, force, velocity=None, position_scale=1.0,
-                   force_scale=1.0) -> Recording:
+                   force_scale=1.0, threads=True) -> Recording:
     """Read the time, position, force (and velocity) columns of a recording, in SI units.
 
     Parameters
@@ -784,6 +787,9 @@ def read_recording(path, *, time, position, force, velocity=None, position_scale
     position_scale, force_scale : float
         Multiply the position (velocity too) and the force after unit conversion, e.g. a lever
         arm of 0.075 m for angles in rad and 1/0.075 for torques in N m.
+    threads : bool, default True
+        Parse text with pyarrow's thread pool; False parses in the calling thread (when the
+        other cores are busy, e.g. :func:`palpate.identify` reading while numba starts).
 
     Returns
     -------
@@ -806,6 +812,7 @@ def read_recording(path, *, time, position, force, velocity=None, position_scale
     if velocity is not None:
         specs["velocity"] = velocity
     if isinstance(table, _TextTable):
+        table.threads = bool(threads)
         got = table.read_many(specs)
     else:
         got = {role: table.column(s, role) for role, s in specs.items()}

@@ -375,8 +375,7 @@ class StreamingIdentifier:
         pos = 0
         while pos < n:
             if not self._in_contact and not self._suppressed:
-                above = np.flatnonzero(f[pos:] >= thr)
-                i = n if above.size == 0 else pos + int(above[0])
+                i = _first(f, pos, thr, True)
                 free[pos:i] = 1.0
                 cp[pos:i] = self._xc
                 self._feed(o, pos, i, None, v, f)
@@ -386,8 +385,7 @@ class StreamingIdentifier:
                 pos = i
                 if not self._in_contact:
                     continue
-            below = np.flatnonzero(f[pos:] < rel)
-            j = n if below.size == 0 else pos + int(below[0])
+            j = _first(f, pos, rel, False)
             cp[pos:j] = self._xc
             if self._in_contact:
                 dbuf[pos:j] = np.maximum(x[pos:j] - self._xc, 0.0)
@@ -569,3 +567,19 @@ class StreamingIdentifier:
             return {"stiffness": None, "damping": None, "exponent": None}
         s = self.estimator.std
         return {k: (float(v) if math.isfinite(v) else None) for k, v in s.items()}
+
+
+def _first(f, pos, level, above):
+    """The first index ``i >= pos`` with ``f[i] >= level`` (``above``) or ``f[i] < level``,
+    else ``f.size``; scanned in growing chunks, so that a recording of many presses costs
+    one pass rather than one pass over the rest per press."""
+    n = f.shape[0]
+    step = 4096
+    while pos < n:
+        seg = f[pos:pos + step]
+        hit = np.flatnonzero(seg >= level if above else seg < level)
+        if hit.size:
+            return pos + int(hit[0])
+        pos += step
+        step = min(2 * step, 1 << 20)
+    return n
