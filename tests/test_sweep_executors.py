@@ -67,3 +67,23 @@ def test_a_run_that_kills_its_worker_fails_alone_and_the_others_of_its_batch_com
     assert bad["status"] == "failed" and "worker process died" in bad["error"]
     # killed once in its batch, once beside other single runs, then ALONE_DEATHS times alone
     assert restarts == 2 + ALONE_DEATHS and f"({2 + ALONE_DEATHS} times)" in bad["error"]
+
+
+def test_default_batches_travel_as_one_opaque_pickle():
+    # the executors send a batch of the default function as one bytes object (Dask walks
+    # every nested container of a task's arguments), and the worker gets the same results
+    from palpate.studies import load_spec
+    from palpate.studies.executors import _call
+    from palpate.studies.runner import execute_batch, execute_pickled
+    spec = load_spec({"base": "appendix-a", "set": {"simulation.steps": 2000},
+                      "vary": {"environment.stiffness": [5e4, 2e5]},
+                      "metrics": {"k": "estimate.stiffness"}})
+    tasks = [{"index": r.index, "run_id": r.run_id, "name": r.name, "scenario": r.scenario,
+              "metrics": spec.metrics, "keep_signals": None} for r in spec.runs]
+    fn, arg = _call(execute_batch, tasks)
+    assert fn is execute_pickled and isinstance(arg, bytes)
+    strip = [{k: v for k, v in r.items() if k not in ("elapsed", "cpu")} for r in fn(arg)]
+    assert strip == [{k: v for k, v in r.items() if k not in ("elapsed", "cpu")}
+                     for r in execute_batch(tasks)]
+    assert all(r["status"] == "ok" for r in strip)
+    assert _call(kill_on_poison, tasks) == (kill_on_poison, tasks)   # other functions: as is

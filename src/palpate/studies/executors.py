@@ -19,7 +19,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
-from .runner import execute_batch, warm_up
+from .runner import execute_batch, execute_pickled, warm_up
 
 __all__ = ["LocalPool", "DaskExecutor", "default_workers", "make_executor", "ALONE_DEATHS"]
 
@@ -60,6 +60,16 @@ def _init_worker(warm):
 
 def _worker_pid() -> int:
     return os.getpid()
+
+
+def _call(fn, tasks):
+    """``(function, argument)`` that runs ``fn(tasks)`` on a worker: for the default batch
+    function, the batch pickled into one opaque ``bytes``
+    (:func:`~palpate.studies.runner.execute_pickled`)."""
+    if fn is execute_batch:
+        import pickle
+        return execute_pickled, pickle.dumps(tasks, pickle.HIGHEST_PROTOCOL)
+    return fn, tasks
 
 
 def _died(batch, attempts):
@@ -190,7 +200,7 @@ class LocalPool:
                     item = take()
                     if item is None:
                         break
-                    inflight[self._pool.submit(fn, item[1])] = item
+                    inflight[self._pool.submit(*_call(fn, item[1]))] = item
                     if item[2]:
                         break
                     item = None
@@ -348,7 +358,9 @@ class DaskExecutor:
             if not items:
                 return []
             keys = [f"palpate-sweep-{b[0]['run_id']}-{len(b)}-{i}" for i, b in items]
-            fs = self.client.map(fn, [b for _, b in items], key=keys, pure=False, retries=0)
+            calls = [_call(fn, b) for _, b in items]
+            fs = self.client.map(calls[0][0], [c[1] for c in calls], key=keys, pure=False,
+                                 retries=0)
             futures.update(zip(fs, items))
             return fs
 
