@@ -27,7 +27,8 @@ FIRST_RUN = textwrap.dedent("""
             compiled.append(ev.data["dispatcher"].py_func.__name__)
     event.register("numba:compile", Rec())
     from palpate import simulate
-    run = simulate("kv-7.4.1", progress=False, simulation__steps=3000)
+    run = simulate(sys.argv[2] if len(sys.argv) > 2 else "kv-7.4.1", progress=False,
+                   simulation__steps=3000)
     np.save(sys.argv[1], np.column_stack([run.signals[k] for k in ("x_master", "f_slave_rfob",
                                                                    "k_hat", "lambda_hat")]))
     print(json.dumps(compiled))
@@ -49,6 +50,29 @@ def test_first_run_compiles_the_loop_in_a_child_and_gives_the_same_run(tmp_path)
     assert any(cache.rglob("*run_block_listing*.nbi")), "the child left no cache entry"
     # the same run as this process's (its own cache, compiled here): bit for bit
     run = simulate("kv-7.4.1", progress=False, simulation__steps=3000)
+    mine = np.column_stack([run.signals[k] for k in ("x_master", "f_slave_rfob", "k_hat",
+                                                      "lambda_hat")])
+    np.testing.assert_array_equal(np.load(out), mine)
+
+
+@pytest.mark.skipif((len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                     else os.cpu_count() or 1) < 2, reason="compiling ahead needs two CPUs")
+def test_first_dither_run_shares_the_detector_with_the_child(tmp_path):
+    # the child compiles the dither detector's window analysis before the loop's kernel; this
+    # process compiles the estimator and the shape fit meanwhile, then loads the window
+    # analysis from the cache instead of compiling it
+    cache = tmp_path / "numba-cache"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PALPATE_COMPILE_AHEAD="1")
+    out = tmp_path / "first.npy"
+    res = subprocess.run([sys.executable, "-c", FIRST_RUN, str(out), "dither-5.2.2"], env=env,
+                         capture_output=True, text=True, timeout=900, check=True)
+    compiled = json.loads(res.stdout.strip().splitlines()[-1])
+    assert "dither_detector_process" in compiled and "rise_shape_residuals" in compiled
+    assert any(name.startswith("_update_block") for name in compiled), compiled
+    assert "_dither_window" not in compiled and "hinge_change_point" not in compiled, compiled
+    assert not any(name.startswith("run_block") for name in compiled), compiled
+    assert any(cache.rglob("*_dither_window*.nbi")), "the child left no cache entry"
+    run = simulate("dither-5.2.2", progress=False, simulation__steps=3000)
     mine = np.column_stack([run.signals[k] for k in ("x_master", "f_slave_rfob", "k_hat",
                                                       "lambda_hat")])
     np.testing.assert_array_equal(np.load(out), mine)

@@ -92,9 +92,9 @@ def run() -> None:
 
     Once the command has returned and stdout and stderr are flushed, nothing is left to do
     but the interpreter's teardown of every imported module (numba, scipy, pyarrow: about
-    0.2 s, longer than many commands). When no other thread or child process is alive, the
-    process ends there with ``os._exit``; ``PALPATE_FAST_EXIT=0`` keeps the normal teardown
-    (for tools that work at exit, such as coverage).
+    0.2 s, longer than many commands). When no other thread or child process is alive and no
+    profiler or tracer is installed (``python -m cProfile``, coverage: they write at exit), the
+    process ends there with ``os._exit``; ``PALPATE_FAST_EXIT=0`` keeps the normal teardown.
     """
     rc = main()
     try:
@@ -108,8 +108,11 @@ def run() -> None:
 
 
 def _alone() -> bool:
-    """True when this is the only thread and no child process was left running."""
+    """True when this is the only thread, no child process was left running and nothing
+    profiles or traces this process."""
     import threading
+    if sys.getprofile() is not None or sys.gettrace() is not None:
+        return False
     if any(t is not threading.main_thread() and t.is_alive() and not t.daemon
            for t in threading.enumerate()):
         return False

@@ -173,7 +173,7 @@ class CompileAhead:
         return rc == 0
 
 
-def compile_ahead(job: tuple, dispatcher, sig) -> CompileAhead | None:
+def compile_ahead(job: tuple, dispatcher, sig, before=()) -> CompileAhead | None:
     """Start a child process that compiles ``dispatcher`` for ``sig`` into numba's cache.
 
     Parameters
@@ -185,6 +185,12 @@ def compile_ahead(job: tuple, dispatcher, sig) -> CompileAhead | None:
         The same kernel in this process (to check the cache).
     sig : tuple of numba types
         The argument types of the call to come.
+    before : sequence of (dispatcher, sig)
+        Module-level njit functions the child compiles first (those not cached yet): callees
+        of what this process is about to compile, which its compiler then loads from the
+        cache instead of compiling them too (e.g. the dither detector's window analysis while
+        this process compiles the estimator).  Their work moves to the child, which
+        balances the two when the loop's kernel is the smaller part.
 
     Returns
     -------
@@ -197,10 +203,17 @@ def compile_ahead(job: tuple, dispatcher, sig) -> CompileAhead | None:
         return None
     if tuple(sig) in dispatcher.overloads or is_cached(dispatcher, sig):
         return None
+    first = []
+    for disp, fsig in before:
+        fn = getattr(disp, "py_func", None)
+        if fn is None or "." in fn.__qualname__ or tuple(fsig) in disp.overloads \
+                or is_cached(disp, fsig):
+            continue
+        first.append((fn.__module__, fn.__qualname__, tuple(fsig)))
     fd, path = tempfile.mkstemp(prefix="palpate-compile-", suffix=".pickle")
     try:
         with os.fdopen(fd, "wb") as fh:
-            pickle.dump((job, tuple(sig)), fh)
+            pickle.dump((job, tuple(sig), first), fh)
         proc = subprocess.Popen([sys.executable, "-m", "palpate.compilation", path],
                                 stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL, close_fds=True)
@@ -213,8 +226,11 @@ def compile_ahead(job: tuple, dispatcher, sig) -> CompileAhead | None:
 
 def _child(path: str) -> int:
     """The child of :func:`compile_ahead`: rebuild the dispatcher and compile it."""
+    import importlib
     with open(path, "rb") as fh:
-        job, sig = pickle.load(fh)
+        job, sig, first = pickle.load(fh)
+    for module, name, fsig in first:
+        getattr(importlib.import_module(module), name).compile(fsig)
     if job[0] == "simulator":
         from .core.simulator import kernel_for
         _, switches, kernel = job

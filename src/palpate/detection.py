@@ -604,6 +604,15 @@ def _shape_fits(tt, ff, taus, post):
     return ramp, both, step
 
 
+def warm_up_force_onset() -> None:
+    """Compile (or load) the kernel of :func:`force_onset`'s shape fit for the argument types
+    it is called with, without calling it."""
+    from numba import float64, int64
+    from .core.detection.change_point import rise_shape_residuals
+    v, m = float64[::1], float64[:, ::1]
+    rise_shape_residuals.compile((v, v, v, int64, m, m, m))
+
+
 def _best_tau(taus, R):
     """The onset of least residual (the first in (tau, m) order)."""
     return float(taus[np.unravel_index(int(np.argmin(R)), R.shape)[0]])

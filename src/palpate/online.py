@@ -150,15 +150,40 @@ class OnlinePipeline:
         return self.contact is not None or (self.deformation is not None
                                             and self.p[L.P_COUNTERMEASURE] != 0)
 
+    def kernels_ahead(self) -> list:
+        """``(dispatcher, sig)`` of the detector kernels that a compiler in another process
+        can build ahead of :meth:`warm_up` (:func:`palpate.compilation.compile_ahead`): the
+        dither detector's window analysis (Goertzel bin, decisions and change-point
+        refinement: most of the detector), which :meth:`warm_up` then loads instead of
+        compiling.  With the closed loop's kernel it makes the other process's share about
+        this one's (the estimator, the detector's sample loop, the shape fit)."""
+        from numba import typeof
+        from .detection import DitherContactDetector
+        if isinstance(self.contact, DitherContactDetector):
+            from .core.detection.dither import _dither_window
+            c = self.contact
+            return [(_dither_window, (typeof(c.params), typeof(c.state), typeof(c.ring)))]
+        return []
+
     def warm_up(self, n: int = BLOCK_STEPS) -> None:
         """Compile (or load) the kernels of the estimator and detectors by running a throwaway
-        copy of this pipeline on a synthetic block of ``n`` samples at rest (best effort: a
-        kernel that only a real contact reaches compiles when it is first needed)."""
+        copy of this pipeline on a synthetic block of ``n`` samples at rest, and the contact
+        refinement's shape fit (:func:`palpate.detection.force_onset`), which only a real
+        contact reaches (best effort: the real run compiles what is still missing)."""
         twin = OnlinePipeline(self.sc, self.p.copy())
         trace = np.zeros((n, L.N_TRACE))
         trace[:, L.TR_TIME] = np.arange(n) * self.T
         log = np.zeros(((n - 1) // self.count + 2, L.N_LOG))
         try:
+            # the estimator and the refinement first: meanwhile a compiler in another process
+            # may be building kernels_ahead(), which process() then loads
+            if twin.estimator is not None:
+                z = np.zeros(2)
+                twin.estimator.trace(z, z, z)
+                twin.estimator.reset()
+            if self.contact is not None:
+                from .detection import warm_up_force_onset
+                warm_up_force_onset()
             twin.process(0, n, trace, log, np.zeros(L.N_STATE))
         except Exception:  # noqa: BLE001 - the real run reports any real problem
             pass

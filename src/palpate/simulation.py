@@ -433,7 +433,7 @@ def _compile_in_parallel(sc, p, s, log, trace, env_p, env_s, table_t, table_f, o
     noise = np.empty((trace.shape[0] if p[L.P_NOISE_ENABLED] != 0.0 else 0, 3))
     args = (p, s, 0, trace.shape[0], log, 0, noise, table_t, table_f, trace, env_p, env_s)
     ahead = compile_ahead(("simulator", switches, kernel), kernel_for(switches, kernel=kernel),
-                          tuple(typeof(a) for a in args))
+                          tuple(typeof(a) for a in args), before=online.kernels_ahead())
     if ahead is not None:
         online.warm_up()
         ahead.wait()
