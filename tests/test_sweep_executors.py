@@ -87,3 +87,30 @@ def test_default_batches_travel_as_one_opaque_pickle():
                      for r in execute_batch(tasks)]
     assert all(r["status"] == "ok" for r in strip)
     assert _call(kill_on_poison, tasks) == (kill_on_poison, tasks)   # other functions: as is
+
+
+@pytest.mark.parametrize("n, workers, steps", [(40, 2, 100_000), (400, 2, 100_000),
+                                               (12, 2, 2_000), (37, 4, 250_000),
+                                               (5, 2, 3_000_000)])
+def test_guided_batches_with_a_minimum_chunk(n, workers, steps):
+    # GSS(k): a batch holds at least min_steps (within the caps and two batches per worker)
+    from palpate.studies import DASK_MIN_BATCH_STEPS
+    sizes = batch_sizes([steps] * n, workers, min_steps=DASK_MIN_BATCH_STEPS)
+    assert sum(sizes) == n and min(sizes) >= 1
+    share = math.ceil(n / (2 * workers))
+    plain = batch_sizes([steps] * n, workers)
+    for k in sizes[:-1]:
+        assert (k * steps >= DASK_MIN_BATCH_STEPS or k >= share or k == MAX_BATCH
+                or (k + 1) * steps > MAX_BATCH_STEPS)
+        assert k * steps <= max(MAX_BATCH_STEPS, steps)
+    assert len(sizes) <= len(plain)                       # fewer tasks, never more
+    assert len(sizes) >= min(n, 2 * workers)              # each worker keeps two batches
+    if (n, workers, steps) == (40, 2, 100_000):
+        assert sizes == [10, 10, 10, 10] and plain == [10, 8, 6, 4, 3, 3, 2, 1, 1, 1, 1]
+
+
+def test_only_dask_batches_with_a_minimum():
+    from palpate.studies import DASK_MIN_BATCH_STEPS
+    from palpate.studies.executors import DaskExecutor
+    assert DaskExecutor("local", 2).min_batch_steps == DASK_MIN_BATCH_STEPS
+    assert getattr(LocalPool(2), "min_batch_steps", 0) == 0

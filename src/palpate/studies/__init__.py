@@ -51,7 +51,8 @@ MAX_BATCH = 32
 MAX_BATCH_STEPS = 4_000_000
 
 
-def batch_sizes(steps, workers: int, size: int | None = None) -> list[int]:
+def batch_sizes(steps, workers: int, size: int | None = None,
+                min_steps: int = 0) -> list[int]:
     """Runs per task, in submission order: ``size`` each, or guided self-scheduling.
 
     Guided (Polychronopoulos & Kuck, 1987): each batch takes ``ceil(remaining / (2 workers))``
@@ -59,6 +60,12 @@ def batch_sizes(steps, workers: int, size: int | None = None) -> list[int]:
     large batches first, where they amortise the round trip to the worker, then smaller ones
     down to single runs, so that the workers finish together instead of one idling while
     another ends a full-sized batch. 40 equal runs on 2 workers: 10 8 6 4 3 3 2 1 1 1 1.
+
+    ``min_steps`` is the minimum chunk of guided self-scheduling, GSS(k), in simulated steps:
+    a batch takes more runs until it holds that many steps (within the caps, and at most
+    ``ceil(runs / (2 workers))`` runs, so that every worker gets two batches), for an executor
+    whose cost per task is not small against a run (Dask: :data:`DASK_MIN_BATCH_STEPS`). 40 equal
+    runs of 10^5 steps on 2 workers with 10^6: 10 10 10 10.
 
     Parameters
     ----------
@@ -68,22 +75,34 @@ def batch_sizes(steps, workers: int, size: int | None = None) -> list[int]:
         Runs that execute at once.
     size : int, optional
         A fixed batch size instead.
+    min_steps : int, optional
+        Steps a guided batch holds at least (the last one may hold fewer).
     """
     n, out, i = len(steps), [], 0
     w = max(int(workers), 1)
+    share = max(1, math.ceil(n / (2 * w)))  # the minimum leaves each worker two batches
     while i < n:
         if size:
             k = min(size, n - i)
         else:
             k = min(MAX_BATCH, max(1, math.ceil((n - i) / (2 * w))))
             total, j = steps[i], i + 1
-            while j < i + k and total + steps[j] <= MAX_BATCH_STEPS:
+            while j < n and j < i + MAX_BATCH and total + steps[j] <= MAX_BATCH_STEPS \
+                    and (j < i + k or (total < min_steps and j < i + share)):
                 total += steps[j]
                 j += 1
             k = j - i
         out.append(k)
         i += k
     return out
+
+
+#: Dask's minimum batch (:func:`batch_sizes` ``min_steps``): a task costs the in-process
+#: scheduler and client about 3 ms of CPU and the worker about 1 ms (measured with 2 workers
+#: on 2 CPUs, where that time is taken from the runs), 2-3 % of 10^6 steps of the exact
+#: kernel (0.14 s).  Guided batches down to single runs cost a 40-run sweep of 10^5 steps
+#: 1.16x the local pool's time; with this minimum (four batches of 10) 1.08x.
+DASK_MIN_BATCH_STEPS = 1_000_000
 
 
 def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
@@ -171,7 +190,8 @@ def sweep(spec, output: str | Path | None = None, *, workers: int | None = None,
         try:
             executor.start()
             steps = [r.values.get("simulation.steps", r.base.simulation.steps) for r in todo]
-            sizes = batch_sizes(steps, executor.capacity(), batch)
+            sizes = batch_sizes(steps, executor.capacity(), batch,
+                                min_steps=getattr(executor, "min_batch_steps", 0))
             starts = [0, *itertools.accumulate(sizes)]
             # built as they are submitted: only the batches in flight hold their scenarios
             batches = ((j, [task(r) for r in todo[starts[j]:starts[j + 1]]])

@@ -254,9 +254,13 @@ class DaskExecutor:
     """
 
     name = "dask"
+    #: Guided batches hold at least this many steps (:data:`palpate.studies.DASK_MIN_BATCH_STEPS`).
+    min_batch_steps = None
 
     def __init__(self, address: str = "local", workers: int | None = None,
                  warm: dict | None = None):
+        from . import DASK_MIN_BATCH_STEPS
+        self.min_batch_steps = DASK_MIN_BATCH_STEPS
         self.address = address
         self.workers = workers or default_workers()
         self.warm = warm
