@@ -37,9 +37,10 @@ FIRST_RUN = textwrap.dedent("""
 
 @pytest.mark.skipif((len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                      else os.cpu_count() or 1) < 2, reason="compiling ahead needs two CPUs")
-def test_first_run_compiles_the_loop_in_a_child_and_gives_the_same_run(tmp_path):
+@pytest.mark.parametrize("mode", ["1", "spawn"])  # a forked copy, or a new interpreter
+def test_first_run_compiles_the_loop_in_a_child_and_gives_the_same_run(tmp_path, mode):
     cache = tmp_path / "numba-cache"
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PALPATE_COMPILE_AHEAD="1")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PALPATE_COMPILE_AHEAD=mode)
     out = tmp_path / "first.npy"
     res = subprocess.run([sys.executable, "-c", FIRST_RUN, str(out)], env=env,
                          capture_output=True, text=True, timeout=600, check=True)

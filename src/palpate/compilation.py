@@ -10,9 +10,11 @@ A first run has several independent kernels to compile (the closed loop, the est
 the detectors beside it), and numba compiles one at a time under a global lock.
 :func:`compile_ahead` compiles one of them in a child process, into the same cache, while this
 process compiles the others; the caller then :meth:`CompileAhead.wait` s and loads the child's
-result from the cache.  It is used only where it pays (several CPUs, a cache miss) and is
-best-effort: if the child fails, the kernel is compiled here as usual.  Set
-``PALPATE_COMPILE_AHEAD=0`` to turn it off.
+result from the cache.  On Linux, with no other thread running, the child is a forked copy of
+this process (numba and the kernels' modules loaded already: about 0.9 s earlier at work than
+a new interpreter, which is the fallback and ``PALPATE_COMPILE_AHEAD=spawn``).  It is used
+only where it pays (several CPUs, a cache miss) and is best-effort: if the child fails, the
+kernel is compiled here as usual.  Set ``PALPATE_COMPILE_AHEAD=0`` to turn it off.
 """
 from __future__ import annotations
 
@@ -154,14 +156,19 @@ def is_cached(dispatcher, sig) -> bool:
 
 
 class CompileAhead:
-    """A child process compiling one kernel into numba's cache (see :func:`compile_ahead`)."""
+    """A child process compiling one kernel into numba's cache (see :func:`compile_ahead`):
+    a forked copy of this process (``pid``) or a new interpreter (``proc``)."""
 
-    def __init__(self, proc: subprocess.Popen, job_path: str):
+    def __init__(self, proc: subprocess.Popen | None = None, job_path: str | None = None,
+                 pid: int | None = None):
         self._proc = proc
         self._job_path = job_path
+        self._pid = pid
 
     def wait(self, timeout: float | None = 900.0) -> bool:
         """Wait for the child; True when it compiled the kernel (the cache now holds it)."""
+        if self._pid is not None:
+            return self._wait_forked(timeout)
         try:
             rc = self._proc.wait(timeout)
         except subprocess.TimeoutExpired:
@@ -171,6 +178,51 @@ class CompileAhead:
             with contextlib.suppress(OSError):
                 os.unlink(self._job_path)
         return rc == 0
+
+    def _wait_forked(self, timeout):
+        import signal
+        end = None if timeout is None else time.monotonic() + timeout
+        pause = 0.001
+        try:
+            while True:
+                pid, status = os.waitpid(self._pid, os.WNOHANG)
+                if pid:
+                    return os.waitstatus_to_exitcode(status) == 0
+                if end is not None and time.monotonic() > end:
+                    os.kill(self._pid, signal.SIGKILL)
+                    os.waitpid(self._pid, 0)
+                    return False
+                time.sleep(pause)
+                pause = min(2 * pause, 0.01)
+        except ChildProcessError:
+            return False
+        except BaseException:  # interrupted: the child must not outlive this process
+            with contextlib.suppress(OSError):
+                os.kill(self._pid, signal.SIGKILL)
+                os.waitpid(self._pid, 0)
+            raise
+
+
+def _can_fork() -> bool:
+    """Whether :func:`compile_ahead` may fork this process: Linux, and no other thread (a
+    thread holding a lock at the fork would leave it held in the child)."""
+    import threading
+    return sys.platform.startswith("linux") and hasattr(os, "fork") \
+        and threading.active_count() == 1 \
+        and os.environ.get("PALPATE_COMPILE_AHEAD", "1") != "spawn"
+
+
+def _compile_jobs(job, sig, first) -> int:
+    """Compile the ``first`` module-level functions, then the job's kernel; 0 when done."""
+    import importlib
+    for module, name, fsig in first:
+        getattr(importlib.import_module(module), name).compile(fsig)
+    if job[0] == "simulator":
+        from .core.simulator import kernel_for
+        _, switches, kernel = job
+        kernel_for(tuple(switches), kernel=kernel).compile(sig)
+        return 0
+    return 2
 
 
 def compile_ahead(job: tuple, dispatcher, sig, before=()) -> CompileAhead | None:
@@ -210,6 +262,26 @@ def compile_ahead(job: tuple, dispatcher, sig, before=()) -> CompileAhead | None
                 or is_cached(disp, fsig):
             continue
         first.append((fn.__module__, fn.__qualname__, tuple(fsig)))
+    if _can_fork():
+        # a copy of this process: numba, the kernels' modules and the registries are loaded
+        # already (a new interpreter spends about 0.9 s getting there)
+        try:
+            pid = os.fork()
+        except OSError:
+            pid = -1
+        if pid == 0:
+            code = 1
+            try:
+                devnull = os.open(os.devnull, os.O_RDWR)
+                for fd in (0, 1, 2):
+                    os.dup2(devnull, fd)
+                code = _compile_jobs(job, tuple(sig), first)
+            except BaseException:  # noqa: BLE001  (the parent compiles what is missing)
+                code = 1
+            finally:
+                os._exit(code)
+        if pid > 0:
+            return CompileAhead(pid=pid)
     fd, path = tempfile.mkstemp(prefix="palpate-compile-", suffix=".pickle")
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -226,17 +298,9 @@ def compile_ahead(job: tuple, dispatcher, sig, before=()) -> CompileAhead | None
 
 def _child(path: str) -> int:
     """The child of :func:`compile_ahead`: rebuild the dispatcher and compile it."""
-    import importlib
     with open(path, "rb") as fh:
         job, sig, first = pickle.load(fh)
-    for module, name, fsig in first:
-        getattr(importlib.import_module(module), name).compile(fsig)
-    if job[0] == "simulator":
-        from .core.simulator import kernel_for
-        _, switches, kernel = job
-        kernel_for(tuple(switches), kernel=kernel).compile(sig)
-        return 0
-    return 2
+    return _compile_jobs(job, sig, first)
 
 
 if __name__ == "__main__":
