@@ -27,56 +27,59 @@ FIRST_RUN = textwrap.dedent("""
             compiled.append(ev.data["dispatcher"].py_func.__name__)
     event.register("numba:compile", Rec())
     from palpate import simulate
-    run = simulate(sys.argv[2] if len(sys.argv) > 2 else "kv-7.4.1", progress=False,
-                   simulation__steps=3000)
+    run = simulate(sys.argv[2], progress=False, simulation__steps=3000)
     np.save(sys.argv[1], np.column_stack([run.signals[k] for k in ("x_master", "f_slave_rfob",
                                                                    "k_hat", "lambda_hat")]))
     print(json.dumps(compiled))
 """)
 
 
-@pytest.mark.skipif((len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                     else os.cpu_count() or 1) < 2, reason="compiling ahead needs two CPUs")
-@pytest.mark.parametrize("mode", ["1", "spawn"])  # a forked copy, or a new interpreter
-def test_first_run_compiles_the_loop_in_a_child_and_gives_the_same_run(tmp_path, mode):
+TWO_CPUS = pytest.mark.skipif((len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                               else os.cpu_count() or 1) < 2,
+                              reason="compiling ahead needs two CPUs")
+SIGNALS = ("x_master", "f_slave_rfob", "k_hat", "lambda_hat")
+
+
+def _first_run(tmp_path, preset, mode="1"):
+    """A first run of ``preset`` in a fresh cache, in a new process: the names of the
+    kernels that process compiled, the cache, and its signals."""
     cache = tmp_path / "numba-cache"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PALPATE_COMPILE_AHEAD=mode)
     out = tmp_path / "first.npy"
-    res = subprocess.run([sys.executable, "-c", FIRST_RUN, str(out)], env=env,
-                         capture_output=True, text=True, timeout=600, check=True)
-    compiled = json.loads(res.stdout.strip().splitlines()[-1])
+    res = subprocess.run([sys.executable, "-c", FIRST_RUN, str(out), preset], env=env,
+                         capture_output=True, text=True, timeout=900, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1]), cache, np.load(out)
+
+
+def _signals_here(preset):
+    """The same run in this process (its own cache, compiled here)."""
+    run = simulate(preset, progress=False, simulation__steps=3000)
+    return np.column_stack([run.signals[k] for k in SIGNALS])
+
+
+@TWO_CPUS
+@pytest.mark.parametrize("mode", ["1", "spawn"])  # a forked copy, or a new interpreter
+def test_first_run_compiles_the_loop_in_a_child_and_gives_the_same_run(tmp_path, mode):
+    compiled, cache, first = _first_run(tmp_path, "kv-7.4.1", mode)
     # the estimator beside the loop was compiled here, the loop's kernel by the child
     assert any(name.startswith("_update_block") for name in compiled), compiled
     assert not any(name.startswith("run_block") for name in compiled), compiled
     assert any(cache.rglob("*run_block_listing*.nbi")), "the child left no cache entry"
-    # the same run as this process's (its own cache, compiled here): bit for bit
-    run = simulate("kv-7.4.1", progress=False, simulation__steps=3000)
-    mine = np.column_stack([run.signals[k] for k in ("x_master", "f_slave_rfob", "k_hat",
-                                                      "lambda_hat")])
-    np.testing.assert_array_equal(np.load(out), mine)
+    np.testing.assert_array_equal(first, _signals_here("kv-7.4.1"))  # bit for bit
 
 
-@pytest.mark.skipif((len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                     else os.cpu_count() or 1) < 2, reason="compiling ahead needs two CPUs")
+@TWO_CPUS
 def test_first_dither_run_shares_the_detector_with_the_child(tmp_path):
     # the child compiles the dither detector's window analysis before the loop's kernel; this
     # process compiles the estimator and the shape fit meanwhile, then loads the window
     # analysis from the cache instead of compiling it
-    cache = tmp_path / "numba-cache"
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PALPATE_COMPILE_AHEAD="1")
-    out = tmp_path / "first.npy"
-    res = subprocess.run([sys.executable, "-c", FIRST_RUN, str(out), "dither-5.2.2"], env=env,
-                         capture_output=True, text=True, timeout=900, check=True)
-    compiled = json.loads(res.stdout.strip().splitlines()[-1])
+    compiled, cache, first = _first_run(tmp_path, "dither-5.2.2")
     assert "dither_detector_process" in compiled and "rise_shape_residuals" in compiled
     assert any(name.startswith("_update_block") for name in compiled), compiled
     assert "_dither_window" not in compiled and "hinge_change_point" not in compiled, compiled
     assert not any(name.startswith("run_block") for name in compiled), compiled
     assert any(cache.rglob("*_dither_window*.nbi")), "the child left no cache entry"
-    run = simulate("dither-5.2.2", progress=False, simulation__steps=3000)
-    mine = np.column_stack([run.signals[k] for k in ("x_master", "f_slave_rfob", "k_hat",
-                                                      "lambda_hat")])
-    np.testing.assert_array_equal(np.load(out), mine)
+    np.testing.assert_array_equal(first, _signals_here("dither-5.2.2"))
 
 
 def test_is_cached_and_compile_ahead_skip_what_is_compiled(tmp_path, monkeypatch):
