@@ -270,9 +270,9 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
 
     # The file is read in a worker thread (the CSV/Parquet readers run without the GIL) while
     # this one checks the method and options, which loads the compiled kernels (numba's
-    # start-up).  Bad options are still reported before anything about the file.
-    # While numba starts up (the first call in a process), that takes one core: the file is
-    # then parsed in one thread (with pyarrow's pool the two would fight for the other core).
+    # start-up, on the first call in a process: then the file is parsed in one thread, as
+    # pyarrow's pool would take the core numba needs).  Bad options are still reported
+    # before anything about the file.
     import sys
     starting = "palpate.core.rls" not in sys.modules
     reader = _Reader(_as_recording, recording, time, position, force, velocity, position_scale,

@@ -19,6 +19,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
+from . import DASK_MIN_BATCH_STEPS
 from .runner import execute_batch, execute_pickled, warm_up
 
 __all__ = ["LocalPool", "DaskExecutor", "default_workers", "make_executor", "ALONE_DEATHS"]
@@ -90,6 +91,8 @@ class LocalPool:
     """
 
     name = "local"
+    #: Guided batches down to single runs (a pool task costs little).
+    min_batch_steps = 0
 
     def __init__(self, workers: int | None = None, warm: dict | None = None):
         self.workers = workers or default_workers()
@@ -255,12 +258,10 @@ class DaskExecutor:
 
     name = "dask"
     #: Guided batches hold at least this many steps (:data:`palpate.studies.DASK_MIN_BATCH_STEPS`).
-    min_batch_steps = None
+    min_batch_steps = DASK_MIN_BATCH_STEPS
 
     def __init__(self, address: str = "local", workers: int | None = None,
                  warm: dict | None = None):
-        from . import DASK_MIN_BATCH_STEPS
-        self.min_batch_steps = DASK_MIN_BATCH_STEPS
         self.address = address
         self.workers = workers or default_workers()
         self.warm = warm
