@@ -70,15 +70,18 @@ def test_first_run_compiles_the_loop_in_a_child_and_gives_the_same_run(tmp_path,
 
 @TWO_CPUS
 def test_first_dither_run_shares_the_detector_with_the_child(tmp_path):
-    # the child compiles the dither detector's window analysis before the loop's kernel; this
-    # process compiles the estimator and the shape fit meanwhile, then loads the window
-    # analysis from the cache instead of compiling it
+    # the child compiles the dither detector before the loop's kernel; this process compiles
+    # the estimator and the shape fit meanwhile, then loads the detector from the cache
+    # instead of compiling it.  The detector's change point is not compiled at all: the
+    # pipeline refines the onset with force_onset, which finds it in this clean run
     compiled, cache, first = _first_run(tmp_path, "dither-5.2.2")
-    assert "dither_detector_process" in compiled and "rise_shape_residuals" in compiled
+    assert "rise_shape_residuals" in compiled, compiled
     assert any(name.startswith("_update_block") for name in compiled), compiled
-    assert "_dither_window" not in compiled and "hinge_change_point" not in compiled, compiled
+    for name in ("dither_detector_process", "_dither_window", "hinge_change_point"):
+        assert name not in compiled, compiled
     assert not any(name.startswith("run_block") for name in compiled), compiled
-    assert any(cache.rglob("*_dither_window*.nbi")), "the child left no cache entry"
+    assert any(cache.rglob("*dither_detector_process*.nbi")), "the child left no cache entry"
+    assert not any(cache.rglob("*hinge_change_point*.nbi"))
     np.testing.assert_array_equal(first, _signals_here("dither-5.2.2"))
 
 

@@ -124,6 +124,26 @@ def test_dither_block_size_independence():
         assert ev == outs[0][1]
 
 
+@pytest.mark.parametrize("law", ["kv-damped", "hc"])
+def test_dither_refinement_on_demand_equals_the_eager_one(law):
+    # refine=False keeps the first attenuated window as the events' onset; its
+    # refined_onset() is, bit for bit, what refine=True puts in the event, whatever the blocks
+    t, x, a, f = dither_run(7, 1.2222, noise=0.02, K=0.0)
+    f = f + FORCE_LAWS[law](np.maximum(x - X_ENV, 0.0))
+    eager = DitherContactDetector()
+    assert eager.refined_onset() is None
+    eager.process(t, x, a, f)
+    rng = np.random.default_rng(7)
+    lazy = DitherContactDetector(refine=False)
+    for lo, hi in _blocks(t.size, rng, hi=900):
+        lazy.process(t[lo:hi], x[lo:hi], a[lo:hi], f[lo:hi])
+    (e,), (z,) = eager.events, lazy.events
+    assert z["time"] == z["coarse_time"] == e["coarse_time"]
+    assert abs(z["time"] - 1.2222) <= 20 / 200.0 and e["time"] != z["time"]
+    assert lazy.refined_onset() == eager.refined_onset() == (e["time"], e["position"])
+    assert abs(e["position"] - X_ENV) <= 20e-6
+
+
 def test_dither_no_false_contacts_in_free_motion():
     for seed in range(20):
         t, x, a, f = dither_run(100 + seed, None, T=3.0)

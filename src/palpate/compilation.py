@@ -76,13 +76,14 @@ def precompile(everything: bool = False, log=None) -> list[tuple[str, float]]:
     """Compile into numba's cache what the presets' runs use.
 
     Runs every preset once (so exactly the kernels its run calls get compiled, or loaded when
-    already cached) with the exact kernel; with ``everything``, also with the fast kernel, and
-    every estimator family's kernels.
+    already cached) with the exact kernel; with ``everything``, also with the fast kernel,
+    every estimator family's kernels and the dither detector's change point.
 
     Parameters
     ----------
     everything : bool
-        Also the fast kernel of every preset and every estimator family.
+        Also the fast kernel of every preset, every estimator family and the dither
+        detector's change point.
     log : callable, optional
         Called with a line of text per item done (e.g. ``print``).
 
@@ -126,6 +127,12 @@ def precompile(everything: bool = False, log=None) -> list[tuple[str, float]]:
                 (state, prm, buf, x, x, x, np.empty((1, 3)), np.empty((1, rls.TRACE_COLS)),
                  False, row)))
             note(f"estimator family {family}", t0)
+        # the dither detector's own onset refinement (a standalone detector's events; in a
+        # run only where force_onset finds no onset)
+        from .core.detection.change_point import hinge_change_point
+        t0 = time.perf_counter()
+        hinge_change_point.compile(_signature_of((np.zeros(4), 0, 1, 0.0, True)))
+        note("dither contact change point", t0)
     return done
 
 
@@ -238,9 +245,9 @@ def compile_ahead(job: tuple, dispatcher, sig, before=()) -> CompileAhead | None
     sig : tuple of numba types
         The argument types of the call to come.
     before : sequence of (dispatcher, sig)
-        Module-level njit functions the child compiles first (those not cached yet): callees
-        of what this process is about to compile, which its compiler then loads from the
-        cache instead of compiling them too (e.g. the dither detector's window analysis while
+        njit functions held by a module attribute that the child compiles first (those not
+        cached yet): callees of what this process is about to compile, which its compiler
+        then loads from the cache instead of compiling them too (e.g. the dither detector's window analysis while
         this process compiles the estimator).  Their work moves to the child, which
         balances the two when the loop's kernel is the smaller part.
 
@@ -258,10 +265,13 @@ def compile_ahead(job: tuple, dispatcher, sig, before=()) -> CompileAhead | None
     first = []
     for disp, fsig in before:
         fn = getattr(disp, "py_func", None)
-        if fn is None or "." in fn.__qualname__ or tuple(fsig) in disp.overloads \
-                or is_cached(disp, fsig):
+        if fn is None or tuple(fsig) in disp.overloads or is_cached(disp, fsig):
             continue
-        first.append((fn.__module__, fn.__qualname__, tuple(fsig)))
+        # the child finds it by its module attribute (a specialised copy is named otherwise)
+        name = next((k for k, v in vars(sys.modules[fn.__module__]).items() if v is disp),
+                    None)
+        if name is not None:
+            first.append((fn.__module__, name, tuple(fsig)))
     if _can_fork():
         # a copy of this process: numba, the kernels' modules and the registries are loaded
         # already (a new interpreter spends about 0.9 s getting there)

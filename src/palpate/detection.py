@@ -159,6 +159,11 @@ class _ContactBase:
         self.events: list = []
         self.reset()
 
+    def refined_onset(self):
+        """``(time [s], position [m])`` of the last contact's onset as this detector would
+        refine it, or None (no contact, or no refinement of its own)."""
+        return None
+
     @property
     def contact(self) -> bool:
         """Current contact state."""
@@ -283,7 +288,10 @@ class DitherContactDetector(_ContactBase):
     release_fraction : float, default 0.6
     release_windows : int, default 2
     phase_threshold : float, default 0      rad (0: phase cue off)
-    refine : bool, default True
+    refine : bool, default True             False: the events' onset is the first attenuated
+                                            window (for a caller that refines it otherwise:
+                                            the change point is then only computed, and
+                                            compiled, if :meth:`refined_onset` is called)
     search_back : int, default 1
     refine_exponent : float, default 0.0  exponent n of the post-contact force ramp; 0 searches
                                           n in {1, 1.1, ..., 2} (use 1 for KV, the HC
@@ -356,10 +364,52 @@ class DitherContactDetector(_ContactBase):
         from .core import detection as K
         self.state, self.ring = K.dither_init(self.params)
         self.events = []
+        self._search = None   # the last contact's onset search (samples kept from the ring)
+        self._coarse = None   # its (time, position) before refinement
+        self._refined = None
+
+    def _declared(self, row):
+        """A contact was declared at the sample of ``out`` row ``row``: keep the samples of its
+        onset search and, with ``refine``, refine the event's onset now."""
+        from .core import detection as K
+        self._search = K.onset_search(self.state, self.ring)
+        self._coarse = (float(self.state[K.DT_EVENT_TIME]),
+                        float(self.state[K.DT_EVENT_POSITION]))
+        self._refined = None
+        if self.refine:
+            t, x = self.refined_onset()
+            self.state[K.DT_EVENT_TIME] = row[K.C_EVENT_TIME] = t
+            self.state[K.DT_EVENT_POSITION] = row[K.C_EVENT_POSITION] = x
+
+    def refined_onset(self):
+        """``(time [s], position [m])`` of the last declared contact's onset refined by the
+        change point (:func:`palpate.core.detection.change_point.hinge_change_point`, over the
+        first attenuated window and ``search_back`` windows before it), whether or not this
+        detector refines its events itself; the first attenuated window's start when no rising
+        force is found; None before a contact.  Computed once per contact, on first use."""
+        if self._search is None:
+            return None
+        if self._refined is None:
+            from .core import detection as K
+            j = K.refine_onset(self.params, self._search)
+            t, x = self._search[0], self._search[1]
+            self._refined = (float(t[j]), float(x[j])) if j >= 0 else self._coarse
+        return self._refined
 
     def _flag(self):
         from .core import detection as K
         return self.state[K.DT_CONTACT]
+
+    def kernels_ahead(self) -> list:
+        """``[(dispatcher, argument types)]`` of the kernel that :meth:`process` calls (its
+        window analysis included), for a compiler in another process
+        (:func:`palpate.compilation.compile_ahead`)."""
+        from numba import typeof
+        from .core import detection as K
+        series = typeof(np.empty(0))
+        return [(K.dither_detector_process, (typeof(self.params), typeof(self.state), typeof(self.ring),
+                                series, series, series, series,
+                                typeof(np.empty((0, K.C_NCOLS)))))]
 
     def dither(self, t):
         """Dither force (5.1) ``A_d sin(omega_d (t - start_time))`` for ``t >= start_time``, N."""
@@ -401,7 +451,12 @@ class DitherContactDetector(_ContactBase):
         xx, aa = _series("x", x, n), _series("a", a, n)
         ff = np.zeros(n) if f is None else _series("f", f, n)
         out = np.empty((n, K.C_NCOLS))
-        K.dither_detector_process(self.params, self.state, self.ring, tt, xx, aa, ff, out)
+        i = 0
+        while i < n:  # the kernel stops at each declared contact
+            i += K.dither_detector_process(self.params, self.state, self.ring, tt[i:], xx[i:],
+                                           aa[i:], ff[i:], out[i:])
+            if out[i - 1, K.C_EVENT] == K.EVENT_CONTACT:
+                self._declared(out[i - 1])
         ev = _contact_events(out)
         for e in ev:
             if e["type"] == "contact":

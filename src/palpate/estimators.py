@@ -279,6 +279,7 @@ class Estimator:
         kern = _k.kernels(self._code)  # this family's kernels only (compiled on first use)
         self._update_one = kern.update_one
         self._update_block = kern.update_block
+        self._physical = kern.physical
         self.reset()
 
     # -- subclass hooks ------------------------------------------------------------------------
@@ -360,7 +361,7 @@ class Estimator:
     @property
     def parameters(self) -> dict[str, float]:
         """Physical estimates: ``stiffness``, ``damping``, ``exponent`` (KV: exponent 1)."""
-        k, lam, n = _k.physical(self._state, self._prm)
+        k, lam, n = self._physical(self._state, self._prm)
         return {"stiffness": float(k), "damping": float(lam), "exponent": float(n)}
 
     @property
@@ -394,7 +395,7 @@ class Estimator:
         """Standard deviations of the physical parameters, from σ²·P (delta method for the
         logarithmic parameterisation); an approximation when forgetting is on."""
         C = self._theta_cov()
-        k, lam, n = _k.physical(self._state, self._prm)
+        k, lam, n = self._physical(self._state, self._prm)
         log_par = self._code == _k.GN or (self._code != _k.DS and
                                           self._prm[_k.M_MODEL] == _c.REG_LOG)
         if log_par:

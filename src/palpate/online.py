@@ -61,7 +61,8 @@ class OnlinePipeline:
         win = sc.contact.window / sc.contact.analysis_rate
         self._history_limit = int((HISTORY_SECONDS + 4 * win) / self.T) + 1
         self.contact_refined = None
-        self.contact = contact_detector_from_scenario(sc, 1.0 / self.T)
+        # the onset is refined here (_refine_contact), not by the detector
+        self.contact = contact_detector_from_scenario(sc, 1.0 / self.T, refine=False)
         self.deformation = deformation_detector_from_scenario(sc, 1.0 / self.T)
         if self.deformation is not None:
             d = sc.deformation
@@ -74,7 +75,9 @@ class OnlinePipeline:
     def _refine_contact(self) -> float:
         """Contact position: the detector's onset (first attenuated window), refined by the
         force change point of :func:`palpate.detection.force_onset` from one window before
-        it up to the declaration; the free-motion band comes from the force before that."""
+        it up to the declaration; the free-motion band comes from the force before that.
+        Where that finds no onset (e.g. a force rise buried in noise), the detector's own
+        refinement (the dither detector's hinge change point), computed only then."""
         from .detection import force_onset
         h = np.vstack(self._history)
         self._history, self._history_rows = [], 0
@@ -84,10 +87,9 @@ class OnlinePipeline:
         found = force_onset(h[:, 0], h[:, 1], h[:, 2], coarse - window, h[-1, 0],
                             coarse - window,
                             lag=0.5 / self.sc.controller.dob_cutoff)
-        if found is None:
-            self.contact_refined = (ev["time"], ev["position"])
-        else:
-            self.contact_refined = found
+        if found is None:  # the detector's own refinement, else its onset
+            found = self.contact.refined_onset() or (ev["time"], ev["position"])
+        self.contact_refined = found
         return self.contact_refined[1]
 
     def _compensated(self, f, trace):
@@ -153,17 +155,12 @@ class OnlinePipeline:
     def kernels_ahead(self) -> list:
         """``(dispatcher, sig)`` of the detector kernels that a compiler in another process
         can build ahead of :meth:`warm_up` (:func:`palpate.compilation.compile_ahead`): the
-        dither detector's window analysis (Goertzel bin, decisions and change-point
-        refinement: most of the detector), which :meth:`warm_up` then loads instead of
-        compiling.  With the closed loop's kernel it makes the other process's share about
-        this one's (the estimator, the detector's sample loop, the shape fit)."""
-        from numba import typeof
-        from .detection import DitherContactDetector
-        if isinstance(self.contact, DitherContactDetector):
-            from .core.detection.dither import _dither_window
-            c = self.contact
-            return [(_dither_window, (typeof(c.params), typeof(c.state), typeof(c.ring)))]
-        return []
+        contact detector's (the dither detector's sample loop and window analysis), which
+        :meth:`warm_up` then loads instead of compiling.  With the closed loop's kernel it
+        makes the other process's share about this one's (the estimator and the shape fit of
+        the contact refinement)."""
+        ahead = getattr(self.contact, "kernels_ahead", None)
+        return ahead() if ahead is not None else []
 
     def warm_up(self, n: int = BLOCK_STEPS) -> None:
         """Compile (or load) the kernels of the estimator and detectors by running a throwaway

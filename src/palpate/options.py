@@ -147,12 +147,14 @@ def _keyword_options(cls, section: dict, keys: dict) -> dict:
     return {kw: section[key] for key, kw in keys.items()}
 
 
-def contact_detector_from_scenario(sc, loop_rate: float):
+def contact_detector_from_scenario(sc, loop_rate: float, refine: bool = True):
     """The contact detector that ``sc`` runs beside the loop, or None when the loop's own
     force-threshold trigger (5.1) decides (``contact.method = "threshold"``).
 
-    ``loop_rate`` (Hz) is the rate of the samples the detector gets.  Raises ScenarioError
-    naming a ``[contact]`` key the chosen method does not take.
+    ``loop_rate`` (Hz) is the rate of the samples the detector gets.  ``refine=False``: the
+    caller refines the onset itself, so a detector that can refine its own (the dither
+    detector's change point) is built without it.  Raises ScenarioError naming a
+    ``[contact]`` key the chosen method does not take.
     """
     from .detection import CONTACT_DETECTORS
     method = sc.contact.method
@@ -162,6 +164,8 @@ def contact_detector_from_scenario(sc, loop_rate: float):
     if cls.in_kernel:
         return None
     opts = _keyword_options(cls, sc.values["contact"], cls.scenario_keys)
+    if not refine and "refine" in inspect.signature(cls).parameters:
+        opts["refine"] = False
     keys = {kw: f"contact.{key}" for key, kw in cls.scenario_keys.items()}
     return _build(cls, dict(opts, loop_rate=loop_rate), f"contact.method '{method}'", keys)
 

@@ -8,8 +8,8 @@ def register(sub) -> None:
     comp = sub.add_parser("compile", help="precompile the numba kernels into numba's cache "
                           "(NUMBA_CACHE_DIR), e.g. for a lab machine or a container image")
     comp.add_argument("--all", action="store_true", help="also the fast kernel of every "
-                      "preset and every estimator family (default: what the presets' runs "
-                      "use, exact kernel)")
+                      "preset, every estimator family and the dither change point (default: what "
+                      "the presets' runs use, exact kernel)")
     comp.add_argument("-q", "--quiet", action="store_true", help="print nothing")
     comp.set_defaults(func=run)
 

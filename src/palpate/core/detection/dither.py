@@ -4,8 +4,11 @@ The slave acceleration is decimated by D (boxcar mean) and the Goertzel recursio
 evaluates the dither bin on consecutive windows of N analysis samples, at
 ``omega = 2 pi f_d D / f_s`` rad/sample; the window grid starts at the first sample with
 ``t >= start_time``.  A contact is declared after ``contact_windows`` attenuated windows and
-back-dated to the first of them, then refined by :func:`.change_point.hinge_change_point` on
-the ring of recent forces.
+back-dated to the first of them.  The kernel stops at the sample where it declares a contact,
+so that the caller can refine the onset on the ring of recent forces before later samples
+overwrite it (:func:`refine_onset`, the change point of :func:`.change_point.hinge_change_point`),
+then go on with the rest of the block.  Compiling the detector therefore does not compile the
+change point, which a caller with its own refinement may never need.
 """
 import numpy as np
 import numba as nb
@@ -17,14 +20,16 @@ from .change_point import hinge_change_point
 from .layout import (C_EVENT, C_EVENT_POSITION, C_EVENT_TIME, C_FLAG, C_MAGNITUDE, C_NCOLS,
                      C_PHASE, DP_AMPLIFICATION, DP_CONTACT_FRACTION, DP_CONTACT_WINDOWS,
                      DP_DECIMATION, DP_LEARN_WINDOWS, DP_NPARAMS, DP_NSTATE, DP_OMEGA,
-                     DP_PHASE_THRESHOLD, DP_REFINE, DP_REFINE_EXPONENT, DP_REFINE_STEP,
+                     DP_PHASE_THRESHOLD, DP_REFINE_EXPONENT, DP_REFINE_STEP,
                      DP_RELEASE_FRACTION, DP_RELEASE_WINDOWS, DP_SEARCH_BACK, DP_SKIP_WINDOWS,
-                     DP_START_TIME, DP_WINDOW, DT_CMAG_N, DT_CMAG_SUM, DT_CONTACT, DT_DEC_ACC,
-                     DT_DEC_CNT, DT_EVENT_COARSE_TIME, DT_EVENT_POSITION, DT_EVENT_TIME,
-                     DT_FREE_IM, DT_FREE_N, DT_FREE_RE, DT_FREE_SUM, DT_GCNT, DT_HIGH_RUN,
-                     DT_LEARNED, DT_LOW_RUN, DT_MAG, DT_MAG_FREE, DT_PHASE, DT_PHASE_FREE,
-                     DT_RUN_FIRST, DT_S1, DT_S2, DT_SAMPLE, DT_STARTED, DT_WIN, DT_A_LAST, DT_REJECTED, EVENT_CONTACT,
-                     EVENT_NONE, EVENT_RELEASE, RING_FORCE, RING_NCOLS, RING_POSITION, RING_TIME)
+                     DP_START_TIME, DP_WINDOW, DT_A_LAST, DT_CMAG_N, DT_CMAG_SUM, DT_CONTACT,
+                     DT_DEC_ACC, DT_DEC_CNT, DT_DECLARED_SAMPLE, DT_EVENT_COARSE_TIME,
+                     DT_EVENT_POSITION, DT_EVENT_TIME, DT_FREE_IM, DT_FREE_N, DT_FREE_RE,
+                     DT_FREE_SUM, DT_GCNT, DT_HIGH_RUN, DT_LEARNED, DT_LOW_RUN, DT_MAG,
+                     DT_MAG_FREE, DT_PHASE, DT_PHASE_FREE, DT_REFINE_HI, DT_REFINE_LO,
+                     DT_REJECTED, DT_RUN_FIRST, DT_S1, DT_S2, DT_SAMPLE, DT_STARTED, DT_WIN,
+                     EVENT_CONTACT, EVENT_NONE, EVENT_RELEASE, RING_FORCE, RING_NCOLS,
+                     RING_POSITION, RING_TIME)
 
 NAN = np.nan
 
@@ -95,22 +100,15 @@ def _dither_window(params, state, ring):
                     lo = oldest
                 if coarse < oldest:
                     coarse = oldest
-                onset = coarse
-                if params[DP_REFINE] != 0.0 and hi > lo:
-                    m = int(now - lo + 1.0)
-                    seg = np.empty(m)
-                    for q in range(m):
-                        seg[q] = ring[_ring_index(lo + q, L), RING_FORCE]
-                    zero = m - m  # an int64, not the literal 0: one signature for all callers
-                    j = hinge_change_point(seg, zero, int(hi - lo), params[DP_REFINE_EXPONENT],
-                                           params[DP_REFINE_STEP] != 0.0)
-                    if j >= 0:
-                        onset = lo + j
+                # the change point (refine_onset, from Python) searches [lo, hi] on the
+                # forces from lo to now; until then the onset is the coarse one
                 rc = _ring_index(coarse, L)
-                ro = _ring_index(onset, L)
                 state[DT_EVENT_COARSE_TIME] = ring[rc, RING_TIME]
-                state[DT_EVENT_TIME] = ring[ro, RING_TIME]
-                state[DT_EVENT_POSITION] = ring[ro, RING_POSITION]
+                state[DT_EVENT_TIME] = ring[rc, RING_TIME]
+                state[DT_EVENT_POSITION] = ring[rc, RING_POSITION]
+                state[DT_REFINE_LO] = lo
+                state[DT_REFINE_HI] = hi
+                state[DT_DECLARED_SAMPLE] = now
                 state[DT_CONTACT] = 1.0
                 state[DT_LOW_RUN] = 0.0
                 state[DT_HIGH_RUN] = 0.0
@@ -150,13 +148,14 @@ def dither_detector_process(params, state, ring, t, x, a, f, out):
 
     Returns
     -------
-    int : number of events in the block
+    int : samples processed: ``n``, or fewer when a contact was declared at the last of them
+        (``out[returned - 1, C_EVENT] == EVENT_CONTACT``; call :func:`refine_onset` now if
+        wanted, then again with the rest of the block)
     """
     D = int(params[DP_DECIMATION])
     N = int(params[DP_WINDOW])
     coeff = 2.0 * np.cos(params[DP_OMEGA])
     L = ring.shape[0]
-    nev = 0
     for i in range(t.shape[0]):
         out[i, C_EVENT] = EVENT_NONE
         out[i, C_EVENT_TIME] = NAN
@@ -205,13 +204,38 @@ def dither_detector_process(params, state, ring, t, x, a, f, out):
                         out[i, C_EVENT] = EVENT_CONTACT
                         out[i, C_EVENT_TIME] = state[DT_EVENT_TIME]
                         out[i, C_EVENT_POSITION] = state[DT_EVENT_POSITION]
-                        nev += 1
+                        out[i, C_FLAG] = state[DT_CONTACT]
+                        out[i, C_MAGNITUDE] = state[DT_MAG]
+                        out[i, C_PHASE] = state[DT_PHASE]
+                        return i + 1  # the ring still holds the samples of the onset search
                     elif ev == EVENT_RELEASE:
                         out[i, C_EVENT] = EVENT_RELEASE
                         out[i, C_EVENT_TIME] = ti
                         out[i, C_EVENT_POSITION] = xi
-                        nev += 1
         out[i, C_FLAG] = state[DT_CONTACT]
         out[i, C_MAGNITUDE] = state[DT_MAG]
         out[i, C_PHASE] = state[DT_PHASE]
-    return nev
+    return t.shape[0]
+
+
+def onset_search(state, ring):
+    """The samples of the last declared contact's change-point search, while the ring still
+    holds them (right after :func:`dither_detector_process` returned at the declaration):
+    ``(t, x, f, hi)``, the ring rows from the search start to the declaration in order (s, m,
+    N) and the last candidate onset (index into them)."""
+    L = ring.shape[0]
+    lo = int(state[DT_REFINE_LO])
+    idx = np.arange(lo, int(state[DT_DECLARED_SAMPLE]) + 1) % L
+    rows = ring[idx]
+    return (rows[:, RING_TIME].copy(), rows[:, RING_POSITION].copy(),
+            np.ascontiguousarray(rows[:, RING_FORCE]), int(state[DT_REFINE_HI]) - lo)
+
+
+def refine_onset(params, search):
+    """Index of the change-point onset (:func:`.change_point.hinge_change_point`) in the samples
+    of :func:`onset_search`, or -1 (no rising force, or nothing to search)."""
+    t, x, f, hi = search
+    if hi <= 0:
+        return -1
+    return hinge_change_point(f, 0, hi, float(params[DP_REFINE_EXPONENT]),
+                              bool(params[DP_REFINE_STEP] != 0.0))

@@ -108,6 +108,7 @@ DITHER_STATE_NAMES = (
     "contact", "low_run", "high_run",
     "run_first",         # index of the first attenuated window of the current run
     "event_time", "event_position", "event_coarse_time",  # last contact
+    "refine_lo", "refine_hi", "declared_sample",  # its change-point search (sample indices)
     "cmag_sum", "cmag_n",  # mean in-contact magnitude
     "a_last",            # last usable acceleration (stands in for a bad sample)
     "rejected",          # samples with a non-finite or absurd input
@@ -137,11 +138,14 @@ DT_RUN_FIRST = 20
 DT_EVENT_TIME = 21
 DT_EVENT_POSITION = 22
 DT_EVENT_COARSE_TIME = 23
-DT_CMAG_SUM = 24
-DT_CMAG_N = 25
-DT_A_LAST = 26
-DT_REJECTED = 27
-DP_NSTATE = 28
+DT_REFINE_LO = 24
+DT_REFINE_HI = 25
+DT_DECLARED_SAMPLE = 26
+DT_CMAG_SUM = 27
+DT_CMAG_N = 28
+DT_A_LAST = 29
+DT_REJECTED = 30
+DP_NSTATE = 31
 # --- end generated ---
 
 #: Columns of the dither detector's ring of the last loop samples.

@@ -14,14 +14,15 @@ from .layout import (M_BETA0, M_CMAX, M_NMAX, M_NMIN, M_P0, M_TH0, S_BETA, S_FCO
 _LNK_MIN, _LNK_MAX = -30.0, 60.0
 
 
-@njit(**JIT_NONRT)
 def init_state(prm, state, buf):
-    """Reset ``state`` (and ``buf``) to the start described by ``prm``."""
+    """Reset ``state`` (and ``buf``) to the start described by ``prm``.
+
+    Plain NumPy: called from Python once per (re)start, so it costs no compilation.
+    """
     state[:] = 0.0
     buf[:, :] = 0.0
-    for i in range(3):
-        state[S_TH + i] = prm[M_TH0 + i]
-        state[S_P + 4 * i] = prm[M_P0 + i]
+    state[S_TH:S_TH + 3] = prm[M_TH0:M_TH0 + 3]
+    state[S_P:S_P + 9:4] = prm[M_P0:M_P0 + 3]  # the diagonal of the 3 x 3 P
     state[S_BETA] = prm[M_BETA0]
     state[S_FCOLD] = 1.0
     state[S_GAP] = 1e300  # "long gap" before the very first contact

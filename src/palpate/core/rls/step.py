@@ -167,6 +167,8 @@ class Kernels(NamedTuple):
 
     update_one: object
     update_block: object
+    #: :func:`physical` of this family (the copy its kernels call: compiled with them).
+    physical: object
 
 
 _FAMILIES = {}
@@ -187,7 +189,8 @@ def kernels(method: int) -> Kernels:
         frozen = {"METHOD": method, "MODEL": FIXED_MODEL.get(method, -1)}
         k = _FAMILIES[method] = Kernels(
             specialise(_update_one, frozen, tag, memo),
-            specialise(_update_block, frozen, tag, memo))
+            specialise(_update_block, frozen, tag, memo),
+            specialise(physical, frozen, tag, memo))
     return k
 
 
