@@ -10,7 +10,7 @@ from ..jit import INLINE_NONRT
 from .layout import M_OBS, M_OBSA, S_FU, S_FY, S_HCM, S_HCM_N
 
 
-@njit(**INLINE_NONRT)
+@njit(**dict(INLINE_NONRT, inline="always"))  # inlined: ``ch`` is a constant at each call
 def lowpass(state, prm, ch, u):
     """One step of the observer-matched discrete low-pass on channel ``ch``; returns its output.
 
