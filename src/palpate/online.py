@@ -155,12 +155,19 @@ class OnlinePipeline:
     def kernels_ahead(self) -> list:
         """``(dispatcher, sig)`` of the detector kernels that a compiler in another process
         can build ahead of :meth:`warm_up` (:func:`palpate.compilation.compile_ahead`): the
-        contact detector's (the dither detector's sample loop and window analysis), which
-        :meth:`warm_up` then loads instead of compiling.  With the closed loop's kernel it
-        makes the other process's share about this one's (the estimator and the shape fit of
-        the contact refinement)."""
+        contact detector's (the dither detector's sample loop and window analysis) and the
+        inertia compensation's low-pass, which :meth:`warm_up` then loads instead of
+        compiling.  With the closed loop's kernel it makes the other process's share about
+        this one's (the estimator and the shape fit of the contact refinement)."""
         ahead = getattr(self.contact, "kernels_ahead", None)
-        return ahead() if ahead is not None else []
+        kernels = ahead() if ahead is not None else []
+        if self._inertia is not None:  # the inertia compensation's low-pass
+            from numba import typeof
+            from .core.filters import observer_lowpass
+            block = typeof(np.empty((0, 1)))
+            kernels.append((observer_lowpass, (block, typeof(0.0), typeof(self._lp_state),
+                                               block)))
+        return kernels
 
     def warm_up(self, n: int = BLOCK_STEPS) -> None:
         """Compile (or load) the kernels of the estimator and detectors by running a throwaway
