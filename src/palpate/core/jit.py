@@ -12,7 +12,13 @@ JIT = dict(cache=True, fastmath=False)
 INLINE = dict(JIT, inline="always")
 #: Estimator kernels (no allocation: no reference-counting runtime).
 JIT_NONRT = dict(JIT, _nrt=False)
+#: Estimator helpers: compiled on their own and inlined by LLVM (inlining them at the numba-IR
+#: level deep-copies and re-types their IR at every call site).
 INLINE_NONRT = dict(JIT_NONRT)
+#: Leaf helpers of the estimators (a few statements, no calls, one or two call sites): inlined
+#: at the numba-IR level, which costs less than compiling each on its own (~0.1 s apiece on
+#: a first run).
+LEAF_NONRT = dict(JIT_NONRT, inline="always")
 
 #: The listing's value of pi (``#define PI 3.14159265358979323846``).
 PI = 3.14159265358979323846

@@ -7,7 +7,7 @@ bad sample costs one sample.
 """
 from numba import njit
 
-from .jit import INLINE_NONRT
+from .jit import LEAF_NONRT
 
 __all__ = ["SAMPLE_LIMIT", "usable"]
 
@@ -16,7 +16,7 @@ __all__ = ["SAMPLE_LIMIT", "usable"]
 SAMPLE_LIMIT = 1e12
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def usable(x):
     """True for a finite sample of magnitude below :data:`SAMPLE_LIMIT` (False for NaN)."""
     return abs(x) < SAMPLE_LIMIT

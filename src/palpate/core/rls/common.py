@@ -5,7 +5,7 @@ import math
 
 from numba import njit
 
-from ..jit import INLINE_NONRT, JIT_NONRT
+from ..jit import JIT_NONRT, LEAF_NONRT
 from .layout import (M_BETA0, M_CMAX, M_NMAX, M_NMIN, M_P0, M_TH0, S_BETA, S_FCOLD, S_GAP, S_NUPD,
                      S_P, S_S2, S_TH)
 
@@ -37,14 +37,14 @@ def reset_covariance(prm, state):
         state[S_P + 4 * i] = prm[M_P0 + i]
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def log_parameters(th0, th1, th2):
     """(k, lambda, n) of the logarithmic parameterisation theta = [ln k, lambda / k, n]."""
     k = math.exp(th0)
     return k, k * th1, th2
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def residual_variance(state, e):
     n = state[S_NUPD] + 1.0
     state[S_NUPD] = n
@@ -52,7 +52,7 @@ def residual_variance(state, e):
     state[S_S2] += (e * e - state[S_S2]) * w
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def clamp_theta(state, prm, log_parameterisation):
     """Keep exponent in [n_min, n_max] and ln k finite (log parameterisation only)."""
     if log_parameterisation:

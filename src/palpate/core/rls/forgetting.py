@@ -10,7 +10,7 @@ from numba import njit
 
 from ..arithmetic import atan
 from ..codes import FF_ERROR, FF_EXPONENTIAL
-from ..jit import INLINE, INLINE_NONRT, PI
+from ..jit import INLINE, LEAF_NONRT, PI
 from .layout import M_A1, M_A2, M_A3, M_BETA0, M_EXPA, M_EXPMU, M_FF, S_BETA, S_T
 
 
@@ -27,7 +27,7 @@ def exponential_forgetting(alpha, rate, t):
     return 1.0 - alpha * math.exp(-rate * t)
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def forgetting_now(state, prm):
     """Forgetting factor for the update of this sample (constant, 4.22, or 4.23 from the last
     error)."""
@@ -41,7 +41,7 @@ def forgetting_now(state, prm):
     return prm[M_BETA0]
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def forgetting_after(state, prm, ferr):
     """Error-dependent law (4.23): beta for the *next* sample from this sample's force error."""
     if prm[M_FF] == FF_ERROR:

@@ -7,11 +7,11 @@ import math
 from numba import njit
 
 from ..codes import AW_DIRECTIONAL, AW_NONE
-from ..jit import INLINE_NONRT, JIT_NONRT
+from ..jit import INLINE_NONRT, JIT_NONRT, LEAF_NONRT
 from .layout import M_AW, M_MAXTR, M_Q, M_RNOISE, S_P, S_SCR, S_SWB, S_SWG, S_TH
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def p_times(state, p0, p1, p2):
     """``a = P psi`` for the covariance P at ``S_P``."""
     P = S_P
@@ -20,7 +20,7 @@ def p_times(state, p0, p1, p2):
             state[P + 6] * p0 + state[P + 7] * p1 + state[P + 8] * p2)
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def add_to_theta(state, d0, d1, d2):
     """``theta += d``."""
     state[S_TH] += d0
@@ -28,7 +28,7 @@ def add_to_theta(state, d0, d1, d2):
     state[S_TH + 2] += d2
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def mirror_upper(state):
     """Copy P's upper triangle onto its lower one (P symmetric by construction)."""
     P = S_P
@@ -37,7 +37,7 @@ def mirror_upper(state):
     state[P + 7] = state[P + 5]
 
 
-@njit(**INLINE_NONRT)
+@njit(**LEAF_NONRT)
 def bound_trace(state, prm):
     """Scale P back onto ``trace(P) <= max_trace`` when anti-windup is on (backstop for the
     Kalman Q and round-off)."""
