@@ -40,6 +40,11 @@ EXTRA_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT,
                L.P_SLAVE_DITHER_AMPLITUDE, L.P_EXTERNAL_CONTACT, L.P_PENETRATION_REFERENCE,
                L.P_COUNTERMEASURE, L.P_HAND_DAMPING, L.P_FORCE_SIGNAL,
                L.P_IDENTIFICATION_HOLD, L.P_LIBRARY_ESTIMATOR)
+#: Those of an imperfect plant or sensors (noise, friction and ripple, encoder): their code is
+#: compiled only into the kernels of runs that use them.
+PLANT_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT)
+#: Bits of the extras switch.
+EXTRAS_ON, EXTRAS_PLANT = 1, 2
 
 #: ``simulation.kernel`` -> (arithmetic helpers replaced at compile time, numba fastmath).
 #: "exact" is the listing's arithmetic (:mod:`palpate.core.arithmetic`), bit-exact.
@@ -60,9 +65,12 @@ _KERNELS = {}
 
 def switches_of(p, tracing=False):
     """Compile-time switches: (model, stage1, stage2, forgetting law, PD, operator profile,
-    extras)."""
+    extras); extras is 0 (the listing), :data:`EXTRAS_ON` (options beyond it) or also
+    :data:`EXTRAS_PLANT` (an imperfect plant or sensors)."""
     extras = tracing or any(p[slot] != 0.0 for slot in EXTRA_SLOTS)
-    return tuple(int(p[slot]) for _, slot in SWITCHES) + (int(extras),)
+    plant = any(p[slot] != 0.0 for slot in PLANT_SLOTS)
+    return tuple(int(p[slot]) for _, slot in SWITCHES) + (
+        (EXTRAS_ON if extras else 0) | (EXTRAS_ON | EXTRAS_PLANT if plant else 0),)
 
 
 def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
@@ -116,7 +124,8 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
                 g[name] = specialise(value, subs, f"{kernel}_{variant}", memo, fastmath,
                                      INLINED)
         g.update(SW_ENVIRONMENT=env, SW_STAGE1=st1, SW_STAGE2=st2, SW_FORGETTING=law,
-                 SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras))
+                 SW_PD=bool(pd), SW_PROFILE=prof, SW_EXTRAS=bool(extras),
+                 SW_PLANT=bool(extras & EXTRAS_PLANT))
         fn = types.FunctionType(_template.run_block_template.__code__, g, "run_block")
         prefix = "run_block" if kernel == "exact" else f"run_block_{kernel}"
         # the source digest: a change to any inlined section gives a new cache entry

@@ -30,6 +30,9 @@ SW_FORGETTING = FF_ERROR
 SW_PD = True
 SW_PROFILE = PROFILE_APPENDIX_A
 SW_EXTRAS = False
+#: An imperfect plant or sensors (current or force noise, friction, torque ripple, encoder
+#: quantisation); False compiles those options out of a kernel that has other extras.
+SW_PLANT = False
 
 
 def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, env_p, env_s):
@@ -125,6 +128,8 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
         cm_active = do_trace = hand = id_hold = False
         in_loop_estimator = True
         force_signal = FS_RFOB
+    if not SW_PLANT:  # compile-time: an ideal plant and ideal sensors
+        quantized = noisy = nonideal = False
     # phase advance of one step of each oscillator (used by the fast arithmetic only)
     rot_op = rotation(2 * PI * FSIN * T)
     rot_dither = rotation(2 * PI * fd * T)
