@@ -44,3 +44,33 @@ def test_variant_kernels_replace_a_section_and_the_block_check():
     assert p[L.P_COUNTERMEASURE_FORCE] == 3000
     with pytest.raises(ValueError, match="bit-exact"):
         kernel_for(switches, replace={"block_check": _record_rows})
+
+
+@pytest.mark.parametrize("preset,changes,extras", [
+    ("appendix-a", {}, 0),                                   # the listing
+    ("dither-5.2.2", {}, 1),                                 # options, ideal plant
+    ("dither-5.2.2", {"plant.force_noise": 0.05}, 3),        # and an imperfect plant
+    ("kv-7.4.1", {"plant.encoder_resolution": 1e-7}, 3),
+    ("kv-7.4.1", {"plant.coulomb_friction": 0.1}, 3),
+])
+def test_imperfect_plant_is_a_switch_of_its_own(preset, changes, extras):
+    # the code of noise, friction, ripple and quantisation is compiled only where a run uses it
+    from palpate.core.simulator import EXTRAS_PLANT
+    sw = switches_of(kernel_parameters(load_scenario(preset, changes)))
+    assert sw[-1] == extras
+    kern = kernel_for(sw)  # lazy: nothing is compiled
+    assert kern.py_func.__globals__["SW_PLANT"] == bool(extras & EXTRAS_PLANT)
+    assert kern.py_func.__name__.split("_x")[1].startswith(f"{extras}_")
+
+
+def test_ideal_plant_kernel_gives_the_same_run_as_the_full_one():
+    # the switch only removes code: an ideal-plant run through the kernel with the plant code
+    # compiled in (its options at zero) is the same run, bit for bit
+    from palpate.core.simulator import EXTRAS_PLANT
+    sc = load_scenario("kv-7.4.1", {"simulation.steps": 3000, "simulation.log_every": 1})
+    sw = switches_of(kernel_parameters(sc))
+    assert sw[-1] == 1
+    _, ref = _run(kernel_for(sw), sc, [0, 3000])
+    full = sw[:-1] + (sw[-1] | EXTRAS_PLANT,)
+    _, got = _run(kernel_for(full), sc, [0, 1234, 3000])
+    np.testing.assert_array_equal(got, ref)
