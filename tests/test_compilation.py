@@ -104,3 +104,21 @@ def test_is_cached_and_compile_ahead_skip_what_is_compiled(tmp_path, monkeypatch
         return x - 1.0
 
     assert compile_ahead(("simulator", (0,), "exact"), other, sig) is None  # turned off
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="a forked child")
+@pytest.mark.parametrize("code", [0, 3])
+def test_compile_ahead_child_status_survives_a_poll(code):
+    # running() reaps a finished child without losing its exit code for wait()
+    import time
+    from palpate.compilation import CompileAhead
+    pid = os.fork()
+    if pid == 0:
+        time.sleep(0.3)
+        os._exit(code)
+    child = CompileAhead(pid=pid)
+    assert child.running()
+    time.sleep(0.6)
+    assert not child.running() and not child.running()
+    assert child.wait() is (code == 0)
+    assert child.wait() is (code == 0)  # again: nothing left to reap, the same answer

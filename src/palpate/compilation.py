@@ -171,6 +171,21 @@ class CompileAhead:
         self._proc = proc
         self._job_path = job_path
         self._pid = pid
+        self._status = None  # the forked child's exit code, once reaped
+
+    def running(self) -> bool:
+        """Whether the child is still compiling (does not wait)."""
+        if self._pid is None:
+            return self._proc.poll() is None
+        if self._status is None:
+            try:
+                pid, status = os.waitpid(self._pid, os.WNOHANG)
+            except ChildProcessError:  # reaped elsewhere: the parent compiles what is missing
+                self._status = 1
+                return False
+            if pid:
+                self._status = os.waitstatus_to_exitcode(status)
+        return self._status is None
 
     def wait(self, timeout: float | None = 900.0) -> bool:
         """Wait for the child; True when it compiled the kernel (the cache now holds it)."""
@@ -192,21 +207,22 @@ class CompileAhead:
         pause = 0.001
         try:
             while True:
-                pid, status = os.waitpid(self._pid, os.WNOHANG)
-                if pid:
-                    return os.waitstatus_to_exitcode(status) == 0
+                if not self.running():
+                    return self._status == 0
                 if end is not None and time.monotonic() > end:
                     os.kill(self._pid, signal.SIGKILL)
                     os.waitpid(self._pid, 0)
+                    self._status = -signal.SIGKILL
                     return False
                 time.sleep(pause)
                 pause = min(2 * pause, 0.01)
         except ChildProcessError:
             return False
         except BaseException:  # interrupted: the child must not outlive this process
-            with contextlib.suppress(OSError):
-                os.kill(self._pid, signal.SIGKILL)
-                os.waitpid(self._pid, 0)
+            if self._status is None:
+                with contextlib.suppress(OSError):
+                    os.kill(self._pid, signal.SIGKILL)
+                    os.waitpid(self._pid, 0)
             raise
 
 

@@ -6,6 +6,7 @@ bar on a terminal), and turns the logged rows into signals and a summary.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -436,6 +437,11 @@ def _compile_in_parallel(sc, p, s, log, trace, env_p, env_s, table_t, table_f, o
                           tuple(typeof(a) for a in args), before=online.kernels_ahead())
     if ahead is not None:
         online.warm_up()
+        if ahead.running():
+            # idle until the child is done: load what the end of a run needs meanwhile (the
+            # Parquet writer of palpate.io, ~0.15 s of imports)
+            with contextlib.suppress(ImportError):
+                import pyarrow.parquet  # noqa: F401
         ahead.wait()
 
 
