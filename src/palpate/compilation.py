@@ -263,8 +263,8 @@ def compile_ahead(job: tuple, dispatcher, sig, before=()) -> CompileAhead | None
     before : sequence of (dispatcher, sig)
         njit functions held by a module attribute that the child compiles first (those not
         cached yet): callees of what this process is about to compile, which its compiler
-        then loads from the cache instead of compiling them too (e.g. the dither detector's window analysis while
-        this process compiles the estimator).  Their work moves to the child, which
+        then loads from the cache instead of compiling them too (e.g. the dither detector
+        while this process compiles the estimator).  Their work moves to the child, which
         balances the two when the loop's kernel is the smaller part.
 
     Returns

@@ -164,6 +164,11 @@ class _ContactBase:
         refine it, or None (no contact, or no refinement of its own)."""
         return None
 
+    def kernels_ahead(self) -> list:
+        """``[(dispatcher, argument types)]`` of the kernels :meth:`process` calls, for a
+        compiler in another process (:func:`palpate.compilation.compile_ahead`)."""
+        return []
+
     @property
     def contact(self) -> bool:
         """Current contact state."""
@@ -407,9 +412,9 @@ class DitherContactDetector(_ContactBase):
         from numba import typeof
         from .core import detection as K
         series = typeof(np.empty(0))
-        return [(K.dither_detector_process, (typeof(self.params), typeof(self.state), typeof(self.ring),
-                                series, series, series, series,
-                                typeof(np.empty((0, K.C_NCOLS)))))]
+        sig = (typeof(self.params), typeof(self.state), typeof(self.ring),
+               series, series, series, series, typeof(np.empty((0, K.C_NCOLS))))
+        return [(K.dither_detector_process, sig)]
 
     def dither(self, t):
         """Dither force (5.1) ``A_d sin(omega_d (t - start_time))`` for ``t >= start_time``, N."""

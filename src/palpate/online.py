@@ -159,8 +159,7 @@ class OnlinePipeline:
         inertia compensation's low-pass, which :meth:`warm_up` then loads instead of
         compiling.  With the closed loop's kernel it makes the other process's share about
         this one's (the estimator and the shape fit of the contact refinement)."""
-        ahead = getattr(self.contact, "kernels_ahead", None)
-        kernels = ahead() if ahead is not None else []
+        kernels = self.contact.kernels_ahead() if self.contact is not None else []
         if self._inertia is not None:  # the inertia compensation's low-pass
             from numba import typeof
             from .core.filters import observer_lowpass

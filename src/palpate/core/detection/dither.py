@@ -234,7 +234,7 @@ def onset_search(state, ring):
 def refine_onset(params, search):
     """Index of the change-point onset (:func:`.change_point.hinge_change_point`) in the samples
     of :func:`onset_search`, or -1 (no rising force, or nothing to search)."""
-    t, x, f, hi = search
+    _, _, f, hi = search
     if hi <= 0:
         return -1
     return hinge_change_point(f, 0, hi, float(params[DP_REFINE_EXPONENT]),

@@ -69,8 +69,8 @@ def switches_of(p, tracing=False):
     :data:`EXTRAS_PLANT` (an imperfect plant or sensors)."""
     extras = tracing or any(p[slot] != 0.0 for slot in EXTRA_SLOTS)
     plant = any(p[slot] != 0.0 for slot in PLANT_SLOTS)
-    return tuple(int(p[slot]) for _, slot in SWITCHES) + (
-        (EXTRAS_ON if extras else 0) | (EXTRAS_ON | EXTRAS_PLANT if plant else 0),)
+    return tuple(int(p[slot]) for _, slot in SWITCHES) + (  # (PLANT_SLOTS are extras too)
+        (EXTRAS_ON if extras else 0) | (EXTRAS_PLANT if plant else 0),)
 
 
 def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
