@@ -359,7 +359,7 @@ class DitherContactDetector(_ContactBase):
                                       self.window, self.start_time, self.skip_windows,
                                       self.learn_windows, self.contact_fraction,
                                       self.contact_windows, self.release_fraction,
-                                      self.release_windows, self.phase_threshold, self.refine,
+                                      self.release_windows, self.phase_threshold,
                                       self.search_back, self.refine_exponent,
                                       self.refine_step, self.amplification)
         super().__init__()

@@ -19,6 +19,7 @@ The pipeline (docs/identify.md):
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -273,7 +274,6 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     # start-up, on the first call in a process: then the file is parsed in one thread, as
     # pyarrow's pool would take the core numba needs).  Bad options are still reported
     # before anything about the file.
-    import sys
     starting = "palpate.core.rls" not in sys.modules
     reader = _Reader(_as_recording, recording, time, position, force, velocity, position_scale,
                      force_scale, not starting)

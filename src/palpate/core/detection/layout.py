@@ -68,7 +68,6 @@ DITHER_PARAM_NAMES = (
     "release_fraction",  # release after release_windows windows above it (hysteresis)
     "release_windows",
     "phase_threshold",   # rad, > 0: a phase shift this large (and |X| < release) also counts
-    "refine",            # 0: onset = first attenuated window; 1: change point on the force
     "search_back",       # windows before the first attenuated one searched for the onset
     "refine_exponent",   # n of the post-contact force model (<= 0: searched)
     "refine_step",       # 1: allow a step at the onset in that model
@@ -86,12 +85,11 @@ DP_CONTACT_WINDOWS = 7
 DP_RELEASE_FRACTION = 8
 DP_RELEASE_WINDOWS = 9
 DP_PHASE_THRESHOLD = 10
-DP_REFINE = 11
-DP_SEARCH_BACK = 12
-DP_REFINE_EXPONENT = 13
-DP_REFINE_STEP = 14
-DP_AMPLIFICATION = 15
-DP_NPARAMS = 16
+DP_SEARCH_BACK = 11
+DP_REFINE_EXPONENT = 12
+DP_REFINE_STEP = 13
+DP_AMPLIFICATION = 14
+DP_NPARAMS = 15
 # --- end generated ---
 
 #: State of the dither detector.

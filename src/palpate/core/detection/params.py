@@ -26,16 +26,17 @@ def threshold_init():
 def dither_params(loop_rate=1e4, analysis_rate=200.0, dither_frequency=10.0, window=20,
                   start_time=0.5, skip_windows=1, learn_windows=3, contact_fraction=0.3,
                   contact_windows=2, release_fraction=0.6, release_windows=2,
-                  phase_threshold=0.0, refine=True, search_back=1, refine_exponent=0.0, refine_step=True,
+                  phase_threshold=0.0, search_back=1, refine_exponent=0.0, refine_step=True,
                   amplification=0.0):
-    """Parameters of the dither detector (layout ``DITHER_PARAM_NAMES``)."""
+    """Parameters of the dither detector (layout ``DITHER_PARAM_NAMES``); whether its onsets
+    are refined is the caller's choice (:func:`.dither.refine_onset`)."""
     D = int(round(loop_rate / analysis_rate))
     return pack(DITHER_PARAM_NAMES, decimation=D, window=window,
                 omega=2.0 * np.pi * dither_frequency * D / loop_rate, start_time=start_time,
                 skip_windows=skip_windows, learn_windows=learn_windows,
                 contact_fraction=contact_fraction, contact_windows=contact_windows,
                 release_fraction=release_fraction, release_windows=release_windows,
-                phase_threshold=phase_threshold, refine=refine, search_back=search_back,
+                phase_threshold=phase_threshold, search_back=search_back,
                 refine_exponent=refine_exponent, refine_step=refine_step,
                 amplification=amplification)
 
