@@ -1,0 +1,96 @@
+"""numba's compiler flags compared in O(1) Python calls per option instead of three.
+
+While it types a call, numba looks up each ``@overload`` template's implementation in a cache
+keyed by the current compiler flags (``numba.core.typing.templates._OverloadFunctionTemplate
+._get_impl``).  Every lookup hashes the flags and compares them with the cached keys, and both
+go through ``TargetConfig.values()``, which reads each of the ~70 options through its property
+(getter, then ``Option.default``).  An array subscript alone tries seven such templates, so a
+first run of a closed-loop preset calls ``values()`` about 75 000 times: about 12 % of the
+compiling CPU time (measured on clay-6.2, compile-ahead off: 12.5 s -> 10.9 s of CPU).
+
+:func:`install` replaces ``values()`` and ``__hash__`` by equivalent code:
+
+- ``values()`` reads ``self._values`` with the option's default, exactly what the properties
+  that numba's metaclass generates do.  A class whose options are not all such generated
+  properties (a subclass that overrides one) keeps numba's own ``values()``.
+- ``__hash__`` is numba's ``hash(tuple(sorted(self.values())))``, which sorts the dict's keys:
+  the sorted option names, a constant of the class, computed once.
+
+Equality, and so which cached implementation is found, is unchanged.  :func:`install` checks
+the replacement against numba's code on a ``Flags`` instance with options set, and does nothing
+if they differ (another numba version).
+"""
+from __future__ import annotations
+
+__all__ = ["install"]
+
+
+def _generated_getter_name() -> str:
+    return "_MetaTargetConfig.__init__.<locals>.make_prop.<locals>.getter"
+
+
+def install() -> bool:
+    """Install the equivalent ``values()`` and ``__hash__`` on numba's ``TargetConfig``
+    (idempotent).  Returns True when installed, False when numba's classes are not the ones this
+    module knows (nothing is changed then)."""
+    try:
+        from numba.core import targetconfig
+        from numba.core.compiler import Flags
+    except ImportError:  # pragma: no cover - numba without these modules
+        return False
+    cls = targetconfig.TargetConfig
+    if getattr(cls, "_palpate_fast_values", False):
+        return True
+    original_values, original_hash = cls.values, cls.__hash__
+    getter = _generated_getter_name()
+    plain: dict[type, tuple | None] = {}
+
+    def _plain_options(klass):
+        """The (name, Option) pairs of ``klass`` when every option is read through numba's
+        generated property; None otherwise."""
+        try:
+            return plain[klass]
+        except KeyError:
+            pass
+        pairs = tuple(klass.options.items())
+        for name, _ in pairs:
+            prop = getattr(klass, name, None)
+            if not (isinstance(prop, property) and prop.fget is not None
+                    and prop.fget.__qualname__ == getter):
+                pairs = None
+                break
+        plain[klass] = pairs
+        return pairs
+
+    hashes: dict[type, int] = {}
+
+    def values(self):
+        pairs = _plain_options(type(self))
+        if pairs is None:
+            return original_values(self)
+        v = self._values
+        return {k: (v[k] if k in v else o._default) for k, o in pairs}
+
+    def __hash__(self):
+        klass = type(self)
+        h = hashes.get(klass)
+        if h is None:
+            h = hashes[klass] = hash(tuple(sorted(klass.options)))
+        return h
+
+    probe = Flags()
+    probe.nrt = True
+    probe.fastmath = {"nsz"}
+    probe.boundscheck = False  # set to its default value: still "set"
+    try:
+        same = (values(probe) == original_values(probe) and list(values(probe))
+                == list(original_values(probe)) and __hash__(probe) == original_hash(probe)
+                and values(Flags()) == original_values(Flags()))
+    except AttributeError:  # pragma: no cover - another layout of TargetConfig / Option
+        same = False
+    if not same:  # pragma: no cover - another numba version
+        return False
+    cls.values = values
+    cls.__hash__ = __hash__
+    cls._palpate_fast_values = True
+    return True
