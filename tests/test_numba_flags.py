@@ -77,3 +77,9 @@ def test_overload_typing_still_compiles_and_caches_implementations():
     fast = njit(fastmath={"nsz", "arcp", "contract"})(body)
     a = np.array([-2.0, 3.0, -4.0])
     assert plain(a, 2.0) == fast(a, 2.0) == 4.0 + -1.0
+
+
+def test_equality_against_numbas_definition_over_pairs():
+    flags = list(_settings())
+    for a, b in itertools.product(flags, flags):
+        assert (a == b) == (_reference_values(a) == _reference_values(b))

@@ -1,20 +1,22 @@
-"""numba's compiler flags compared in O(1) Python calls per option instead of three.
+"""numba's compiler flags compared without a property call per option.
 
 While it types a call, numba looks up each ``@overload`` template's implementation in a cache
 keyed by the current compiler flags (``numba.core.typing.templates._OverloadFunctionTemplate
 ._get_impl``).  Every lookup hashes the flags and compares them with the cached keys, and both
-go through ``TargetConfig.values()``, which reads each of the ~70 options through its property
+go through ``TargetConfig.values()``, which reads each of the 22 options of ``Flags`` through its property
 (getter, then ``Option.default``).  An array subscript alone tries seven such templates, so a
 first run of a closed-loop preset calls ``values()`` about 75 000 times: about 12 % of the
 compiling CPU time (measured on clay-6.2, compile-ahead off: 12.5 s -> 10.9 s of CPU).
 
-:func:`install` replaces ``values()`` and ``__hash__`` by equivalent code:
+:func:`install` replaces ``values()``, ``__hash__`` and ``__eq__`` by equivalent code:
 
 - ``values()`` reads ``self._values`` with the option's default, exactly what the properties
   that numba's metaclass generates do.  A class whose options are not all such generated
   properties (a subclass that overrides one) keeps numba's own ``values()``.
 - ``__hash__`` is numba's ``hash(tuple(sorted(self.values())))``, which sorts the dict's keys:
   the sorted option names, a constant of the class, computed once.
+- ``__eq__`` is numba's ``self.values() == other.values()``, answered at once when both are of
+  the same such class and have the same options set to the same values (the cache hits).
 
 Equality, and so which cached implementation is found, is unchanged.  :func:`install` checks
 the replacement against numba's code on a ``Flags`` instance with options set, and does nothing
@@ -30,7 +32,7 @@ def _generated_getter_name() -> str:
 
 
 def install() -> bool:
-    """Install the equivalent ``values()`` and ``__hash__`` on numba's ``TargetConfig``
+    """Install the equivalent ``values()``, ``__hash__`` and ``__eq__`` on numba's ``TargetConfig``
     (idempotent).  Returns True when installed, False when numba's classes are not the ones this
     module knows (nothing is changed then)."""
     try:
@@ -41,7 +43,7 @@ def install() -> bool:
     cls = targetconfig.TargetConfig
     if getattr(cls, "_palpate_fast_values", False):
         return True
-    original_values, original_hash = cls.values, cls.__hash__
+    original_values, original_hash, original_eq = cls.values, cls.__hash__, cls.__eq__
     getter = _generated_getter_name()
     plain: dict[type, tuple | None] = {}
 
@@ -78,6 +80,15 @@ def install() -> bool:
             h = hashes[klass] = hash(tuple(sorted(klass.options)))
         return h
 
+    def __eq__(self, other):
+        if not isinstance(other, cls):
+            return NotImplemented
+        klass = type(self)
+        if (klass is type(other) and self._values == other._values
+                and _plain_options(klass) is not None):
+            return True  # same options set to the same values: the same values()
+        return values(self) == values(other)
+
     probe = Flags()
     probe.nrt = True
     probe.fastmath = {"nsz"}
@@ -85,12 +96,15 @@ def install() -> bool:
     try:
         same = (values(probe) == original_values(probe) and list(values(probe))
                 == list(original_values(probe)) and __hash__(probe) == original_hash(probe)
-                and values(Flags()) == original_values(Flags()))
+                and values(Flags()) == original_values(Flags())
+                and __eq__(probe, probe.copy()) and original_eq(probe, probe.copy())
+                and not __eq__(probe, Flags()) and not original_eq(probe, Flags()))
     except AttributeError:  # pragma: no cover - another layout of TargetConfig / Option
         same = False
     if not same:  # pragma: no cover - another numba version
         return False
     cls.values = values
     cls.__hash__ = __hash__
+    cls.__eq__ = __eq__
     cls._palpate_fast_values = True
     return True
