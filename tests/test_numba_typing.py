@@ -1,4 +1,4 @@
-"""numba's compiler flags: palpate's faster ``values()`` / ``__hash__`` give numba's results."""
+"""numba's typing paths made cheaper by palpate.core.numba_typing give numba's own results."""
 from __future__ import annotations
 
 import itertools
@@ -8,9 +8,13 @@ import pytest
 from numba import njit
 from numba.core import targetconfig
 from numba.core.compiler import Flags
+from numba.core.typing import npydecl
+from numba.core import types
+from numba.core.registry import cpu_target
+import operator
 
 import palpate.core.jit  # noqa: F401  (installs the replacement)
-from palpate.core import numba_flags
+from palpate.core import numba_typing
 
 
 def _reference_values(flags):
@@ -32,8 +36,9 @@ def _settings():
 
 
 def test_installed_on_this_numba():
-    assert numba_flags.install() is True
+    assert numba_typing.install() is True
     assert targetconfig.TargetConfig._palpate_fast_values
+    assert npydecl.NumpyRulesArrayOperator._palpate_scalar_decline
 
 
 @pytest.mark.parametrize("i", range(9))
@@ -83,3 +88,48 @@ def test_equality_against_numbas_definition_over_pairs():
     flags = list(_settings())
     for a, b in itertools.product(flags, flags):
         assert (a == b) == (_reference_values(a) == _reference_values(b))
+
+
+def _operator_templates():
+    for c in npydecl.NumpyRulesArrayOperator.__subclasses__():
+        if getattr(c, "key", None) is not None:
+            yield c
+
+
+OPERANDS = [types.float64, types.int64, types.boolean, types.complex128,
+            types.Optional(types.float64), types.Array(types.float64, 1, "C"),
+            types.Array(types.int32, 2, "A"), types.Optional(types.Array(types.float64, 1, "C"))]
+
+
+def test_operator_typing_equals_numbas_for_scalars_optionals_and_arrays():
+    original = npydecl.NumpyRulesArrayOperator._palpate_original_generic
+    ctx = cpu_target.typing_context
+    checked = declined = 0
+    for cls in _operator_templates():
+        tmpl = cls(ctx)
+        for a, b in itertools.product(OPERANDS, OPERANDS):
+            try:
+                want = repr(original(tmpl, (a, b), {}))
+            except Exception as exc:  # numba's own typing error for this pair
+                want = type(exc).__name__
+            try:
+                got = repr(tmpl.generic((a, b), {}))
+            except Exception as exc:
+                got = type(exc).__name__
+            assert got == want, (cls.__name__, a, b)
+            checked += 1
+            declined += want == "None"
+    assert checked > 300 and 0 < declined < checked
+
+
+def test_scalar_and_array_arithmetic_still_compile():
+    @njit
+    def mixed(a, x):
+        y = a * x + 1.0      # array * scalar: the ufunc path
+        y += a               # in place
+        return y, x * x - x / 2.0, -x  # scalars: numba's scalar templates
+
+    a = np.arange(3.0)
+    y, s, n = mixed(a, 3.0)
+    np.testing.assert_array_equal(y, a * 3.0 + 1.0 + a)
+    assert s == 7.5 and n == -3.0
