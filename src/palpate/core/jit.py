@@ -122,7 +122,7 @@ def specialise(disp, replace, tag, memo=None, fastmath=None, inline=frozenset())
 
 
 from .numba_cache import install as _install_cache_guard
-from .numba_typing import install as _install_fast_typing
+from .numba_fastpaths import install as _install_fastpaths
 
 _install_cache_guard()  # a damaged cache file is a cache miss, reported once
-_install_fast_typing()  # numba's flag comparisons and scalar operators: ~18 % of compiling
+_install_fastpaths()  # numba's flags, scalar operators and SSA: cheaper, same results

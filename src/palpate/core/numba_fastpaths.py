@@ -1,8 +1,11 @@
-"""Two of numba's typing paths made cheaper, with the same results (installed by
+"""Three of numba's compiler paths made cheaper, with the same results (installed by
 :mod:`palpate.core.jit`).
 
-A first run spends most of its time in numba's Python code, not in LLVM.  Two costs there do
-not depend on the code being compiled and have an equivalent, cheaper form:
+A first run spends most of its time in numba's Python code, not in LLVM.  Three costs there do
+not depend on the code being compiled and have an equivalent, cheaper form.  Together they
+take 13-21 % off a first run's compiling CPU time (dither-hc-7.4.3: 14.5 -> 12.6 s, clay-6.2:
+14.5 -> 11.4 s for the first two, compile-ahead off, medians of 6 runs; SSA below measured on
+its own).
 
 **Compiler flags** (:func:`install_flags`).  While it types a call, numba looks up each
 ``@overload`` template's implementation in a cache keyed by the current compiler flags
@@ -10,8 +13,8 @@ not depend on the code being compiled and have an equivalent, cheaper form:
 flags and compares them with the cached keys, and both go through ``TargetConfig.values()``,
 which reads each of the 22 options of ``Flags`` through its property (getter, then
 ``Option.default``).  An array subscript alone tries seven such templates, so a first run of a
-closed-loop preset calls ``values()`` about 75 000 times: about 12 % of the compiling CPU time
-(measured on clay-6.2, compile-ahead off: 12.5 s -> 10.9 s of CPU).  The replacements:
+closed-loop preset calls ``values()`` about 75 000 times: about 12 % of the compiling CPU
+time.  The replacements:
 
 - ``values()`` reads ``self._values`` with the option's default, exactly what the properties
   that numba's metaclass generates do.  A class whose options are not all such generated
@@ -28,12 +31,28 @@ replacement declines at once when no operand (an optional one unwrapped) is an a
 otherwise runs numba's code: the result is the same.  ~6 % of the compiling time of
 ``rls_update``.
 
-Each installer checks its replacement against numba's code first and does nothing if they
-differ (another numba version).
+**SSA reconstruction** (:func:`install_ssa`).  ``numba.core.ssa._run_ssa`` fixes one
+SSA-violating variable at a time (a variable assigned more than once: loop-carried state,
+branches), and for each one rewrites every statement of every block twice (fresh names for its
+definitions, then the reaching definition for its uses).  For the closed-loop kernel (~4000
+statements, ~150 such variables) that is the most expensive pass of the front end.  A
+statement that neither defines nor uses the variable is left as it is by both rewrites, so the
+replacement copies a block that does not mention the variable without visiting its
+statements; the names each block mentions are gathered once, when the reconstruction starts
+(the fresh names it creates are new, so they are never a later variable to fix).  Blocks
+that do mention it go through numba's own handlers.  The IR it produces is identical to
+numba's (compared statement for statement on the appendix-a, clay-6.2 and dither-hc-7.4.3
+kernels, with a fixed ``PYTHONHASHSEED``; ``tests/test_numba_fastpaths.py`` does the same on
+a kernel of its own); on those kernels the reconstruction takes 0.14-0.18 s instead of
+0.38-0.48 s.
+
+Each installer checks its replacement against numba's code first (or, for SSA, that numba's
+functions have the shape it relies on) and does nothing if they differ (another numba
+version).
 """
 from __future__ import annotations
 
-__all__ = ["install", "install_flags", "install_scalar_operators"]
+__all__ = ["install", "install_flags", "install_scalar_operators", "install_ssa"]
 
 
 def _generated_getter_name() -> str:
@@ -160,8 +179,79 @@ def install_scalar_operators() -> bool:
     return True
 
 
+def install_ssa() -> bool:
+    """Let numba's SSA reconstruction skip the blocks that do not mention the variable it
+    fixes (idempotent).  Returns True when installed."""
+    import inspect
+
+    try:
+        from numba.core import ir, ssa
+    except ImportError:  # pragma: no cover
+        return False
+    if getattr(ssa, "_palpate_skip_blocks", False):
+        return True
+    try:  # the shape relied on: one rewrite helper, called with the variable in the states
+        run_src = inspect.getsource(ssa._run_ssa)
+        rewrite_src = inspect.getsource(ssa._run_block_rewrite)
+        fresh_src = inspect.getsource(ssa._fresh_vars)
+        fix_src = inspect.getsource(ssa._fix_ssa_vars)
+    except (AttributeError, OSError, TypeError):  # pragma: no cover
+        return False
+    if not ("for varname in violators" in run_src and "_run_ssa_block_pass" in rewrite_src
+            and "states['varname'] = varname" in fresh_src
+            and "states['varname'] = varname" in fix_src
+            and "_run_block_rewrite" in fresh_src and "_run_block_rewrite" in fix_src
+            and hasattr(ssa, "_run_ssa_block_pass")):  # pragma: no cover - another numba
+        return False
+    run_ssa, rewrite = ssa._run_ssa, ssa._run_block_rewrite
+    mentioned: list[dict] = []  # per reconstruction in progress: block label -> names in it
+
+    def _run_ssa(blocks):
+        names = {}
+        for label, blk in blocks.items():
+            found = set()
+            for stmt in blk.body:
+                for var in stmt.list_vars():
+                    found.add(var.name)
+            names[label] = found
+        mentioned.append(names)
+        try:
+            return run_ssa(blocks)
+        finally:
+            mentioned.pop()
+
+    def _run_block_rewrite(blocks, states, handler):
+        varname = states.get("varname")
+        if not mentioned or varname is None:
+            return rewrite(blocks, states, handler)
+        names = mentioned[-1]
+        newblocks = {}
+        for label, blk in blocks.items():
+            newblk = ir.Block(scope=blk.scope, loc=blk.loc)
+            known = names.get(label)
+            if known is not None and varname not in known:
+                newblk.body = list(blk.body)  # nothing here defines or uses the variable
+            else:  # numba's loop
+                states["label"] = label
+                states["block"] = blk
+                newbody = []
+                for stmt in ssa._run_ssa_block_pass(states, blk, handler):
+                    assert stmt is not None
+                    newbody.append(stmt)
+                newblk.body = newbody
+            newblocks[label] = newblk
+        return newblocks
+
+    ssa._run_ssa = _run_ssa
+    ssa._run_block_rewrite = _run_block_rewrite
+    ssa._palpate_original = (run_ssa, rewrite)
+    ssa._palpate_skip_blocks = True
+    return True
+
+
 def install() -> bool:
-    """Both installers; True when both are installed."""
+    """All three installers; True when all are installed."""
     a = install_flags()
     b = install_scalar_operators()
-    return a and b
+    c = install_ssa()
+    return a and b and c

@@ -1,4 +1,4 @@
-"""numba's typing paths made cheaper by palpate.core.numba_typing give numba's own results."""
+"""numba's typing paths made cheaper by palpate.core.numba_fastpaths give numba's own results."""
 from __future__ import annotations
 
 import itertools
@@ -14,7 +14,7 @@ from numba.core.registry import cpu_target
 import operator
 
 import palpate.core.jit  # noqa: F401  (installs the replacement)
-from palpate.core import numba_typing
+from palpate.core import numba_fastpaths
 
 
 def _reference_values(flags):
@@ -36,7 +36,7 @@ def _settings():
 
 
 def test_installed_on_this_numba():
-    assert numba_typing.install() is True
+    assert numba_fastpaths.install() is True
     assert targetconfig.TargetConfig._palpate_fast_values
     assert npydecl.NumpyRulesArrayOperator._palpate_scalar_decline
 
@@ -133,3 +133,51 @@ def test_scalar_and_array_arithmetic_still_compile():
     y, s, n = mixed(a, 3.0)
     np.testing.assert_array_equal(y, a * 3.0 + 1.0 + a)
     assert s == 7.5 and n == -3.0
+
+
+def _ssa_text(blocks):
+    return "\n".join(f"{label}:\n" + "\n".join(f"  {stmt}" for stmt in blk.body)
+                     for label, blk in sorted(blocks.items()))
+
+
+def _loops_and_branches(x, n):
+    acc = 0.0
+    k = 0
+    for i in range(n):
+        if x[i] > 0.0:
+            acc += x[i]
+            k += 1
+        elif x[i] < -1.0:
+            acc -= 1.0
+        else:
+            k -= 1
+        while k > 3:
+            k -= 2
+            acc *= 0.5
+    if k < 0:
+        acc = -acc
+    return acc, k
+
+
+@pytest.mark.parametrize("name", ["local", "template", "deformation", "gauss_newton"])
+def test_ssa_reconstruction_equals_numbas(name):
+    import copy
+
+    from numba.core import ssa
+    from numba.core.compiler import run_frontend
+
+    from palpate.core.detection.deformation import deformation_detector_process
+    from palpate.core.rls.gauss_newton import step_gauss_newton
+    from palpate.core.simulator.template import run_block_template
+
+    func = {"local": _loops_and_branches, "template": run_block_template,
+            "deformation": deformation_detector_process.py_func,
+            "gauss_newton": step_gauss_newton.py_func}[name]
+    assert ssa._palpate_skip_blocks
+    numbas_run_ssa = ssa._palpate_original[0]
+    func_ir = run_frontend(func)
+    a, b = copy.deepcopy(func_ir.blocks), copy.deepcopy(func_ir.blocks)
+    want = numbas_run_ssa(a)  # numba's own: without the skip, every block visited
+    got = ssa._run_ssa(b)
+    assert _ssa_text(got) == _ssa_text(want)
+    assert "phi" in _ssa_text(got)  # there were variables to fix
