@@ -181,3 +181,45 @@ def test_ssa_reconstruction_equals_numbas(name):
     got = ssa._run_ssa(b)
     assert _ssa_text(got) == _ssa_text(want)
     assert "phi" in _ssa_text(got)  # there were variables to fix
+
+
+BLAS_PROBE = """
+import sys
+import numpy as np
+import palpate.core.jit  # installs the probe before numba loads its CPU target
+from numba import njit
+
+@njit
+def plus(x):
+    return x + 1.0
+
+assert plus(1.0) == 2.0
+import numba.np.arraymath as am
+from numba.np import linalg as nl
+print(int("scipy.linalg" in sys.modules), int(am._HAVE_BLAS), int(nl._palpate_probe))
+
+@njit
+def dot(a, b):
+    return np.dot(a, b)
+
+a = np.arange(5.0)
+b = np.linspace(-1.0, 2.0, 5)
+print(repr(float(dot(a, b))), repr(float(np.dot(a, b))), int("scipy.linalg" in sys.modules))
+"""
+
+
+def test_blas_probe_defers_scipy_and_keeps_numbas_blas(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-c", BLAS_PROBE], env=env, capture_output=True,
+                         text=True, timeout=300, check=True).stdout.split("\n")
+    loaded_at_start, have_blas, probe = out[0].split()
+    assert (loaded_at_start, have_blas, probe) == ("0", "1", "1")  # no scipy.linalg import
+    got, want, loaded_after = out[1].split()
+    assert float(got) == pytest.approx(float(want), rel=1e-15)  # np.dot through BLAS
+    assert loaded_after == "1"  # numba's own ensure_blas imported SciPy when BLAS was used
+    import numba.np.arraymath as am
+    assert am._HAVE_BLAS == numba_fastpaths._cython_blas_file_exists()

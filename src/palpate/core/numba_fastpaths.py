@@ -1,8 +1,9 @@
-"""Three of numba's compiler paths made cheaper, with the same results (installed by
+"""Four of numba's paths made cheaper, with the same results (installed by
 :mod:`palpate.core.jit`).
 
 A first run spends most of its time in numba's Python code, not in LLVM.  Three costs there do
-not depend on the code being compiled and have an equivalent, cheaper form.  Together they
+not depend on the code being compiled and have an equivalent, cheaper form; a fourth, numba's
+BLAS probe, is paid by every process, warm runs too (:func:`install_blas_probe`).  Together they
 take 13-21 % off a first run's compiling CPU time (dither-hc-7.4.3: 14.5 -> 12.6 s, clay-6.2:
 14.5 -> 11.4 s for the first two, compile-ahead off, medians of 6 runs; SSA below measured on
 its own).
@@ -52,7 +53,8 @@ version).
 """
 from __future__ import annotations
 
-__all__ = ["install", "install_flags", "install_scalar_operators", "install_ssa"]
+__all__ = ["install", "install_blas_probe", "install_flags", "install_scalar_operators",
+           "install_ssa"]
 
 
 def _generated_getter_name() -> str:
@@ -249,8 +251,70 @@ def install_ssa() -> bool:
     return True
 
 
+def _cython_blas_file_exists() -> bool:
+    """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
+    without importing SciPy."""
+    import importlib.machinery
+    import importlib.util
+    import os
+
+    try:
+        spec = importlib.util.find_spec("scipy")
+    except (ImportError, ValueError):
+        return False
+    if spec is None or not spec.submodule_search_locations:
+        return False
+    for root in spec.submodule_search_locations:
+        for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+            if os.path.isfile(os.path.join(root, "linalg", "cython_blas" + suffix)):
+                return True
+    return False
+
+
+def install_blas_probe() -> bool:
+    """Let numba's import-time BLAS probe look for SciPy's BLAS module file instead of
+    importing ``scipy.linalg`` (idempotent; only before numba has loaded ``numba.np.arraymath``).
+
+    Loading numba's CPU target imports ``numba.np.arraymath``, which asks once, at import,
+    whether a BLAS is there (``_HAVE_BLAS = _check_blas()``, used by ``np.dot``/``np.vdot``
+    to choose between BLAS and a plain loop): ``ensure_blas()`` imports
+    ``scipy.linalg.cython_blas``, i.e. all of ``scipy.linalg``, ~0.18 s of every palpate
+    process, first or warm run, for kernels that never call BLAS.  The replacement answers that
+    one question by finding the module's file, and hands every later call back to numba's own
+    ``ensure_blas`` (which imports SciPy and checks its integer width) before any BLAS routine is
+    compiled.  Returns True when installed.
+    """
+    import sys
+
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return False  # too late, or the import is already paid
+    try:
+        from numba.np import linalg as np_linalg
+    except ImportError:  # pragma: no cover
+        return False
+    original = getattr(np_linalg, "ensure_blas", None)
+    if original is None or getattr(np_linalg, "_palpate_probe", False):  # pragma: no cover
+        return False
+    asked = []
+
+    def ensure_blas():
+        if asked:  # any later call (there is none in numba.np.arraymath today): numba's own
+            return original()
+        asked.append(True)
+        np_linalg.ensure_blas = original  # later importers get numba's function
+        if not _cython_blas_file_exists():
+            return original()  # numba's own ImportError (or success, if the probe is wrong)
+        return None
+
+    np_linalg.ensure_blas = ensure_blas
+    np_linalg._palpate_probe = True
+    return True
+
+
 def install() -> bool:
-    """All three installers; True when all are installed."""
+    """All four installers; True when the three compiler paths are installed (the BLAS probe
+    can only be installed before numba loads its CPU target, see :func:`install_blas_probe`)."""
+    install_blas_probe()
     a = install_flags()
     b = install_scalar_operators()
     c = install_ssa()
