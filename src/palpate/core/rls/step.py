@@ -27,10 +27,15 @@ from .layout import (M_METHOD, M_MINF, M_MINPEN, M_RESET, M_RESETGAP, M_T, S_BAC
 METHOD_NAMES = ESTIMATOR_KERNELS
 
 
+#: Method code of :func:`physical` when it is compiled for one family (frozen by :func:`kernels`,
+#: so that numba prunes the other families' branches); -1: read from ``prm[M_METHOD]``.
+FAMILY = -1
+
+
 @njit(**JIT_NONRT)
 def physical(state, prm):
     """(stiffness, damping, exponent) from the internal theta."""
-    method = int(prm[M_METHOD])
+    method = int(prm[M_METHOD]) if FAMILY < 0 else FAMILY
     if method == DS:
         return state[S_TH], state[S_TH + 1], state[S_TH + 2]
     if method == GN:
@@ -186,7 +191,7 @@ def kernels(method: int) -> Kernels:
             raise ValueError(f"no estimator kernel with code {method!r}")
         memo = {}
         tag = f"m{method}"
-        frozen = {"METHOD": method, "MODEL": FIXED_MODEL.get(method, -1)}
+        frozen = {"METHOD": method, "MODEL": FIXED_MODEL.get(method, -1), "FAMILY": method}
         k = _FAMILIES[method] = Kernels(
             specialise(_update_one, frozen, tag, memo),
             specialise(_update_block, frozen, tag, memo),
