@@ -11,7 +11,9 @@ machine load.  ``--no-ahead`` also times the first runs with ``PALPATE_COMPILE_A
 closed loop's kernel compiled in this process rather than in a child beside it).
 
 The floor of a warm run is printed too: a bare ``import numpy, numba`` process calling one
-cached njit function (numba's own start-up), and the same with ``pyarrow.parquet`` imported.
+cached njit function (numba's own start-up), the same with ``pyarrow.parquet`` imported, and
+the same with ``palpate.core.jit`` imported first (numba's fast paths installed: no
+``scipy.linalg`` import for numba's BLAS probe).
 ``PYTHONDONTWRITEBYTECODE`` is removed from the children's environment, and the sources are
 byte-compiled first, so that "warm bytecode" holds.
 
@@ -95,9 +97,10 @@ def main():
     first = {(t, n): [] for t, _ in trees for n in names}
     warm = {(t, n): [] for t, _ in trees for n in names}
     serial = {n: [] for n in names}
-    floors = {"numba": [], "numba + pyarrow": []}
+    floors = {"numba": [], "numba + pyarrow": [], "numba + palpate.core": []}
     floor_files = {}
-    for k, extra in (("numba", ""), ("numba + pyarrow", "import pyarrow.parquet")):
+    for k, extra in (("numba", ""), ("numba + pyarrow", "import pyarrow.parquet"),
+                     ("numba + palpate.core", "import palpate.core.jit")):
         floor_files[k] = work / f"floor{len(floor_files)}.py"
         floor_files[k].write_text(FLOOR.format(extra=extra))
         run_floor(floor_files[k], str(work / "cache-floor"))
