@@ -27,15 +27,17 @@ from .layout import (M_METHOD, M_MINF, M_MINPEN, M_RESET, M_RESETGAP, M_T, S_BAC
 METHOD_NAMES = ESTIMATOR_KERNELS
 
 
-#: Method code of :func:`physical` when it is compiled for one family (frozen by :func:`kernels`,
-#: so that numba prunes the other families' branches); -1: read from ``prm[M_METHOD]``.
-FAMILY = -1
+#: Method code (``codes.ESTIMATOR_KERNELS``) of the compiled entry points, replaced per family
+#: by :func:`kernels` so that numba prunes the other families' branches.  -1 in the template:
+#: :func:`physical` then reads the method from ``prm[M_METHOD]`` (the generic copy that
+#: :mod:`palpate.core.serve` calls); :func:`step` is only compiled per family.
+METHOD = -1
 
 
 @njit(**JIT_NONRT)
 def physical(state, prm):
     """(stiffness, damping, exponent) from the internal theta."""
-    method = int(prm[M_METHOD]) if FAMILY < 0 else FAMILY
+    method = int(prm[M_METHOD]) if METHOD < 0 else METHOD
     if method == DS:
         return state[S_TH], state[S_TH + 1], state[S_TH + 2]
     if method == GN:
@@ -58,11 +60,6 @@ def trace_row(state, prm, row, upd):
     row[T_ERR] = state[S_ERR]
     row[T_BETA] = state[S_BETA]
     row[T_UPD] = 1.0 if upd else 0.0
-
-
-#: Method code (``codes.ESTIMATOR_KERNELS``) of the compiled entry points; replaced per family
-#: by :func:`kernels` (this value only names the template's default).
-METHOD = DS
 
 
 @njit(**INLINE_NONRT)
@@ -191,7 +188,7 @@ def kernels(method: int) -> Kernels:
             raise ValueError(f"no estimator kernel with code {method!r}")
         memo = {}
         tag = f"m{method}"
-        frozen = {"METHOD": method, "MODEL": FIXED_MODEL.get(method, -1), "FAMILY": method}
+        frozen = {"METHOD": method, "MODEL": FIXED_MODEL.get(method, -1)}
         k = _FAMILIES[method] = Kernels(
             specialise(_update_one, frozen, tag, memo),
             specialise(_update_block, frozen, tag, memo),
