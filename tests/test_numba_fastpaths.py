@@ -6,12 +6,10 @@ import itertools
 import numpy as np
 import pytest
 from numba import njit
-from numba.core import targetconfig
+from numba.core import targetconfig, types
 from numba.core.compiler import Flags
-from numba.core.typing import npydecl
-from numba.core import types
 from numba.core.registry import cpu_target
-import operator
+from numba.core.typing import npydecl
 
 import palpate.core.jit  # noqa: F401  (installs the replacement)
 from palpate.core import numba_fastpaths

@@ -44,7 +44,7 @@ statements; the names each block mentions are gathered once, when the reconstruc
 that do mention it go through numba's own handlers.  The IR it produces is identical to
 numba's (compared statement for statement on the appendix-a, clay-6.2 and dither-hc-7.4.3
 kernels, with a fixed ``PYTHONHASHSEED``; ``tests/test_numba_fastpaths.py`` does the same on
-a kernel of its own); on those kernels the reconstruction takes 0.14-0.18 s instead of
+four functions); on those kernels the reconstruction takes 0.14-0.18 s instead of
 0.38-0.48 s.
 
 Each installer checks its replacement against numba's code first (or, for SSA, that numba's
@@ -57,8 +57,17 @@ __all__ = ["install", "install_blas_probe", "install_flags", "install_scalar_ope
            "install_ssa"]
 
 
-def _generated_getter_name() -> str:
-    return "_MetaTargetConfig.__init__.<locals>.make_prop.<locals>.getter"
+#: Qualified name of the option getters that numba's ``_MetaTargetConfig`` generates.
+_GENERATED_GETTER = "_MetaTargetConfig.__init__.<locals>.make_prop.<locals>.getter"
+
+
+def _replace(owner, marker: str, **attrs) -> bool:
+    """Set ``attrs`` on ``owner`` and mark it with ``marker`` (what makes an installer
+    idempotent); True."""
+    for name, value in attrs.items():
+        setattr(owner, name, value)
+    setattr(owner, marker, True)
+    return True
 
 
 def install_flags() -> bool:
@@ -74,7 +83,6 @@ def install_flags() -> bool:
     if getattr(cls, "_palpate_fast_values", False):
         return True
     original_values, original_hash, original_eq = cls.values, cls.__hash__, cls.__eq__
-    getter = _generated_getter_name()
     plain: dict[type, tuple | None] = {}
 
     def _plain_options(klass):
@@ -88,7 +96,7 @@ def install_flags() -> bool:
         for name, _ in pairs:
             prop = getattr(klass, name, None)
             if not (isinstance(prop, property) and prop.fget is not None
-                    and prop.fget.__qualname__ == getter):
+                    and prop.fget.__qualname__ == _GENERATED_GETTER):
                 pairs = None
                 break
         plain[klass] = pairs
@@ -133,11 +141,8 @@ def install_flags() -> bool:
         same = False
     if not same:  # pragma: no cover - another numba version
         return False
-    cls.values = values
-    cls.__hash__ = __hash__
-    cls.__eq__ = __eq__
-    cls._palpate_fast_values = True
-    return True
+    return _replace(cls, "_palpate_fast_values", values=values, __hash__=__hash__,
+                    __eq__=__eq__)
 
 
 def install_scalar_operators() -> bool:
@@ -175,10 +180,8 @@ def install_scalar_operators() -> bool:
         same = False
     if not same:  # pragma: no cover
         return False
-    cls.generic = generic
-    cls._palpate_original_generic = original
-    cls._palpate_scalar_decline = True
-    return True
+    return _replace(cls, "_palpate_scalar_decline", generic=generic,
+                    _palpate_original_generic=original)
 
 
 def install_ssa() -> bool:
@@ -199,11 +202,11 @@ def install_ssa() -> bool:
         fix_src = inspect.getsource(ssa._fix_ssa_vars)
     except (AttributeError, OSError, TypeError):  # pragma: no cover
         return False
-    if not ("for varname in violators" in run_src and "_run_ssa_block_pass" in rewrite_src
+    if not ("for varname in violators" in run_src and "states['label'] = label" in rewrite_src
             and "states['varname'] = varname" in fresh_src
             and "states['varname'] = varname" in fix_src
-            and "_run_block_rewrite" in fresh_src and "_run_block_rewrite" in fix_src
-            and hasattr(ssa, "_run_ssa_block_pass")):  # pragma: no cover - another numba
+            and "_run_block_rewrite" in fresh_src
+            and "_run_block_rewrite" in fix_src):  # pragma: no cover - another numba
         return False
     run_ssa, rewrite = ssa._run_ssa, ssa._run_block_rewrite
     mentioned: list[dict] = []  # per reconstruction in progress: block label -> names in it
@@ -229,26 +232,18 @@ def install_ssa() -> bool:
         names = mentioned[-1]
         newblocks = {}
         for label, blk in blocks.items():
-            newblk = ir.Block(scope=blk.scope, loc=blk.loc)
             known = names.get(label)
             if known is not None and varname not in known:
+                newblk = ir.Block(scope=blk.scope, loc=blk.loc)
                 newblk.body = list(blk.body)  # nothing here defines or uses the variable
-            else:  # numba's loop
-                states["label"] = label
-                states["block"] = blk
-                newbody = []
-                for stmt in ssa._run_ssa_block_pass(states, blk, handler):
-                    assert stmt is not None
-                    newbody.append(stmt)
-                newblk.body = newbody
+            else:  # numba's own rewrite of this one block
+                newblk = rewrite({label: blk}, states, handler)[label]
             newblocks[label] = newblk
         return newblocks
 
-    ssa._run_ssa = _run_ssa
-    ssa._run_block_rewrite = _run_block_rewrite
-    ssa._palpate_original = (run_ssa, rewrite)
-    ssa._palpate_skip_blocks = True
-    return True
+    return _replace(ssa, "_palpate_skip_blocks", _run_ssa=_run_ssa,
+                    _run_block_rewrite=_run_block_rewrite,
+                    _palpate_original=(run_ssa, rewrite))
 
 
 def _cython_blas_file_exists() -> bool:
@@ -306,9 +301,7 @@ def install_blas_probe() -> bool:
             return original()  # numba's own ImportError (or success, if the probe is wrong)
         return None
 
-    np_linalg.ensure_blas = ensure_blas
-    np_linalg._palpate_probe = True
-    return True
+    return _replace(np_linalg, "_palpate_probe", ensure_blas=ensure_blas)
 
 
 def install() -> bool:
