@@ -181,6 +181,39 @@ def test_ssa_reconstruction_equals_numbas(name):
     assert "phi" in _ssa_text(got)  # there were variables to fix
 
 
+
+@pytest.mark.parametrize("name", ["local", "template", "deformation", "gauss_newton"])
+def test_list_vars_equals_numbas(name, monkeypatch):
+    """The same variables (the same objects, in the same order) as numba's own recursion, for
+    every statement and expression of real kernels, before and after SSA."""
+    from numba.core import ir, ssa
+    from numba.core.compiler import run_frontend
+
+    from palpate.core.detection.deformation import deformation_detector_process
+    from palpate.core.rls.gauss_newton import step_gauss_newton
+    from palpate.core.simulator.template import run_block_template
+
+    func = {"local": _loops_and_branches, "template": run_block_template,
+            "deformation": deformation_detector_process.py_func,
+            "gauss_newton": step_gauss_newton.py_func}[name]
+    assert ir.Inst._palpate_list_vars
+    func_ir = run_frontend(func)
+    blocks = ssa._run_ssa(func_ir.blocks)
+    insts = [stmt for blk in blocks.values() for stmt in blk.body]
+    insts += [stmt.value for stmt in insts if isinstance(stmt, ir.Assign)
+              and isinstance(stmt.value, ir.Expr)]
+    got = [[id(v) for v in inst.list_vars()] for inst in insts]
+    rec, stmt_lv, expr_lv = ir.Inst._palpate_original_list_vars
+    with monkeypatch.context() as m:  # numba's own three methods, for the reference
+        m.setattr(ir.Inst, "_rec_list_vars", rec)
+        m.setattr(ir.Stmt, "list_vars", stmt_lv)
+        m.setattr(ir.Expr, "list_vars", expr_lv)
+        want = [[id(v) for v in inst.list_vars()] for inst in insts]
+    assert ir.Stmt.list_vars is not stmt_lv  # reinstalled
+    assert got == want
+    assert sum(map(len, got)) > 2 * len(insts) // 3  # statements with variables were compared
+
+
 BLAS_PROBE = """
 import sys
 import numpy as np

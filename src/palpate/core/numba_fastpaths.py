@@ -53,6 +53,8 @@ version).
 """
 from __future__ import annotations
 
+import operator
+
 __all__ = ["install", "install_blas_probe", "install_flags", "install_scalar_operators",
            "install_ssa"]
 
@@ -246,6 +248,118 @@ def install_ssa() -> bool:
                     _palpate_original=(run_ssa, rewrite))
 
 
+def install_list_vars() -> bool:
+    """Collect the variables of numba's IR statements with one walk per statement instead of
+    one call per nested value (idempotent).  Returns True when installed.
+
+    ``Inst.list_vars()`` (every dataflow analysis of numba's front end: use-defs, liveness,
+    SSA, dead-code removal...) recurses through a statement's attributes with
+    ``Inst._rec_list_vars``, which builds and concatenates a list for every nested value (its
+    ``Loc``, constants, argument lists): about 800 000 calls on a clay-6.2 first run, ~8 % of
+    its compiling time.  The replacement walks the same values in the same order and appends to
+    one list; what each value is (a variable, a statement with numba's default
+    ``list_vars``, an expression, another instruction, a sequence, a mapping) is decided once
+    per type.  An instruction class that defines its own ``list_vars`` (``Yield``,
+    ``EnterWith``, parfors) is still asked for it.
+    """
+    import inspect
+
+    try:
+        from numba.core import ir
+    except ImportError:  # pragma: no cover
+        return False
+    if getattr(ir.Inst, "_palpate_list_vars", False):
+        return True
+    try:
+        rec_src = inspect.getsource(ir.Inst._rec_list_vars)
+        stmt_src = inspect.getsource(ir.Stmt.list_vars)
+        expr_src = inspect.getsource(ir.Expr.list_vars)
+    except (AttributeError, OSError, TypeError):  # pragma: no cover
+        return False
+    if not ("isinstance(val, Var)" in rec_src and "isinstance(val, Inst)" in rec_src
+            and "isinstance(val, (list, tuple))" in rec_src and "isinstance(val, dict)" in rec_src
+            and "self._rec_list_vars(self.__dict__)" in stmt_src
+            and "self._rec_list_vars(self._kws)" in expr_src):  # pragma: no cover
+        return False
+    original = (ir.Inst._rec_list_vars, ir.Stmt.list_vars, ir.Expr.list_vars)
+    kinds: dict[type, int] = {}
+    VAR, STMT, EXPR, INST, SEQ, MAP, OTHER = range(7)
+
+    def kind_of(t):
+        if issubclass(t, ir.Var):
+            k = VAR
+        elif issubclass(t, ir.Inst):
+            lv = getattr(t, "list_vars", None)
+            k = STMT if lv is stmt_list_vars else EXPR if lv is expr_list_vars else INST
+        elif issubclass(t, (list, tuple)):
+            k = SEQ
+        elif issubclass(t, dict):
+            k = MAP
+        else:
+            k = OTHER
+        kinds[t] = k
+        return k
+
+    def walk(values, out):
+        for val in values:
+            t = type(val)
+            k = kinds.get(t)
+            if k is None:
+                k = kind_of(t)
+            if k == OTHER:
+                continue
+            if k == VAR:
+                out.append(val)
+            elif k == STMT:
+                walk(val.__dict__.values(), out)
+            elif k == EXPR:
+                walk(val._kws.values(), out)
+            elif k == SEQ:
+                walk(val, out)
+            elif k == MAP:
+                walk(val.values(), out)
+            else:
+                out.extend(val.list_vars())
+
+    def _rec_list_vars(self, val):
+        out = []
+        walk((val,), out)
+        return out
+
+    def stmt_list_vars(self):
+        out = []
+        walk(self.__dict__.values(), out)
+        return out
+
+    def expr_list_vars(self):
+        out = []
+        walk(self._kws.values(), out)
+        return out
+
+    try:  # the same variables, in the same order, as numba's on statements of every shape
+        loc = ir.Loc("<probe>", 1)
+        scope = ir.Scope(None, loc)
+        a, b, c = (scope.redefine(n, loc) for n in "abc")
+        binop = ir.Expr.binop(operator.add, a, b, loc)
+        call = ir.Expr.call(a, (b, c), (("k", a),), loc)
+        probes = [ir.Assign(binop, c, loc), ir.Assign(call, c, loc),
+                  ir.SetItem(a, b, c, loc), ir.Assign(ir.Const(1.0, loc), a, loc),
+                  ir.Branch(a, 1, 2, loc), ir.Return(b, loc), ir.Del("a", loc),
+                  ir.Assign(ir.Expr.build_tuple([a, b, a], loc), c, loc)]
+        same = all([id(v) for v in original[1](p)] == [id(v) for v in stmt_list_vars(p)]
+                   for p in probes)
+        same = same and [id(v) for v in original[2](call)] == [id(v) for v in
+                                                               expr_list_vars(call)]
+    except Exception:  # pragma: no cover - another layout of numba's IR
+        same = False
+    if not same:  # pragma: no cover
+        return False
+    return _replace(ir.Inst, "_palpate_list_vars", _rec_list_vars=_rec_list_vars,
+                    _palpate_original_list_vars=original) and _replace(
+        ir.Stmt, "_palpate_list_vars", list_vars=stmt_list_vars) and _replace(
+        ir.Expr, "_palpate_list_vars", list_vars=expr_list_vars)
+
+
 def _cython_blas_file_exists() -> bool:
     """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
     without importing SciPy."""
@@ -311,4 +425,5 @@ def install() -> bool:
     a = install_flags()
     b = install_scalar_operators()
     c = install_ssa()
-    return a and b and c
+    d = install_list_vars()
+    return a and b and c and d
