@@ -254,3 +254,100 @@ def test_blas_probe_defers_scipy_and_keeps_numbas_blas(tmp_path):
     assert loaded_after == "1"  # numba's own ensure_blas imported SciPy when BLAS was used
     import numba.np.arraymath as am
     assert am._HAVE_BLAS == numba_fastpaths._cython_blas_file_exists()
+
+
+BARE = """
+import sys
+import numpy as np
+from numba import njit
+import palpate.core.jit  # noqa: F401  (installs the fast paths)
+from palpate.core import numba_fastpaths as nf
+
+nf.BARE_MODULES = ("palpate.", "__main__")
+
+@njit(cache=True)
+def helper(a, x):
+    a[0] += x
+    return a[0] * 2.0
+
+@njit(cache=True)
+def top(a, x):
+    return helper(a, x) + 1.0
+
+a = np.zeros(1)
+print(top(a, 1.5), top(a, 0.5))  # 4.0 5.0
+sig = next(iter(top.overloads))
+hkey = next(iter(helper.overloads), None)
+print(top._cache_hits.get(sig, 0), len(helper.overloads),
+      int(hkey is not None and hkey in helper.__dict__.get("_palpate_bare", ())))
+if sys.argv[1] == "python-call":
+    print(helper(a, 1.0), len(nf.rewrapped), len(helper.__dict__.get("_palpate_bare", ())))
+elif sys.argv[1] == "compile-result":
+    from numba.core import types
+    cres = helper.get_compile_result(types.float64(types.float64[::1], types.float64))
+    print(int(cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name) != 0),
+          len(nf.rewrapped))
+"""
+
+
+def _bare(tmp_path, mode, cache="cache"):
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "bare_probe.py"
+    script.write_text(BARE)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / cache))
+    res = subprocess.run([sys.executable, str(script), mode], env=env, capture_output=True,
+                         text=True, timeout=300, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return [line.split() for line in res.stdout.strip().split("\n")]
+
+
+def test_a_helper_compiled_for_a_kernel_is_bare_and_not_cached(tmp_path):
+    out = _bare(tmp_path, "plain")
+    assert out[0] == ["4.0", "5.0"]
+    assert out[1] == ["0", "1", "1"]  # top compiled; helper compiled once, bare
+    index = {p.name for p in (tmp_path / "cache").rglob("*.nbi")}
+    assert any(n.startswith("bare_probe.top") for n in index)
+    helper_entries = [p for p in (tmp_path / "cache").rglob("bare_probe.helper*.nbc")]
+    assert helper_entries == []  # a bare result is not saved
+    out = _bare(tmp_path, "plain")  # a second process: top from the cache, helper not needed
+    assert out[0] == ["4.0", "5.0"]
+    assert out[1] == ["1", "0", "0"]
+
+
+def test_python_calling_a_bare_helper_compiles_it_with_its_wrappers(tmp_path):
+    out = _bare(tmp_path, "python-call")
+    assert out[1] == ["0", "1", "1"]
+    assert out[2] == ["6.0", "1", "0"]  # (a[0] = 2.0 + 1.0) * 2: the wrapped compile ran
+
+
+def test_a_compile_result_of_a_bare_helper_has_its_cfunc_wrapper(tmp_path):
+    out = _bare(tmp_path, "compile-result")
+    assert out[2] == ["1", "1"]
+
+
+def test_bare_helpers_leave_the_kernels_results_bit_for_bit(tmp_path):
+    """A clay-6.2 run (kernels with bare helpers: the estimator's, the loop's) gives the same
+    logged signals as with numba's own paths (PALPATE_NUMBA_FASTPATHS=0), bit for bit."""
+    import os
+    import subprocess
+    import sys
+
+    import pyarrow.parquet as pq
+
+    tables = {}
+    for flag in ("1", "0"):
+        out = tmp_path / f"run{flag}.parquet"
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / f"cache{flag}"),
+                   PALPATE_NUMBA_FASTPATHS=flag)
+        subprocess.run([sys.executable, "-m", "palpate", "simulate", "clay-6.2", "-o", str(out),
+                        "--no-progress", "--set", "simulation.steps=20000"], env=env,
+                       check=True, timeout=600, capture_output=True)
+        tables[flag] = pq.read_table(out)
+    assert tables["1"].column_names == tables["0"].column_names
+    for name in tables["1"].column_names:
+        a = tables["1"].column(name).to_numpy()
+        b = tables["0"].column(name).to_numpy()
+        np.testing.assert_array_equal(a, b, err_msg=name)

@@ -360,6 +360,194 @@ def install_list_vars() -> bool:
         ir.Expr, "_palpate_list_vars", list_vars=expr_list_vars)
 
 
+#: Modules whose njit functions are compiled without Python wrappers when numba compiles them
+#: for a call from other numba code (:func:`install_bare_helpers`).
+BARE_MODULES = ("palpate.",)
+
+#: (dispatcher, argument types) of the bare helpers compiled again with their wrappers because
+#: Python called them (or asked for their compile result): each is a compile paid twice.
+rewrapped: list = []
+
+
+def python_entry(dispatcher):
+    """Mark an njit function as called from Python as well as from numba code (e.g. an
+    estimator family's ``physical``), so that :func:`install_bare_helpers` always compiles it
+    with its wrappers instead of compiling it twice; returns it."""
+    dispatcher._palpate_python_entry = True
+    return dispatcher
+
+
+def install_bare_helpers() -> bool:
+    """Compile palpate's njit helpers without the wrappers only Python needs, when numba compiles
+    them for a call from other numba code (idempotent).  Returns True when installed.
+
+    Every njit function numba compiles gets two wrappers besides its code: the CPython one
+    (unboxing its arguments, boxing its result) and a C-callable one, each lowered to LLVM IR,
+    optimised and turned into machine code.  A helper that numba compiles because a kernel
+    calls it (``rls_update``, ``step_linear``, the elasto-plastic force...) is called only
+    through its LLVM symbol, which the caller links in: neither wrapper is ever used.  On a
+    clay-6.2 first run they are ~9 % of the compiling time.
+
+    While numba types a call (``Dispatcher.get_call_template``), a function of
+    :data:`BARE_MODULES` that is not marked by :func:`python_entry` is lowered without them
+    (what numba's ``no_cpython_wrapper`` and ``no_cfunc_wrapper`` flags do; the flags
+    themselves are left alone, since numba keys its cache of ``@overload`` implementations on
+    them).  Its compile result serves numba's typing and lowering of the caller as before, but
+    it is kept out of the table that Python calls
+    dispatch through, and out of numba's disk cache (which would hand it to a Python call of a
+    later process; its callers' cache entries hold its code).  If Python does call it (or asks
+    for its compile result, as a first-class function value needs) with those types, it is
+    compiled again, with its wrappers, and recorded in :data:`rewrapped`: nothing can reach a
+    missing wrapper.
+    """
+    import inspect
+    import threading
+
+    try:
+        from numba.core import dispatcher, lowering, sigutils, typed_passes
+        from numba.core.compiler_lock import global_compiler_lock
+    except ImportError:  # pragma: no cover
+        return False
+    disp_cls, base = dispatcher.Dispatcher, dispatcher._DispatcherBase
+    if getattr(disp_cls, "_palpate_bare_helpers", False):
+        return True
+    try:
+        compile_src = inspect.getsource(disp_cls.compile)
+        template_src = inspect.getsource(base.get_call_template)
+        add_src = inspect.getsource(base.add_overload)
+        result_src = inspect.getsource(disp_cls.get_compile_result)
+        lower_src = inspect.getsource(typed_passes.NativeLowering.run_pass)
+    except (AttributeError, OSError, TypeError, ValueError):  # pragma: no cover
+        return False
+    if not ("existing = self.overloads.get(tuple(args))" in compile_src
+            and "self._cache.load_overload(sig, self.targetctx)" in compile_src
+            and "self._cache.save_overload(sig, cres)" in compile_src
+            and "self.add_overload(cres)" in compile_src
+            and "self.compile(tuple(args))" in template_src
+            and "self._insert(sig, cres.entry_point, cres.objectmode)" in add_src
+            and "self.overloads[args] = cres" in add_src
+            and "if atypes not in self.overloads:" in result_src
+            and "lower.create_cpython_wrapper(" in lower_src
+            and "lower.create_cfunc_wrapper()" in lower_src
+            and "lower.lower()" in lower_src):  # pragma: no cover
+        return False
+    original = (disp_cls.compile, base.get_call_template, base.add_overload,
+                disp_cls.get_compile_result, lowering.BaseLower.create_cpython_wrapper,
+                lowering.BaseLower.create_cfunc_wrapper)
+    (compile_, get_call_template_, add_overload_, get_compile_result_, create_cpython_wrapper_,
+     create_cfunc_wrapper_) = original
+    local = threading.local()  # per thread: typing depth, frames of bare compiles
+
+    def frames():
+        f = local.__dict__.get("frames")
+        if f is None:
+            f = local.frames = []
+        return f
+
+    def eligible(disp):
+        fn = disp.py_func
+        return (not getattr(disp, "_palpate_python_entry", False)
+                and (getattr(fn, "__module__", None) or "").startswith(BARE_MODULES))
+
+    def evict(disp, key):
+        """Forget a bare compile result (Python wants this signature)."""
+        bare = disp.__dict__.get("_palpate_bare")
+        if bare and key in bare:
+            bare.discard(key)
+            disp.overloads.pop(key, None)
+            rewrapped.append((disp, key))
+
+    class _LoadOnly:
+        """numba's cache of one dispatcher, which does not save a bare compile result."""
+
+        def __init__(self, cache, frame):
+            self._cache, self._frame = cache, frame
+
+        def load_overload(self, sig, target_context):
+            return self._cache.load_overload(sig, target_context)
+
+        def save_overload(self, sig, cres):
+            if not self._frame[1]:
+                self._cache.save_overload(sig, cres)
+
+        def __getattr__(self, name):
+            return getattr(self._cache, name)
+
+    def compile(self, sig):
+        with global_compiler_lock:
+            args, _ = sigutils.normalize_signature(sig)
+            key = tuple(args)
+            typing = local.__dict__.get("typing", 0) > 0
+            if not typing:
+                evict(self, key)
+            if not typing or key in self.overloads or not eligible(self):
+                return compile_(self, sig)
+            frame = [self, False]  # the dispatcher, whether its wrappers were left out
+            stack = frames()
+            stack.append(frame)
+            cache = self._cache
+            self._cache = _LoadOnly(cache, frame)
+            try:
+                return compile_(self, sig)
+            finally:
+                self._cache = cache
+                stack.pop()
+
+    def get_call_template(self, args, kws):
+        local.typing = local.__dict__.get("typing", 0) + 1
+        try:
+            return get_call_template_(self, args, kws)
+        finally:
+            local.typing -= 1
+
+    def get_compile_result(self, sig):
+        with global_compiler_lock:
+            evict(self, tuple(sig.args))
+            depth = local.__dict__.get("typing", 0)
+            local.typing = 0  # a compile result for its address: with the wrappers
+            try:
+                return get_compile_result_(self, sig)
+            finally:
+                local.typing = depth
+
+    def add_overload(self, cres):
+        stack = frames()
+        if stack and stack[-1][0] is self and stack[-1][1]:
+            key = tuple(cres.signature.args)
+            self.overloads[key] = cres  # for numba's typing and lowering, not for Python
+            self.__dict__.setdefault("_palpate_bare", set()).add(key)
+            return
+        add_overload_(self, cres)
+
+    def lowering_this(lower):
+        """Whether ``lower`` lowers the bare compile in progress (its wrappers are left out)."""
+        stack = frames()
+        if not stack:
+            return False
+        frame = stack[-1]
+        if lower.func_ir.func_id.func is not frame[0].py_func:
+            return False
+        frame[1] = True
+        return True
+
+    def create_cpython_wrapper(self, release_gil=False):
+        if not lowering_this(self):
+            create_cpython_wrapper_(self, release_gil)
+
+    def create_cfunc_wrapper(self):
+        if not lowering_this(self):
+            create_cfunc_wrapper_(self)
+
+    _replace(lowering.BaseLower, "_palpate_bare_helpers",
+             create_cpython_wrapper=create_cpython_wrapper,
+             create_cfunc_wrapper=create_cfunc_wrapper)
+    _replace(base, "_palpate_bare_helpers", get_call_template=get_call_template,
+             add_overload=add_overload)
+    return _replace(disp_cls, "_palpate_bare_helpers", compile=compile,
+                    get_compile_result=get_compile_result,
+                    _palpate_original_bare=original)
+
+
 def _cython_blas_file_exists() -> bool:
     """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
     without importing SciPy."""
@@ -419,11 +607,20 @@ def install_blas_probe() -> bool:
 
 
 def install() -> bool:
-    """All four installers; True when the three compiler paths are installed (the BLAS probe
-    can only be installed before numba loads its CPU target, see :func:`install_blas_probe`)."""
+    """All six installers; True when the five compiler paths are installed (the BLAS probe can
+    only be installed before numba loads its CPU target, see :func:`install_blas_probe`).
+
+    ``PALPATE_NUMBA_FASTPATHS=0`` in the environment installs none (numba exactly as it is:
+    for a before/after measurement, or to rule these paths out when chasing a numba problem).
+    """
+    import os
+
+    if os.environ.get("PALPATE_NUMBA_FASTPATHS", "1") == "0":
+        return False
     install_blas_probe()
     a = install_flags()
     b = install_scalar_operators()
     c = install_ssa()
     d = install_list_vars()
-    return a and b and c and d
+    e = install_bare_helpers()
+    return a and b and c and d and e
