@@ -351,3 +351,64 @@ def test_bare_helpers_leave_the_kernels_results_bit_for_bit(tmp_path):
         a = tables["1"].column(name).to_numpy()
         b = tables["0"].column(name).to_numpy()
         np.testing.assert_array_equal(a, b, err_msg=name)
+
+
+def test_typing_memo_answers_as_numba_and_replays_the_implementation():
+    """A repeated resolution gives numba's own signature and leaves the same implementation
+    keys behind, for builtin templates and for an @overload one, under a compile's flags."""
+    import math
+    import operator
+
+    from numba.core import targetconfig
+    from numba.core.types import functions
+
+    assert functions.BaseFunction._palpate_typing_memo
+    original = functions.BaseFunction._palpate_original_get_call_type
+    ctx = cpu_target.typing_context
+    ctx.refresh()
+    f8, arr = types.float64, types.Array(types.float64, 1, "C")
+    cases = [(operator.mul, (f8, f8)), (operator.getitem, (arr, types.intp)),
+             (operator.setitem, (arr, types.intp, f8)), (math.exp, (f8,)),
+             (operator.add, (types.int64, f8))]
+    for flags_fm in (False, {"nsz", "arcp"}):
+        flags = Flags()
+        flags.fastmath = flags_fm
+        with targetconfig.ConfigStack().enter(flags):
+            for fn, args in cases:
+                fnty = ctx.resolve_value_type(fn)
+                want = original(fnty, ctx, args, {})
+                want_key = fnty._impl_keys[want.args]
+                first = fnty.get_call_type(ctx, args, {})
+                fnty._impl_keys.pop(first.args)  # forgotten: the hit must put it back
+                again = fnty.get_call_type(ctx, args, {})
+                assert want == first == again
+                assert fnty._impl_keys[again.args] is want_key
+    # an argument type no template accepts still fails the way numba fails
+    fnty = ctx.resolve_value_type(math.exp)
+    with pytest.raises(Exception):
+        fnty.get_call_type(ctx, (types.unicode_type,), {})
+
+
+def test_overloads_under_two_fastmath_settings_in_one_process():
+    """An @overload implementation is compiled per flags (fastmath is inherited); the memo
+    must hand each caller its own, so a kernel without fastmath keeps IEEE results."""
+    @njit(fastmath=False)
+    def plain(a):
+        s = 0.0
+        for i in range(a.shape[0]):
+            s += a[i] * 1.0000001
+        return s
+
+    @njit(fastmath={"reassoc", "contract", "nsz", "arcp"})
+    def fast(a):
+        s = 0.0
+        for i in range(a.shape[0]):
+            s += a[i] * 1.0000001
+        return s
+
+    a = np.random.default_rng(3).standard_normal(10_001)
+    fast(a)
+    s = 0.0
+    for x in a.tolist():  # the IEEE order of operations
+        s += x * 1.0000001
+    assert plain(a) == s

@@ -548,6 +548,98 @@ def install_bare_helpers() -> bool:
                     _palpate_original_bare=original)
 
 
+def install_typing_memo() -> bool:
+    """Remember how numba typed a call of a function type for given argument types, under given
+    compiler flags (idempotent).  Returns True when installed.
+
+    numba types every call of a global function or operator (``a[i]``, ``a * b``, ``bool(x)``,
+    ``math.exp``) through ``BaseFunction.get_call_type``, which tries the function's typing
+    templates one by one (an array subscript has seven, mostly ``@overload`` ones, each looked
+    up under the current flags) until one matches.  A clay-6.2 first run makes 4300 such calls
+    for 234 distinct (function, argument types, flags): 95 % of them repeat one already
+    answered, and they take ~12 % of its compiling time.
+
+    The replacement answers a repeat from a memo held by the function type, keyed by the typing
+    context, the target, the argument types and a copy of the flags, and replays what numba's
+    resolution leaves behind for lowering: the implementation key of the signature (
+    ``_impl_keys``) and, when an ``@overload`` template matched, its compiled implementation
+    (``_compiled_overloads``: the flags choose it, e.g. a fastmath one).  Only successful
+    resolutions are remembered, and never one by an ``@overload`` that is inlined (those build
+    fresh IR for each call site); a failure, or anything unhashable, goes to numba each time.
+    """
+    try:
+        from numba.core import targetconfig
+        from numba.core.target_extension import get_local_target
+        from numba.core.types import functions
+        from numba.core.typing import templates
+    except ImportError:  # pragma: no cover
+        return False
+    cls = functions.BaseFunction
+    if getattr(cls, "_palpate_typing_memo", False):
+        return True
+    overload_base = getattr(templates, "_OverloadFunctionTemplate", None)
+    inlined = getattr(templates, "_EmptyImplementationEntry", None)
+    if (overload_base is None or inlined is None or not hasattr(cls, "get_call_type")
+            or not hasattr(targetconfig.ConfigStack, "top_or_none")):  # pragma: no cover
+        return False
+    original = cls.get_call_type
+    top_flags = targetconfig.ConfigStack.top_or_none
+
+    def winner(fnty, impl_key):
+        """The ``@overload`` template class whose compiled implementation is ``impl_key``;
+        None when another kind of template matched; False when the match cannot be replayed."""
+        if isinstance(impl_key, inlined):
+            return False
+        for t in fnty.templates:
+            if isinstance(t, type) and issubclass(t, overload_base):
+                for value in t._compiled_overloads.values():
+                    if value is impl_key:
+                        return False if not t._inline.is_never_inline else t
+        return None
+
+    def get_call_type(self, context, args, kws):
+        flags = top_flags()
+        try:
+            key = (context, get_local_target(context), tuple(args), tuple(kws.items()), flags)
+            memo = self.__dict__.get("_palpate_memo")
+            hit = memo.get(key) if memo is not None else None
+        except (TypeError, ValueError):  # unhashable argument types, no target
+            return original(self, context, args, kws)
+        if hit is not None:
+            sig, impl_key, owner = hit
+            if owner is not None:
+                owner._compiled_overloads[sig.args] = impl_key
+            self._impl_keys[sig.args] = impl_key
+            return sig
+        sig = original(self, context, args, kws)
+        if sig is not None:
+            impl_key = self._impl_keys.get(sig.args)
+            owner = winner(self, impl_key)
+            if owner is not False and impl_key is not None:
+                if memo is None:
+                    memo = self.__dict__.setdefault("_palpate_memo", {})
+                frozen = key[:4] + (flags.copy() if flags is not None else None,)
+                memo[frozen] = (sig, impl_key, owner)
+        return sig
+
+    import inspect
+
+    try:  # the side effects replayed are the only ones numba's resolution has
+        src = inspect.getsource(original)
+        generic_src = inspect.getsource(overload_base.generic)
+    except (OSError, TypeError):  # pragma: no cover
+        return False
+    if not ("self._impl_keys[sig.args] = temp.get_impl_key(sig)" in src
+            and "failures.raise_error()" in src
+            and "self._compiled_overloads[sig.args] = disp_type.get_overload(sig)"
+            in generic_src
+            and "return self._compiled_overloads[sig.args]"
+            in inspect.getsource(overload_base.get_impl_key)):  # pragma: no cover
+        return False
+    return _replace(cls, "_palpate_typing_memo", get_call_type=get_call_type,
+                    _palpate_original_get_call_type=original)
+
+
 def _cython_blas_file_exists() -> bool:
     """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
     without importing SciPy."""
@@ -607,7 +699,7 @@ def install_blas_probe() -> bool:
 
 
 def install() -> bool:
-    """All six installers; True when the five compiler paths are installed (the BLAS probe can
+    """All seven installers; True when the six compiler paths are installed (the BLAS probe can
     only be installed before numba loads its CPU target, see :func:`install_blas_probe`).
 
     ``PALPATE_NUMBA_FASTPATHS=0`` in the environment installs none (numba exactly as it is:
@@ -623,4 +715,5 @@ def install() -> bool:
     c = install_ssa()
     d = install_list_vars()
     e = install_bare_helpers()
-    return a and b and c and d and e
+    f = install_typing_memo()
+    return a and b and c and d and e and f
