@@ -146,11 +146,17 @@ class OnlinePipeline:
             hist[j] = ext[-(m + 2):]
         return out[0], out[1]
 
-    @property
-    def feeds_back(self) -> bool:
-        """Whether decisions reach the loop (contact trigger, countermeasure)."""
-        return self.contact is not None or (self.deformation is not None
-                                            and self.p[L.P_COUNTERMEASURE] != 0)
+    def block_steps(self, s: np.ndarray) -> int:
+        """Steps of the next block, from the loop's state ``s``: :data:`BLOCK_STEPS` while a
+        decision may still reach the loop (the contact not yet declared, a countermeasure not
+        yet started), :data:`OPEN_BLOCK_STEPS` once none can.  Every kernel beside the loop is
+        streaming, so the block sizes change when a decision arrives, never the results."""
+        if self.contact is not None and s[L.S_TRIGGER] == 0.0:
+            return BLOCK_STEPS
+        if (self.deformation is not None and self.p[L.P_COUNTERMEASURE] != 0
+                and self.p[L.P_COUNTERMEASURE_ACTIVE] == 0.0):
+            return BLOCK_STEPS
+        return OPEN_BLOCK_STEPS
 
     def kernels_ahead(self) -> list:
         """``(dispatcher, sig)`` of the detector kernels that a compiler in another process

@@ -20,7 +20,7 @@ from .core import codes as C
 from .core import layout as L
 from .core.slots import pack
 from .errors import DivergenceError, PalpateInputError, ScenarioError
-from .online import BLOCK_STEPS as ONLINE_BLOCK_STEPS, OPEN_BLOCK_STEPS as ONLINE_OPEN_BLOCK_STEPS
+from .online import OPEN_BLOCK_STEPS as ONLINE_OPEN_BLOCK_STEPS
 from .online import OnlinePipeline
 from .options import IN_KERNEL_METHOD
 from .scenario import Scenario, load_scenario
@@ -317,14 +317,15 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         if online.contact.excitation is not None:  # (5.1) on the slave's current reference
             (p[L.P_SLAVE_DITHER_AMPLITUDE], p[L.P_SLAVE_DITHER_FREQUENCY],
              p[L.P_SLAVE_DITHER_START]) = online.contact.excitation
-    block = (ONLINE_BLOCK_STEPS if online.feeds_back else ONLINE_OPEN_BLOCK_STEPS) \
-        if online.active else BLOCK_STEPS
+    # the largest block: short ones while a decision beside the loop may still reach it
+    # (online.block_steps), long ones after
+    capacity = ONLINE_OPEN_BLOCK_STEPS if online.active else BLOCK_STEPS
     whole = keep and sink is None
     if not whole:
-        block = min(block, STREAM_BLOCK_STEPS)
-    trace = np.empty((block if online.active else 0, L.N_TRACE))
+        capacity = min(capacity, STREAM_BLOCK_STEPS)
+    trace = np.empty((capacity if online.active else 0, L.N_TRACE))
     # the whole log at once (in memory), or one block of rows reused (streamed)
-    log = np.empty((rows if whole else (block - 1) // count + 2, L.N_LOG))
+    log = np.empty((rows if whole else (capacity - 1) // count + 2, L.N_LOG))
     if online.active:
         _compile_in_parallel(sc, p, s, log, trace, env_p, env_s, table_t, table_f, online)
     acc = _SummaryAccumulator(sc)
@@ -334,8 +335,9 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     base = 0           # global index of log row 0
     diverged = None
     t0 = _time.perf_counter()
-    for i0 in range(0, steps, block):
-        n = min(block, steps - i0)
+    i0 = 0
+    while i0 < steps:
+        n = min(online.block_steps(s) if online.active else capacity, capacity, steps - i0)
         if noisy:
             noise = rng.standard_normal((n, 3))
             noise[:, 0:2] *= sc.plant.current_noise
@@ -392,6 +394,7 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
             row = 0
         if diverged is not None:
             break
+        i0 += n
     elapsed = _time.perf_counter() - t0
     bar.close()
     if whole:
@@ -500,21 +503,43 @@ def _clean(x):
 
 
 class _Stats:
-    """RMS and maximum absolute value, fed chunk by chunk."""
+    """RMS and maximum absolute value, fed chunk by chunk.
+
+    The squares are summed in fixed segments of :attr:`SEGMENT` values, whatever the chunks,
+    so that the result does not depend on how the run was cut into blocks (in memory or
+    streamed, short blocks while a decision may reach the loop, long ones after).
+    """
+
+    SEGMENT = 1 << 16
 
     def __init__(self):
         self.sum2, self.max, self.n = 0.0, 0.0, 0
+        self._pending, self._count = [], 0  # values not yet in a complete segment
 
     def feed(self, x):
         if len(x):
-            self.sum2 += float(np.sum(x * x))
+            x = np.array(x, dtype=float)  # (a copy: the caller's buffer is reused)
             self.max = max(self.max, float(np.max(np.abs(x))))
             self.n += len(x)
+            self._pending.append(x)
+            self._count += len(x)
+            if self._count >= self.SEGMENT:
+                values = np.concatenate(self._pending)
+                full = len(values) - len(values) % self.SEGMENT
+                for i in range(0, full, self.SEGMENT):
+                    seg = values[i:i + self.SEGMENT]
+                    self.sum2 += float(np.sum(seg * seg))
+                self._pending = [values[full:]]
+                self._count = len(values) - full
 
     def result(self):
         if self.n == 0:
             return {"rms": None, "max_abs": None}
-        return {"rms": _clean(math.sqrt(self.sum2 / self.n)), "max_abs": _clean(self.max)}
+        sum2 = self.sum2
+        if self._count:
+            rest = np.concatenate(self._pending)
+            sum2 += float(np.sum(rest * rest))
+        return {"rms": _clean(math.sqrt(sum2 / self.n)), "max_abs": _clean(self.max)}
 
 
 class _SummaryAccumulator:
