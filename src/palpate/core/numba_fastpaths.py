@@ -640,6 +640,68 @@ def install_typing_memo() -> bool:
                     _palpate_original_get_call_type=original)
 
 
+def install_inline_cache() -> bool:
+    """Run numba's untyped pipeline once per ``inline="always"`` function instead of once per
+    call site (idempotent).  Returns True when installed.
+
+    To inline an ``inline="always"`` njit function, numba's ``InlineInlinables`` pass calls
+    ``InlineWorker.inline_function``, which runs the whole untyped pipeline on the callee's
+    bytecode (interpretation, rewrites, branch pruning, its own inlining) and hands the IR to
+    ``inline_ir``.  For a helper called at 20 sites of a kernel that is 20 identical runs: on
+    the closed-loop kernel, about a sixth of its compiling time.  The replacement keeps the
+    IR of the first run (per function, typing and target context, compiler flags and locals)
+    and hands that to ``inline_ir``, which deep-copies the IR it is given before it changes
+    anything (numba's own rule: "always copy the callee IR, it gets mutated"), so every call
+    site still gets a fresh copy.  The inlined variables are then named from one function
+    identity, with the scope's version suffixes keeping them distinct, as numba already does
+    for the ``@overload`` implementations it inlines; the code is the same.  What numba's run
+    leaves behind is kept too: the caller's flags end with ``enable_ssa`` off.
+    """
+    import inspect
+
+    try:
+        from numba.core import inline_closurecall as icc
+    except ImportError:  # pragma: no cover
+        return False
+    worker = getattr(icc, "InlineWorker", None)
+    if worker is None or getattr(worker, "_palpate_inline_cache", False):
+        return worker is not None
+    try:
+        inline_src = inspect.getsource(worker.inline_function)
+        ir_src = inspect.getsource(worker.inline_ir)
+        untyped_src = inspect.getsource(worker.run_untyped_passes)
+    except (OSError, TypeError):  # pragma: no cover
+        return False
+    if not ("callee_ir = self.run_untyped_passes(function)" in inline_src
+            and "return self.inline_ir(caller_ir, block, i, callee_ir, freevars," in inline_src
+            and "callee_ir = copy_ir(callee_ir)" in ir_src
+            and ir_src.index("callee_ir = copy_ir(callee_ir)") < ir_src.index("callee_blocks =")
+            and "state.flags.enable_ssa = enable_ssa" in untyped_src):  # pragma: no cover
+        return False
+    original = worker.inline_function
+    cache: dict = {}
+
+    def inline_function(self, caller_ir, block, i, function, arg_typs=None):
+        try:
+            flags = self.flags.copy()
+            flags.enable_ssa = False  # (what run_untyped_passes sets before it runs)
+            key = (function, self.typingctx, self.targetctx, flags,
+                   tuple(sorted(self.locals.items())))
+            callee_ir = cache.get(key)
+        except (AttributeError, TypeError):  # no flags or locals, unhashable locals
+            return original(self, caller_ir, block, i, function, arg_typs)
+        if callee_ir is None:
+            callee_ir = cache[key] = self.run_untyped_passes(function)
+        else:
+            self.flags.enable_ssa = False  # as numba's run leaves the caller's flags
+        return self.inline_ir(caller_ir, block, i, callee_ir, function.__code__.co_freevars,
+                              arg_typs=arg_typs)
+
+    return _replace(worker, "_palpate_inline_cache", inline_function=inline_function,
+                    _palpate_original_inline_function=original,
+                    _palpate_inline_ir_cache=cache)
+
+
 def _cython_blas_file_exists() -> bool:
     """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
     without importing SciPy."""
@@ -699,7 +761,7 @@ def install_blas_probe() -> bool:
 
 
 def install() -> bool:
-    """All seven installers; True when the six compiler paths are installed (the BLAS probe can
+    """All eight installers; True when the seven compiler paths are installed (the BLAS probe can
     only be installed before numba loads its CPU target, see :func:`install_blas_probe`).
 
     ``PALPATE_NUMBA_FASTPATHS=0`` in the environment installs none (numba exactly as it is:
@@ -716,4 +778,5 @@ def install() -> bool:
     d = install_list_vars()
     e = install_bare_helpers()
     f = install_typing_memo()
-    return a and b and c and d and e and f
+    g = install_inline_cache()
+    return a and b and c and d and e and f and g
