@@ -412,3 +412,59 @@ def test_overloads_under_two_fastmath_settings_in_one_process():
     for x in a.tolist():  # the IEEE order of operations
         s += x * 1.0000001
     assert plain(a) == s
+
+
+@njit(inline="always")
+def _inl_clip(x, lo, hi):
+    if x < lo:
+        return lo
+    if x > hi:
+        return hi
+    return x
+
+
+@njit(inline="always")
+def _inl_poly(x, a, b):
+    y = a * x
+    for _ in range(3):
+        y = y * x + b
+    return _inl_clip(y, -10.0, 10.0)
+
+
+def _many_sites(x):
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += _inl_poly(x[i], 1.5, -0.25) - _inl_poly(-x[i], 0.5, 0.125)
+        s = _inl_clip(s, -1e3, 1e3) + _inl_poly(s * 1e-3, 2.0, 1.0)
+    return s
+
+
+def test_inline_cache_builds_each_callee_once_and_keeps_the_results(tmp_path):
+    """Six call sites of two inline="always" helpers (one calling the other): the untyped IR is
+    built once per helper, and the compiled function returns what numba's own inlining gives
+    (the same function compiled with the cache bypassed) and what Python gives."""
+    from numba.core import inline_closurecall as icc
+
+    worker = icc.InlineWorker
+    assert worker._palpate_inline_cache
+    runs = []
+    real = worker.run_untyped_passes
+
+    def counted(self, func, enable_ssa=False):
+        runs.append(func.__name__)
+        return real(self, func, enable_ssa)
+
+    x = np.random.default_rng(5).standard_normal(257)
+    worker.run_untyped_passes = counted
+    try:
+        cached = njit(_many_sites)(x)
+    finally:
+        worker.run_untyped_passes = real
+    assert sorted(set(runs)) == ["_inl_clip", "_inl_poly"] and len(runs) <= 3
+    patched = worker.__dict__["inline_function"]
+    worker.inline_function = worker._palpate_original_inline_function  # numba's own
+    try:
+        plain = njit(_many_sites)(x)
+    finally:
+        worker.inline_function = patched
+    assert cached == plain == _many_sites(x)

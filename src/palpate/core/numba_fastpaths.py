@@ -1,5 +1,5 @@
-"""Four of numba's paths made cheaper, with the same results (installed by
-:mod:`palpate.core.jit`).
+"""Eight of numba's paths made cheaper, with the same results (installed by
+:mod:`palpate.core.jit`; ``PALPATE_NUMBA_FASTPATHS=0`` leaves numba as it is).
 
 A first run spends most of its time in numba's Python code, not in LLVM.  Three costs there do
 not depend on the code being compiled and have an equivalent, cheaper form; a fourth, numba's
@@ -47,16 +47,23 @@ kernels, with a fixed ``PYTHONHASHSEED``; ``tests/test_numba_fastpaths.py`` does
 four functions); on those kernels the reconstruction takes 0.14-0.18 s instead of
 0.38-0.48 s.
 
-Each installer checks its replacement against numba's code first (or, for SSA, that numba's
-functions have the shape it relies on) and does nothing if they differ (another numba
-version).
+Four more, each described by its installer: the variables of an IR statement collected in one
+walk (:func:`install_list_vars`), helpers compiled for numba callers without the wrappers only
+Python needs (:func:`install_bare_helpers`), a memo of call typing
+(:func:`install_typing_memo`) and the untyped IR of an ``inline="always"`` function built once
+(:func:`install_inline_cache`).  With them, a first run makes 15-20 % fewer Python calls
+(``benchmarks/bench_compile.py``).
+
+Each installer checks its replacement against numba's code first (or that numba's functions
+have the shape it relies on) and does nothing if they differ (another numba version).
 """
 from __future__ import annotations
 
 import operator
 
-__all__ = ["install", "install_blas_probe", "install_flags", "install_scalar_operators",
-           "install_ssa"]
+__all__ = ["install", "install_bare_helpers", "install_blas_probe", "install_flags",
+           "install_inline_cache", "install_list_vars", "install_scalar_operators",
+           "install_ssa", "install_typing_memo", "python_entry", "rewrapped", "BARE_MODULES"]
 
 
 #: Qualified name of the option getters that numba's ``_MetaTargetConfig`` generates.
