@@ -290,14 +290,14 @@ elif sys.argv[1] == "compile-result":
 """
 
 
-def _bare(tmp_path, mode, cache="cache"):
+def _bare(tmp_path, mode):
     import os
     import subprocess
     import sys
 
     script = tmp_path / "bare_probe.py"
     script.write_text(BARE)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / cache))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     res = subprocess.run([sys.executable, str(script), mode], env=env, capture_output=True,
                          text=True, timeout=300, cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-2000:]
@@ -310,7 +310,7 @@ def test_a_helper_compiled_for_a_kernel_is_bare_and_not_cached(tmp_path):
     assert out[1] == ["0", "1", "1"]  # top compiled; helper compiled once, bare
     index = {p.name for p in (tmp_path / "cache").rglob("*.nbi")}
     assert any(n.startswith("bare_probe.top") for n in index)
-    helper_entries = [p for p in (tmp_path / "cache").rglob("bare_probe.helper*.nbc")]
+    helper_entries = list((tmp_path / "cache").rglob("bare_probe.helper*.nbc"))
     assert helper_entries == []  # a bare result is not saved
     out = _bare(tmp_path, "plain")  # a second process: top from the cache, helper not needed
     assert out[0] == ["4.0", "5.0"]
@@ -328,9 +328,10 @@ def test_a_compile_result_of_a_bare_helper_has_its_cfunc_wrapper(tmp_path):
     assert out[2] == ["1", "1"]
 
 
-def test_bare_helpers_leave_the_kernels_results_bit_for_bit(tmp_path):
-    """A clay-6.2 run (kernels with bare helpers: the estimator's, the loop's) gives the same
-    logged signals as with numba's own paths (PALPATE_NUMBA_FASTPATHS=0), bit for bit."""
+def test_the_fast_paths_leave_a_runs_signals_bit_for_bit(tmp_path):
+    """A clay-6.2 run (the loop, the estimator and the deformation detector, with bare helpers,
+    memo-typed calls and cached inline IR) logs the same signals as with numba's own paths
+    (PALPATE_NUMBA_FASTPATHS=0), bit for bit."""
     import os
     import subprocess
     import sys

@@ -59,6 +59,7 @@ have the shape it relies on) and does nothing if they differ (another numba vers
 """
 from __future__ import annotations
 
+import inspect
 import operator
 
 __all__ = ["install", "install_bare_helpers", "install_blas_probe", "install_flags",
@@ -196,8 +197,6 @@ def install_scalar_operators() -> bool:
 def install_ssa() -> bool:
     """Let numba's SSA reconstruction skip the blocks that do not mention the variable it
     fixes (idempotent).  Returns True when installed."""
-    import inspect
-
     try:
         from numba.core import ir, ssa
     except ImportError:  # pragma: no cover
@@ -269,8 +268,6 @@ def install_list_vars() -> bool:
     per type.  An instruction class that defines its own ``list_vars`` (``Yield``,
     ``EnterWith``, parfors) is still asked for it.
     """
-    import inspect
-
     try:
         from numba.core import ir
     except ImportError:  # pragma: no cover
@@ -407,7 +404,6 @@ def install_bare_helpers() -> bool:
     compiled again, with its wrappers, and recorded in :data:`rewrapped`: nothing can reach a
     missing wrapper.
     """
-    import inspect
     import threading
 
     try:
@@ -629,8 +625,6 @@ def install_typing_memo() -> bool:
                 memo[frozen] = (sig, impl_key, owner)
         return sig
 
-    import inspect
-
     try:  # the side effects replayed are the only ones numba's resolution has
         src = inspect.getsource(original)
         generic_src = inspect.getsource(overload_base.generic)
@@ -664,8 +658,6 @@ def install_inline_cache() -> bool:
     for the ``@overload`` implementations it inlines; the code is the same.  What numba's run
     leaves behind is kept too: the caller's flags end with ``enable_ssa`` off.
     """
-    import inspect
-
     try:
         from numba.core import inline_closurecall as icc
     except ImportError:  # pragma: no cover
