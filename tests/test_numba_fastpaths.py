@@ -6,6 +6,7 @@ import itertools
 import numpy as np
 import pytest
 from numba import njit
+from numba.extending import overload
 from numba.core import targetconfig, types
 from numba.core.compiler import Flags
 from numba.core.registry import cpu_target
@@ -469,3 +470,94 @@ def test_inline_cache_builds_each_callee_once_and_keeps_the_results(tmp_path):
     finally:
         worker.inline_function = patched
     assert cached == plain == _many_sites(x)
+
+
+def _clip_and_square(x):
+    return _inl_clip(x * x, 0.0, 2.0)
+
+
+def _ramp(x):  # given an inline="always" @overload below (numba's typed inlining pass)
+    raise NotImplementedError
+
+
+@overload(_ramp, inline="always")
+def _ramp_impl(x):
+    def impl(x):
+        if x < 0.0:
+            return 0.0
+        if x > 1.0:
+            return 1.0
+        return x
+    return impl
+
+
+def _ramps(x):
+    s = 0.0
+    for i in range(x.shape[0]):
+        s += _ramp(x[i]) * _ramp(1.0 - x[i])
+    return s
+
+
+def _count_block_copies(monkeypatch):
+    """Count the deep copies ``inline_ir``'s ``copy_ir`` makes (through the stand-in for its
+    ``copy`` module)."""
+    import copy
+    from types import SimpleNamespace
+
+    from numba.core import inline_closurecall as icc
+
+    copies = []
+
+    def deepcopy(x, memo=None):
+        copies.append(type(x).__name__)
+        return copy.deepcopy(x, memo)
+
+    monkeypatch.setattr(icc.copy, "_module", SimpleNamespace(deepcopy=deepcopy))
+    return copies
+
+
+def test_inlining_copies_each_callee_block_once_per_site(monkeypatch):
+    """numba's inliner deep-copies the callee's blocks twice per call site and its callers
+    discard the second copy: with the fast path each block is copied once, and the function
+    compiled returns what numba's two-copy inlining gives and what Python gives."""
+    from numba.core import inline_closurecall as icc
+
+    worker = icc.InlineWorker
+    assert worker._palpate_inline_single_copy
+    copies = _count_block_copies(monkeypatch)
+    x = np.random.default_rng(11).standard_normal(129)
+    patched = worker.__dict__["inline_ir"]
+    for func in (_many_sites, _ramps):  # inline="always" njit helpers, an @overload
+        copies.clear()
+        single = njit(func)(x)
+        n_single = len(copies)
+        copies.clear()
+        monkeypatch.setattr(worker, "inline_ir", worker._palpate_original_inline_ir)  # numba's
+        double = njit(func)(x)
+        monkeypatch.setattr(worker, "inline_ir", patched)
+        assert set(copies) == {"Block"} and n_single > 0 and len(copies) == 2 * n_single
+        expected = _many_sites(x) if func is _many_sites else sum(
+            min(max(v, 0.0), 1.0) * min(max(1.0 - v, 0.0), 1.0) for v in x.tolist())
+        assert single == double == expected
+
+
+def test_inline_ir_called_from_elsewhere_keeps_numbas_unmutated_copy():
+    """A caller other than numba's two inlining passes gets numba's ``inline_ir``: the first
+    value returned is an unmutated copy of the callee (its own labels, its own blocks)."""
+    from numba.core import ir
+    from numba.core import inline_closurecall as icc
+    from numba.core.compiler import run_frontend
+
+    caller_ir = run_frontend(_clip_and_square)
+    sites = [(block, i) for block in caller_ir.blocks.values()
+             for i, stmt in enumerate(block.body)
+             if isinstance(stmt, ir.Assign) and isinstance(stmt.value, ir.Expr)
+             and stmt.value.op == "call"]
+    assert len(sites) == 1
+    callee_ir = run_frontend(_inl_clip.py_func)
+    labels = sorted(callee_ir.blocks)
+    original, callee_blocks, _, new_blocks = icc.InlineWorker().inline_ir(
+        caller_ir, *sites[0], callee_ir, ())
+    assert sorted(original.blocks) == labels  # not relabelled: the copy made before mutation
+    assert not {id(b) for b in original.blocks.values()} & {id(b) for b in callee_blocks.values()}
+    assert {id(b) for _, b in new_blocks} >= {id(b) for b in callee_blocks.values()}

@@ -1,4 +1,4 @@
-"""Eight of numba's paths made cheaper, with the same results (installed by
+"""Nine of numba's paths made cheaper, with the same results (installed by
 :mod:`palpate.core.jit`; ``PALPATE_NUMBA_FASTPATHS=0`` leaves numba as it is).
 
 A first run spends most of its time in numba's Python code, not in LLVM.  Three costs there do
@@ -47,11 +47,12 @@ kernels, with a fixed ``PYTHONHASHSEED``; ``tests/test_numba_fastpaths.py`` does
 four functions); on those kernels the reconstruction takes 0.14-0.18 s instead of
 0.38-0.48 s.
 
-Four more, each described by its installer: the variables of an IR statement collected in one
+Five more, each described by its installer: the variables of an IR statement collected in one
 walk (:func:`install_list_vars`), helpers compiled for numba callers without the wrappers only
 Python needs (:func:`install_bare_helpers`), a memo of call typing
-(:func:`install_typing_memo`) and the untyped IR of an ``inline="always"`` function built once
-(:func:`install_inline_cache`).  With them, a first run makes 15-20 % fewer Python calls
+(:func:`install_typing_memo`), the untyped IR of an ``inline="always"`` function built once
+(:func:`install_inline_cache`) and copied once per call site, not twice
+(:func:`install_inline_single_copy`).  With them, a first run makes 20-25 % fewer Python calls
 (``benchmarks/bench_compile.py``).
 
 Each installer checks its replacement against numba's code first (or that numba's functions
@@ -61,10 +62,12 @@ from __future__ import annotations
 
 import inspect
 import operator
+import re
 
 __all__ = ["install", "install_bare_helpers", "install_blas_probe", "install_flags",
-           "install_inline_cache", "install_list_vars", "install_scalar_operators",
-           "install_ssa", "install_typing_memo", "python_entry", "rewrapped", "BARE_MODULES"]
+           "install_inline_cache", "install_inline_single_copy", "install_list_vars",
+           "install_scalar_operators", "install_ssa", "install_typing_memo", "python_entry",
+           "rewrapped", "BARE_MODULES"]
 
 
 #: Qualified name of the option getters that numba's ``_MetaTargetConfig`` generates.
@@ -701,6 +704,100 @@ def install_inline_cache() -> bool:
                     _palpate_inline_ir_cache=cache)
 
 
+class _SecondCopySkipped:
+    """Stand-in for the ``copy`` module in ``numba.core.inline_closurecall`` (the module's only
+    use of it is ``copy.deepcopy`` in ``inline_ir``'s ``copy_ir``): while ``fresh`` is a dict,
+    it records the blocks it copies and returns such a block itself when asked to copy it
+    again (see :func:`install_inline_single_copy`)."""
+
+    def __init__(self, module):
+        self._module = module
+        self.fresh = None
+
+    def __getattr__(self, name):
+        return getattr(self._module, name)
+
+    def deepcopy(self, x, memo=None):
+        fresh = self.fresh
+        if fresh is not None and fresh.get(id(x)) is x:
+            return x
+        y = self._module.deepcopy(x, memo)
+        if fresh is not None:
+            fresh[id(y)] = y
+        return y
+
+
+def install_inline_single_copy() -> bool:
+    """Copy an inlined function's IR once per call site instead of twice (idempotent).
+    Returns True when installed.
+
+    ``InlineWorker.inline_ir`` deep-copies the callee's blocks to mutate them, then deep-copies
+    that copy again ("save an unmutated copy of the callee_ir to return") and returns it first
+    of four values.  numba's two callers, ``InlineInlinables`` (through ``inline_function``)
+    and ``InlineOverloads``, both discard that value (``_, _, _, new_blocks = ...``), so the
+    second copy, ~6 % of a first run's Python time, is work thrown away.  When ``inline_ir`` is
+    called from one of those two places, the replacement skips it: ``copy_ir`` asked to copy a
+    block it has just copied returns that block.  The inlined blocks and everything else
+    ``inline_ir`` does are numba's; only the discarded first value then shares the mutated
+    blocks.  Any other caller gets numba's two copies.
+    """
+    import sys
+
+    try:
+        import copy as copy_module
+
+        from numba.core import inline_closurecall as icc
+        from numba.core import typed_passes, untyped_passes
+    except ImportError:  # pragma: no cover
+        return False
+    worker = getattr(icc, "InlineWorker", None)
+    if worker is None or getattr(worker, "_palpate_inline_single_copy", False):
+        return worker is not None
+    try:
+        ir_src = inspect.getsource(worker.inline_ir)
+        module_src = inspect.getsource(icc)
+        untyped_caller = untyped_passes.InlineInlinables._do_work
+        typed_caller = typed_passes.InlineOverloads._run_inliner
+        untyped_src = inspect.getsource(untyped_caller)
+        typed_src = inspect.getsource(typed_caller)
+        numba_inline_function = getattr(worker, "_palpate_original_inline_function",
+                                        worker.inline_function)
+        inline_function_src = inspect.getsource(numba_inline_function)
+    except (AttributeError, OSError, TypeError):  # pragma: no cover
+        return False
+    discarded = re.compile(r"_, _, _, new_blocks = \\?\s*inline_worker\.inline_(ir|function)\(")
+    if not (icc.copy is copy_module
+            and module_src.count("copy.deepcopy(") == 1
+            and "new_block = copy.deepcopy(the_ir.blocks[block_label])" in ir_src
+            and "callee_ir_original = copy_ir(callee_ir)" in ir_src
+            and "return callee_ir_original, callee_blocks, var_dict, new_blocks" in ir_src
+            and "return self.inline_ir(caller_ir, block, i, callee_ir, freevars," in
+            inline_function_src
+            and discarded.search(untyped_src) and discarded.search(typed_src)):
+        return False  # pragma: no cover - another numba
+    callers = {untyped_caller.__code__, typed_caller.__code__}
+    # inline_function (numba's, or the inline cache's) passes its caller's call through
+    forwarders = {numba_inline_function.__code__}
+    original = worker.inline_ir
+    stand_in = _SecondCopySkipped(copy_module)
+    icc.copy = stand_in
+
+    def inline_ir(self, caller_ir, block, i, callee_ir, callee_freevars, arg_typs=None):
+        frame = sys._getframe(1)
+        if frame.f_code in forwarders or frame.f_code is worker.inline_function.__code__:
+            frame = frame.f_back
+        if frame is None or frame.f_code not in callers:
+            return original(self, caller_ir, block, i, callee_ir, callee_freevars, arg_typs)
+        outer, stand_in.fresh = stand_in.fresh, {}
+        try:
+            return original(self, caller_ir, block, i, callee_ir, callee_freevars, arg_typs)
+        finally:
+            stand_in.fresh = outer
+
+    return _replace(worker, "_palpate_inline_single_copy", inline_ir=inline_ir,
+                    _palpate_original_inline_ir=original)
+
+
 def _cython_blas_file_exists() -> bool:
     """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
     without importing SciPy."""
@@ -760,7 +857,7 @@ def install_blas_probe() -> bool:
 
 
 def install() -> bool:
-    """All eight installers; True when the seven compiler paths are installed (the BLAS probe can
+    """All nine installers; True when the eight compiler paths are installed (the BLAS probe can
     only be installed before numba loads its CPU target, see :func:`install_blas_probe`).
 
     ``PALPATE_NUMBA_FASTPATHS=0`` in the environment installs none (numba exactly as it is:
@@ -778,4 +875,5 @@ def install() -> bool:
     e = install_bare_helpers()
     f = install_typing_memo()
     g = install_inline_cache()
-    return a and b and c and d and e and f and g
+    h = install_inline_single_copy()
+    return a and b and c and d and e and f and g and h
