@@ -597,7 +597,9 @@ def install_typing_memo() -> bool:
         if isinstance(impl_key, inlined):
             return False
         for t in fnty.templates:
-            if isinstance(t, type) and issubclass(t, overload_base):
+            # (the MRO, not issubclass: the base is an ABC, and a negative issubclass walks
+            # its thousands of generated subclasses)
+            if isinstance(t, type) and overload_base in t.__mro__:
                 for value in t._compiled_overloads.values():
                     if value is impl_key:
                         return False if not t._inline.is_never_inline else t
