@@ -561,3 +561,31 @@ def test_inline_ir_called_from_elsewhere_keeps_numbas_unmutated_copy():
     assert sorted(original.blocks) == labels  # not relabelled: the copy made before mutation
     assert not {id(b) for b in original.blocks.values()} & {id(b) for b in callee_blocks.values()}
     assert {id(b) for _, b in new_blocks} >= {id(b) for b in callee_blocks.values()}
+
+
+def test_live_map_equals_numbas_on_every_call_of_a_kernels_compilation(monkeypatch):
+    """Each live-variable map computed while compiling a real kernel (the deformation
+    detector, with everything it inlines) and a local function equals numba's own (the same
+    blocks, the same sets of names)."""
+    from numba.core import analysis
+
+    from palpate.core.detection.deformation import deformation_detector_process
+
+    assert analysis._palpate_live_map
+    numbas = analysis._palpate_original_compute_live_map
+    ours = analysis.compute_live_map
+    compared = []
+
+    def both(cfg, blocks, var_use_map, var_def_map):
+        got = ours(cfg, blocks, var_use_map, var_def_map)
+        want = numbas(cfg, blocks, var_use_map, var_def_map)
+        assert got == want
+        compared.append(sum(map(len, got.values())))
+        return got
+
+    monkeypatch.setattr(analysis, "compute_live_map", both)
+    x = np.random.default_rng(2).standard_normal(64)
+    assert njit(_loops_and_branches)(x, 5) == _loops_and_branches(x, 5)
+    vector, matrix = types.float64[::1], types.float64[:, ::1]
+    njit(deformation_detector_process.py_func).compile((vector,) * 8 + (matrix,))
+    assert len(compared) > 20 and sum(compared) > 1000

@@ -66,6 +66,7 @@ import re
 
 __all__ = ["install", "install_bare_helpers", "install_blas_probe", "install_flags",
            "install_inline_cache", "install_inline_single_copy", "install_list_vars",
+           "install_live_map",
            "install_scalar_operators", "install_ssa", "install_typing_memo", "python_entry",
            "rewrapped", "BARE_MODULES"]
 
@@ -800,6 +801,117 @@ def install_inline_single_copy() -> bool:
                     _palpate_original_inline_ir=original)
 
 
+def _live_map_bitsets(cfg, blocks, var_use_map, var_def_map):
+    """numba's ``analysis.compute_live_map`` with each set of variable names held as the bits
+    of an integer (see :func:`install_live_map`): the same two fixed points, over the same
+    blocks and edges, and the same result (a new set of names per block)."""
+    topo_order = cfg.topo_order()
+    index: dict = {}
+    names: list = []
+
+    def bits(vars_):
+        b = 0
+        for name in vars_:
+            i = index.get(name)
+            if i is None:
+                i = index[name] = len(names)
+                names.append(name)
+            b |= 1 << i
+        return b
+
+    # variable definitions reachable at the entry of each block (numba's def_reach)
+    seen = {off: bits(var_def_map[off]) | bits(var_use_map[off]) for off in topo_order}
+    succs = {off: [out for out, _ in cfg.successors(off)] for off in topo_order}
+    reach: dict = {}
+    changed = True
+    while changed:
+        changed = False
+        for off in topo_order:
+            r = reach.get(off, 0)
+            r2 = r | seen[off]
+            if r2 != r:
+                reach[off] = r2
+                changed = True
+            for out in succs[off]:
+                o = reach.get(out, 0)
+                if o | r2 != o:
+                    reach[out] = o | r2
+                    changed = True
+    # variables live at the entry of each block: uses pushed backwards to where they are
+    # reachable and not defined (numba's liveness)
+    live = {off: bits(var_use_map[off]) for off in blocks.keys()}
+    preds = {off: [inc for inc, _ in cfg.predecessors(off)] for off in topo_order}
+    defs = {}
+    for off in topo_order:
+        for inc in preds[off]:
+            if inc not in defs:
+                defs[inc] = bits(var_def_map[inc])
+    changed = True
+    while changed:
+        changed = False
+        for off in reversed(topo_order):
+            for inc in preds[off]:
+                have = live[inc]
+                now = have | (live[off] & reach.get(inc, 0) & ~defs[inc])
+                if now != have:
+                    live[inc] = now
+                    changed = True
+    result = {}
+    for off, b in live.items():
+        text = bin(b)[:1:-1]  # bit i at position i
+        found = set()
+        i = text.find("1")
+        while i >= 0:
+            found.add(names[i])
+            i = text.find("1", i + 1)
+        result[off] = found
+    return result
+
+
+def install_live_map() -> bool:
+    """Compute numba's live-variable map with integers as bit sets (idempotent).  Returns True
+    when installed.
+
+    ``numba.core.analysis.compute_live_map`` (called by the post-processor that places
+    variable deletions, after every pass that changes the IR) finds the variables live at each
+    block's entry with two fixed points over sets of names.  Its first one, the definitions
+    reachable at each block, grows towards every variable of the function and is copied along
+    every edge: for the closed-loop kernel (~4000 variables, ~100 blocks) about a tenth of its
+    compiling time.  The replacement runs the same two fixed points over the same blocks, edges
+    and visiting order, with each set as the bits of a Python integer (variable i is bit i), so
+    a union is one integer operation, and returns the same sets of names (least fixed points of
+    the same equations: ``tests/test_numba_fastpaths.py`` compares every call of a real
+    kernel's compilation with numba's own result).
+    """
+    try:
+        from numba.core import analysis
+    except ImportError:  # pragma: no cover
+        return False
+    if getattr(analysis, "_palpate_live_map", False):
+        return True
+    original = getattr(analysis, "compute_live_map", None)
+    try:
+        src = inspect.getsource(original)
+    except (OSError, TypeError):  # pragma: no cover
+        return False
+    compact = "".join(src.split())
+    if not all("".join(line.split()) in compact for line in (
+            "used_or_defined = var_def_map[offset] | var_use_map[offset]",
+            "dct[offset] |= used_or_defined",
+            "for out_blk, _ in cfg.successors(offset):",
+            "dct[out_blk] |= dct[offset]",
+            "for inc_blk, _data in cfg.predecessors(offset):",
+            "reachable = live_vars & def_reach_map[inc_blk]",
+            "dct[inc_blk] |= reachable - var_def_map[inc_blk]",
+            "live_map[offset] = set(var_use_map[offset])",
+            "fix_point(def_reach, def_reach_map)",
+            "fix_point(liveness, live_map)",
+            "return live_map")):
+        return False  # pragma: no cover - another numba
+    return _replace(analysis, "_palpate_live_map", compute_live_map=_live_map_bitsets,
+                    _palpate_original_compute_live_map=original)
+
+
 def _cython_blas_file_exists() -> bool:
     """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
     without importing SciPy."""
@@ -878,4 +990,5 @@ def install() -> bool:
     f = install_typing_memo()
     g = install_inline_cache()
     h = install_inline_single_copy()
-    return a and b and c and d and e and f and g and h
+    i = install_live_map()
+    return a and b and c and d and e and f and g and h and i
