@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import inspect
 import operator
+from itertools import compress
 import re
 
 __all__ = ["install", "install_bare_helpers", "install_blas_probe", "install_flags",
@@ -856,16 +857,12 @@ def _live_map_bitsets(cfg, blocks, var_use_map, var_def_map):
                 if now != have:
                     live[inc] = now
                     changed = True
-    result = {}
-    for off, b in live.items():
-        text = bin(b)[:1:-1]  # bit i at position i
-        found = set()
-        i = text.find("1")
-        while i >= 0:
-            found.add(names[i])
-            i = text.find("1", i + 1)
-        result[off] = found
-    return result
+    # bit i of an integer is byte i of its reversed binary digits, 0 or 1 after the table
+    return {off: set(compress(names, bin(b)[:1:-1].encode().translate(_DIGIT_VALUES)))
+            for off, b in live.items()}
+
+
+_DIGIT_VALUES = bytes.maketrans(b"01", b"\x00\x01")
 
 
 def install_live_map() -> bool:
