@@ -589,3 +589,31 @@ def test_live_map_equals_numbas_on_every_call_of_a_kernels_compilation(monkeypat
     vector, matrix = types.float64[::1], types.float64[:, ::1]
     njit(deformation_detector_process.py_func).compile((vector,) * 8 + (matrix,))
     assert len(compared) > 20 and sum(compared) > 1000
+
+
+def test_abi_size_memo_answers_as_llvm_does():
+    """The remembered ABI sizes and alignments of the value types of scalars, arrays, tuples,
+    records and optionals are LLVM's; a named structure is asked again each time."""
+    from llvmlite import ir as llvm_ir
+    from numba.np import numpy_support
+
+    ctx = cpu_target.target_context
+    assert ctx._palpate_abi_size_memo
+    size, alignment = type(ctx)._palpate_original_abi
+    record = np.dtype([("a", np.float64), ("b", np.int8), ("c", np.complex128)])
+    numba_types = [types.float64, types.int8, types.boolean, types.complex128,
+                   types.float64[::1], types.float64[:, ::1], types.int32[:, :, :],
+                   types.UniTuple(types.float64, 3), types.Tuple((types.int8, types.float64)),
+                   types.optional(types.float64), numpy_support.from_dtype(record),
+                   numpy_support.from_dtype(record)[::1]]
+    for _ in range(2):  # the second round from the memo
+        for ty in numba_types:
+            lt = ctx.get_value_type(ty)
+            assert ctx.get_abi_sizeof(lt) == size(ctx, lt) > 0
+            assert ctx.get_abi_alignment(lt) == alignment(ctx, lt) > 0
+    named = llvm_ir.global_context.get_identified_type("palpate_test_named")
+    if named.is_opaque:
+        named.set_body(llvm_ir.DoubleType(), llvm_ir.IntType(8))
+    assert ctx.get_abi_sizeof(named) == 16 == size(ctx, named)
+    memo = ctx.__dict__["_palpate_abi_memo"][1]
+    assert not any("palpate_test_named" in key[2] for key in memo)

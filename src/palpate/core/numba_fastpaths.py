@@ -65,7 +65,7 @@ import operator
 from itertools import compress
 import re
 
-__all__ = ["install", "install_bare_helpers", "install_blas_probe", "install_flags",
+__all__ = ["install", "install_abi_size_memo", "install_bare_helpers", "install_blas_probe", "install_flags",
            "install_inline_cache", "install_inline_single_copy", "install_list_vars",
            "install_live_map",
            "install_scalar_operators", "install_ssa", "install_typing_memo", "python_entry",
@@ -909,6 +909,58 @@ def install_live_map() -> bool:
                     _palpate_original_compute_live_map=original)
 
 
+def install_abi_size_memo() -> bool:
+    """Remember the ABI size and alignment of an LLVM type for numba's target context
+    (idempotent).  Returns True when installed.
+
+    ``BaseContext.get_abi_sizeof`` asks llvmlite, which builds a module declaring a global of
+    the type, prints it and parses it with LLVM for every question (~0.18 ms each).  The
+    lowering of one kernel asks ~320 times, mostly for the same few array structures (to
+    size the debug information of each local variable, even when there is none).  The memo
+    keeps the answer per target data layout and type text.  A type that names another
+    (``%"..."``: an identified structure, whose body the text does not show) is always
+    asked again.
+    """
+    try:
+        from numba.core import base
+    except ImportError:  # pragma: no cover
+        return False
+    cls = base.BaseContext
+    if getattr(cls, "_palpate_abi_size_memo", False):
+        return True
+    try:
+        size_src = inspect.getsource(cls.get_abi_sizeof)
+        align_src = inspect.getsource(cls.get_abi_alignment)
+    except (AttributeError, OSError, TypeError):  # pragma: no cover
+        return False
+    if not ("return ty.get_abi_size(self.target_data)" in size_src
+            and "return ty.get_abi_alignment(self.target_data)" in align_src):
+        return False  # pragma: no cover - another numba
+    original_size, original_alignment = cls.get_abi_sizeof, cls.get_abi_alignment
+
+    def memoised(original, what):
+        def query(self, ty):
+            text = str(ty)
+            if "%" in text:
+                return original(self, ty)
+            target_data = self.target_data
+            memo = self.__dict__.get("_palpate_abi_memo")
+            if memo is None or memo[0] is not target_data:
+                memo = self.__dict__["_palpate_abi_memo"] = (target_data, {})
+            key = (what, type(ty), text)
+            value = memo[1].get(key)
+            if value is None:
+                value = memo[1][key] = original(self, ty)
+            return value
+        query.__doc__ = original.__doc__
+        return query
+
+    return _replace(cls, "_palpate_abi_size_memo",
+                    get_abi_sizeof=memoised(original_size, "size"),
+                    get_abi_alignment=memoised(original_alignment, "alignment"),
+                    _palpate_original_abi=(original_size, original_alignment))
+
+
 def _cython_blas_file_exists() -> bool:
     """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
     without importing SciPy."""
@@ -988,4 +1040,5 @@ def install() -> bool:
     g = install_inline_cache()
     h = install_inline_single_copy()
     i = install_live_map()
-    return a and b and c and d and e and f and g and h and i
+    j = install_abi_size_memo()
+    return a and b and c and d and e and f and g and h and i and j
