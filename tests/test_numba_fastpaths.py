@@ -617,3 +617,26 @@ def test_abi_size_memo_answers_as_llvm_does():
     assert ctx.get_abi_sizeof(named) == 16 == size(ctx, named)
     memo = ctx.__dict__["_palpate_abi_memo"][1]
     assert not any("palpate_test_named" in key[2] for key in memo)
+
+
+def test_pass_dependencies_memo_equals_numbas_for_the_default_pipelines():
+    """The remembered dependencies of numba's nopython and object-mode pipelines equal numba's
+    own analysis, and each pipeline gets sets of its own."""
+    from numba.core import compiler, compiler_machinery
+    from numba.core.compiler import DefaultPassBuilder
+
+    cls = compiler_machinery.PassManager
+    assert cls._palpate_pass_memo
+    numbas = cls._palpate_original_dependency_analysis
+    state = compiler.StateDict()
+    state.flags = Flags()
+    state.func_ir = None
+    for build in (DefaultPassBuilder.define_nopython_pipeline,
+                  DefaultPassBuilder.define_objectmode_pipeline):
+        first, second = build(state), build(state)  # (finalized: the memo was used)
+        want = numbas(first)
+        assert first.dependency_analysis() == want == second.dependency_analysis()
+        assert any(want.values())  # some pass requires another
+        got = first.dependency_analysis()
+        next(v for v in got.values() if v).clear()
+        assert second.dependency_analysis() == want

@@ -67,7 +67,7 @@ import re
 
 __all__ = ["install", "install_abi_size_memo", "install_bare_helpers", "install_blas_probe", "install_flags",
            "install_inline_cache", "install_inline_single_copy", "install_list_vars",
-           "install_live_map",
+           "install_live_map", "install_pass_dependencies_memo",
            "install_scalar_operators", "install_ssa", "install_typing_memo", "python_entry",
            "rewrapped", "BARE_MODULES"]
 
@@ -961,6 +961,48 @@ def install_abi_size_memo() -> bool:
                     _palpate_original_abi=(original_size, original_alignment))
 
 
+def install_pass_dependencies_memo() -> bool:
+    """Compute the dependencies of a numba pass pipeline once per sequence of passes
+    (idempotent).  Returns True when installed.
+
+    numba builds a new ``PassManager`` for each function it compiles (and for each
+    ``inline="always"`` function it inlines), and ``finalize()`` runs ``dependency_analysis``:
+    for each pass, the transitive closure of the passes it requires, walked recursively
+    without a memo (~0.1 s of a first run).  The result depends only on the pass classes,
+    whose ``get_analysis_usage`` declares the requirements, so it is kept per tuple of pass
+    classes; each pipeline receives its own copy of the sets.
+    """
+    try:
+        from numba.core import compiler_machinery
+    except ImportError:  # pragma: no cover
+        return False
+    cls = getattr(compiler_machinery, "PassManager", None)
+    if cls is None or getattr(cls, "_palpate_pass_memo", False):
+        return cls is not None
+    try:
+        src = inspect.getsource(cls.dependency_analysis)
+    except (AttributeError, OSError, TypeError):  # pragma: no cover
+        return False
+    if not ("for (pss, _) in self.passes:" in src
+            and "x.get_analysis_usage(au)" in src and "return dep_chain" in src):
+        return False  # pragma: no cover - another numba
+    original = cls.dependency_analysis
+    memo: dict = {}
+
+    def dependency_analysis(self):
+        try:
+            key = tuple(pss for pss, _ in self.passes)
+            chain = memo.get(key)
+        except TypeError:  # an unhashable pass
+            return original(self)
+        if chain is None:
+            chain = memo[key] = {k: frozenset(v) for k, v in original(self).items()}
+        return {k: set(v) for k, v in chain.items()}
+
+    return _replace(cls, "_palpate_pass_memo", dependency_analysis=dependency_analysis,
+                    _palpate_original_dependency_analysis=original)
+
+
 def _cython_blas_file_exists() -> bool:
     """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
     without importing SciPy."""
@@ -1041,4 +1083,5 @@ def install() -> bool:
     h = install_inline_single_copy()
     i = install_live_map()
     j = install_abi_size_memo()
-    return a and b and c and d and e and f and g and h and i and j
+    k = install_pass_dependencies_memo()
+    return a and b and c and d and e and f and g and h and i and j and k
