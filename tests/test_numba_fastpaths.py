@@ -640,3 +640,78 @@ def test_pass_dependencies_memo_equals_numbas_for_the_default_pipelines():
         got = first.dependency_analysis()
         next(v for v in got.values() if v).clear()
         assert second.dependency_analysis() == want
+
+
+LIGHT_LOAD = """
+import math
+import sys
+import numpy as np
+from numba import njit
+import palpate.core.jit  # noqa: F401  (installs the fast paths, unless switched off)
+
+@njit(cache=True)
+def mixed(n):
+    a = np.empty(n)  # the runtime (NRT)
+    for i in range(n):
+        a[i] = math.exp(-0.1 * i) + math.cos(i)
+    names = {"stiffness": 1.0, "damping": 2.0, "exponent": 3.0}  # string hashing
+    m = np.array([[4.0, 1.0], [1.0, 3.0]])
+    x = np.linalg.solve(m, a[:2])  # LAPACK through SciPy
+    np.random.seed(7)
+    return a.sum() + names["damping"] * x[0] + x[1] + np.random.normal()
+
+value = mixed(50)
+# two of the modules numba's refresh imports that this function's code does not need
+refreshed = {"numba.cpython.setobj", "numba.np.random.generator_methods"} <= set(sys.modules)
+print(repr(value), len(mixed.stats.cache_hits), int(refreshed))
+"""
+
+
+def _light(tmp_path, fastpaths):
+    import os
+    import subprocess
+    import sys
+
+    script = tmp_path / "light_probe.py"
+    script.write_text(LIGHT_LOAD)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
+               PALPATE_NUMBA_FASTPATHS=fastpaths)
+    res = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
+                         text=True, timeout=300, cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return res.stdout.split()
+
+
+@pytest.mark.skipif(not numba_fastpaths.install_light_cache_load(),
+                    reason="numba version not checked for the light cache load")
+def test_a_cached_function_loads_without_the_registries_and_gives_numbas_result(tmp_path):
+    """A function using the runtime, libm, string hashing, LAPACK and the random generator is
+    compiled into the cache, then loaded by a second process without numba's registries
+    (their modules are never imported) and gives the value it gave when compiled, and what
+    numba's own loading gives."""
+    compiled, hits, imported = _light(tmp_path, "1")
+    assert (hits, imported) == ("0", "1")  # compiled: the compiler refreshed the registries
+    light = _light(tmp_path, "1")
+    assert light == [compiled, "1", "0"]  # loaded; the registries' modules not imported
+    assert _light(tmp_path, "0") == [compiled, "1", "1"]  # numba's refresh imports them
+
+
+def test_only_known_numba_modules_register_symbols_with_llvm():
+    """What the light cache load relies on: in the numba installed, the modules that register
+    symbols with LLVM are those that do it when numba or its CPU context starts, when the
+    runtime is initialised (both done before a load) or when threads are launched, and
+    ``numba.cpython.hashing``, which the light load imports."""
+    import pathlib
+
+    import numba
+
+    if not numba_fastpaths.install_light_cache_load():
+        pytest.skip("numba version not checked for the light cache load")
+    root = pathlib.Path(numba.__file__).parent
+    registering = {str(p.relative_to(root)) for p in root.rglob("*.py")
+                   if "tests" not in p.parts
+                   and ("add_symbol" in (text := p.read_text(errors="replace"))
+                        or "load_library_permanently" in text)}
+    assert registering == {"__init__.py", "core/base.py", "core/cpu.py", "core/externals.py",
+                           "core/runtime/nrt.py", "cpython/hashing.py",
+                           "misc/numba_sysinfo.py", "np/ufunc/parallel.py"}

@@ -66,10 +66,11 @@ from itertools import compress
 import re
 
 __all__ = ["install", "install_abi_size_memo", "install_bare_helpers", "install_blas_probe", "install_flags",
-           "install_inline_cache", "install_inline_single_copy", "install_list_vars",
+           "install_inline_cache", "install_inline_single_copy", "install_light_cache_load",
+           "install_list_vars",
            "install_live_map", "install_pass_dependencies_memo",
            "install_scalar_operators", "install_ssa", "install_typing_memo", "python_entry",
-           "rewrapped", "BARE_MODULES"]
+           "rewrapped", "BARE_MODULES", "LIGHT_CACHE_LOAD_VERSIONS"]
 
 
 #: Qualified name of the option getters that numba's ``_MetaTargetConfig`` generates.
@@ -1003,6 +1004,71 @@ def install_pass_dependencies_memo() -> bool:
                     _palpate_original_dependency_analysis=original)
 
 
+#: numba versions (major, minor) whose modules were checked for what
+#: :func:`install_light_cache_load` relies on (``tests/test_numba_fastpaths.py`` checks it again
+#: on the numba installed).
+LIGHT_CACHE_LOAD_VERSIONS = ((0, 68),)
+
+
+def install_light_cache_load() -> bool:
+    """Load a cached function without first refreshing numba's compiler registries
+    (idempotent).  Returns True when installed.
+
+    ``numba.core.caching.Cache.load_overload`` refreshes the target context before it loads a
+    function from numba's cache.  The first refresh of a process imports the ~25 modules that
+    implement numba's lowering (``numba.np.arraymath``, the random generators, sets, typed
+    containers...) and installs their registries in the target and typing contexts: ~0.3 s,
+    about a third of a warm ``palpate simulate``.  Loading machine code needs two things of
+    it: the runtime (NRT) initialised, and the symbols that a module registers with LLVM when
+    it is imported, which in numba is only ``numba.cpython.hashing`` (the hash secret of
+    string hashing; the C helpers and math functions are registered when the context is
+    created).  The replacement does those two and loads; nothing is compiled, so the registries
+    are not needed.  When a function is compiled later in the process, numba's compiler
+    refreshes the contexts itself before typing (``compiler.compile_extra``).
+
+    Installed for the numba versions of :data:`LIGHT_CACHE_LOAD_VERSIONS` only (the test
+    scans the whole numba package for modules that register symbols when imported), and only
+    for numba's CPU context class.
+    """
+    try:
+        import numba
+        from numba.core import caching, cpu
+    except ImportError:  # pragma: no cover
+        return False
+    cls = caching.Cache
+    if getattr(cls, "_palpate_light_load", False):
+        return True
+    try:
+        version = tuple(int(x) for x in numba.__version__.split(".")[:2])
+        load_src = inspect.getsource(cls.load_overload)
+        registries_src = inspect.getsource(cpu.CPUContext.load_additional_registries)
+    except (AttributeError, OSError, TypeError, ValueError):  # pragma: no cover
+        return False
+    if not (version in LIGHT_CACHE_LOAD_VERSIONS
+            and "target_context.refresh()" in load_src
+            and "return self._load_overload(sig, target_context)" in load_src
+            and registries_src.lstrip().startswith("def load_additional_registries(self):")
+            and "rtsys.initialize(self)" in registries_src):
+        return False  # pragma: no cover - another numba
+    original = cls.load_overload
+    cpu_context = cpu.CPUContext
+    # numba's own code of this method, not a subclass's or a target's
+    registries = cpu_context.load_additional_registries
+
+    def load_overload(self, sig, target_context):
+        if not (isinstance(target_context, cpu_context)
+                and type(target_context).load_additional_registries is registries):
+            return original(self, sig, target_context)
+        from numba.core.runtime import rtsys
+        rtsys.initialize(target_context)
+        import numba.cpython.hashing  # noqa: F401  (registers the hash secret's symbols)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    return _replace(cls, "_palpate_light_load", load_overload=load_overload,
+                    _palpate_original_load_overload=original)
+
+
 def _cython_blas_file_exists() -> bool:
     """Whether SciPy ships ``scipy.linalg.cython_blas`` (its extension module file), found
     without importing SciPy."""
@@ -1084,4 +1150,5 @@ def install() -> bool:
     i = install_live_map()
     j = install_abi_size_memo()
     k = install_pass_dependencies_memo()
-    return a and b and c and d and e and f and g and h and i and j and k
+    m = install_light_cache_load()
+    return a and b and c and d and e and f and g and h and i and j and k and m
