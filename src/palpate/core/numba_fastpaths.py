@@ -1,4 +1,4 @@
-"""Nine of numba's paths made cheaper, with the same results (installed by
+"""Thirteen of numba's paths made cheaper, with the same results (installed by
 :mod:`palpate.core.jit`; ``PALPATE_NUMBA_FASTPATHS=0`` leaves numba as it is).
 
 A first run spends most of its time in numba's Python code, not in LLVM.  Three costs there do
@@ -52,8 +52,12 @@ walk (:func:`install_list_vars`), helpers compiled for numba callers without the
 Python needs (:func:`install_bare_helpers`), a memo of call typing
 (:func:`install_typing_memo`), the untyped IR of an ``inline="always"`` function built once
 (:func:`install_inline_cache`) and copied once per call site, not twice
-(:func:`install_inline_single_copy`).  With them, a first run makes 20-25 % fewer Python calls
-(``benchmarks/bench_compile.py``).
+(:func:`install_inline_single_copy`), the live-variable map computed on integers as bit sets
+(:func:`install_live_map`), the ABI sizes of LLVM types remembered
+(:func:`install_abi_size_memo`), a pipeline's pass dependencies analysed once
+(:func:`install_pass_dependencies_memo`) and a cached function loaded without importing the
+compiler's registries (:func:`install_light_cache_load`, warm runs too).  With them, a first
+run makes 25-30 % fewer Python calls (``benchmarks/bench_compile.py``).
 
 Each installer checks its replacement against numba's code first (or that numba's functions
 have the shape it relies on) and does nothing if they differ (another numba version).
@@ -1128,7 +1132,7 @@ def install_blas_probe() -> bool:
 
 
 def install() -> bool:
-    """All nine installers; True when the eight compiler paths are installed (the BLAS probe can
+    """All thirteen installers; True when the other twelve are installed (the BLAS probe can
     only be installed before numba loads its CPU target, see :func:`install_blas_probe`).
 
     ``PALPATE_NUMBA_FASTPATHS=0`` in the environment installs none (numba exactly as it is:
