@@ -34,7 +34,7 @@ k_err = { relative_error = ["estimate.stiffness", "environment.stiffness"] }
 TWELVE = '''
 base = "dither-5.2.2"
 [set]
-"simulation.steps" = 120000
+"simulation.steps" = 360000  # ~0.2 s a run: the tests below act while runs are left
 "plant.force_noise" = 0.01
 [vary]
 "environment.stiffness" = [3e4, 1e5, 3e5]

@@ -41,7 +41,8 @@ class ResultStore:
         The results file (``.parquet``).
     spec : SweepSpec
     flush_every : float
-        Write a part file at least this often while runs finish [s].
+        Write a part file at least this often while runs finish [s]; the first finished runs
+        are written at once.
     """
 
     def __init__(self, output: str | Path, spec, flush_every: float = 1.0):
@@ -57,7 +58,7 @@ class ResultStore:
         self.fingerprint = spec.metrics_fingerprint()
         self.flush_every = flush_every
         self._buffer: list[dict] = []
-        self._last_flush = time.monotonic()
+        self._last_flush = -math.inf  # the first results are written as soon as they come
 
     # --- reading what is done -------------------------------------------------------------
     def load(self) -> dict[str, dict]:
