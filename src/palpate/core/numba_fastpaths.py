@@ -57,7 +57,7 @@ Python needs (:func:`install_bare_helpers`), a memo of call typing
 (:func:`install_abi_size_memo`), a pipeline's pass dependencies analysed once
 (:func:`install_pass_dependencies_memo`) and a cached function loaded without importing the
 compiler's registries (:func:`install_light_cache_load`, warm runs too).  With them, a first
-run makes 25-30 % fewer Python calls (``benchmarks/bench_compile.py``).
+run makes about 30 % fewer Python calls (``benchmarks/bench_compile.py``).
 
 Each installer checks its replacement against numba's code first (or that numba's functions
 have the shape it relies on) and does nothing if they differ (another numba version).
@@ -66,15 +66,15 @@ from __future__ import annotations
 
 import inspect
 import operator
-from itertools import compress
 import re
+from itertools import compress
 
-__all__ = ["install", "install_abi_size_memo", "install_bare_helpers", "install_blas_probe", "install_flags",
-           "install_inline_cache", "install_inline_single_copy", "install_light_cache_load",
-           "install_list_vars",
-           "install_live_map", "install_pass_dependencies_memo",
-           "install_scalar_operators", "install_ssa", "install_typing_memo", "python_entry",
-           "rewrapped", "BARE_MODULES", "LIGHT_CACHE_LOAD_VERSIONS"]
+__all__ = ["install", "install_abi_size_memo", "install_bare_helpers", "install_blas_probe",
+           "install_flags", "install_inline_cache", "install_inline_single_copy",
+           "install_light_cache_load", "install_list_vars", "install_live_map",
+           "install_pass_dependencies_memo", "install_scalar_operators", "install_ssa",
+           "install_typing_memo", "python_entry", "rewrapped", "BARE_MODULES",
+           "LIGHT_CACHE_LOAD_VERSIONS"]
 
 
 #: Qualified name of the option getters that numba's ``_MetaTargetConfig`` generates.
