@@ -613,7 +613,7 @@ def test_shown_preset_loads_back(tmp_path, preset):
 
 
 def test_division_by_zero_in_a_kernel_is_a_divergence(tmp_path):
-    # numba raises ZeroDivisionError where C would go on with inf (elasto-plastic law)
+    # a division by zero in the loop (elasto-plastic law) gives inf, as in C: a divergence
     run = palpate.simulate("clay-6.2", simulation__steps=20000, controller__position_gain=1e9)
     assert run.diverged is not None and run.diverged["step"] < 20000
     assert len(run.signals["time"]) >= 1

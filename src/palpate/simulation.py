@@ -346,16 +346,11 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
             noise = np.empty((0, 3))
         tr = trace[:n] if online.active else trace
         first = row
-        try:
-            row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s,
-                            kernel=sc.simulation.kernel)
-            slot = diverged_slot(s)
-        except ZeroDivisionError:
-            # numba's Python error model: a division by zero in the loop (where the C listing
-            # would go on with inf): a divergence; the rows logged so far are kept
-            row = first + _rows_logged(log, first, base, count, sc.simulation.sample_time,
-                                       min(log.shape[0] - first, n // count + 1))
-            slot = -1
+        # (both kernels divide as IEEE does, like the listing: a division by zero gives inf or
+        # NaN, which the per-block check reports as a divergence)
+        row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s,
+                        kernel=sc.simulation.kernel)
+        slot = diverged_slot(s)
         if slot is None and online.active:
             online.process(i0, n, tr, log, s, row_base=base)
         bar.update(n)
@@ -446,16 +441,6 @@ def _compile_in_parallel(sc, p, s, log, trace, env_p, env_s, table_t, table_f, o
             with contextlib.suppress(ImportError):
                 import pyarrow.parquet  # noqa: F401
         ahead.wait()
-
-
-def _rows_logged(log, first, base, count, T, m):
-    """How many rows from ``log[first]`` a kernel call wrote before it raised: the rows whose
-    time is exactly the kernel's ``i * T`` of their step."""
-    if m <= 0:
-        return 0
-    steps = (base + first + np.arange(m)) * count
-    ok = log[first:first + m, L.L_TIME] == steps * T
-    return int(m if ok.all() else np.flatnonzero(~ok)[0])
 
 
 def _environment_arrays(sc: Scenario):

@@ -46,9 +46,12 @@ PLANT_SLOTS = (L.P_ENCODER_RESOLUTION, L.P_NOISE_ENABLED, L.P_NONIDEAL_PLANT)
 #: Bits of the extras switch.
 EXTRAS_ON, EXTRAS_PLANT = 1, 2
 
-#: ``simulation.kernel`` -> (arithmetic helpers replaced at compile time, numba fastmath).
-#: "exact" is the listing's arithmetic (:mod:`palpate.core.arithmetic`), bit-exact.
-ARITHMETIC = {"exact": ({}, False, {}),
+#: ``simulation.kernel`` -> (arithmetic helpers replaced at compile time, numba fastmath,
+#: other numba options).  "exact" is the listing's arithmetic (:mod:`palpate.core.arithmetic`),
+#: bit-exact; both kernels divide as IEEE does, as C does (``error_model="numpy"``: no zero
+#: test and branch to ``ZeroDivisionError`` before each division; a division by zero gives
+#: inf or NaN, which the per-block check reports as a divergence).
+ARITHMETIC = {"exact": ({}, False, {"error_model": "numpy"}),
               "fast": (arithmetic_fast.REPLACE, set(arithmetic_fast.FASTMATH),
                        arithmetic_fast.OPTIONS)}
 assert tuple(ARITHMETIC) == KERNELS
