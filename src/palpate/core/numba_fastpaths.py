@@ -1093,6 +1093,54 @@ def _cython_blas_file_exists() -> bool:
     return False
 
 
+class _AfterImport:
+    """A one-shot ``sys.meta_path`` finder: when ``name`` is first imported, each of ``then``
+    is called with the module right after the module's own code, before the import returns
+    to its importer."""
+
+    def __init__(self, name: str):
+        self.name, self.then = name, []
+
+    def find_spec(self, fullname, path=None, target=None):
+        import importlib.util
+        import sys
+
+        if fullname != self.name:
+            return None
+        sys.meta_path[:] = [f for f in sys.meta_path if f is not self]
+        spec = importlib.util.find_spec(fullname)
+        loader = getattr(spec, "loader", None)
+        if loader is None or not hasattr(loader, "exec_module"):  # pragma: no cover
+            return spec
+        exec_module = loader.exec_module
+
+        def exec_then(module):
+            exec_module(module)
+            for then in self.then:
+                then(module)
+
+        loader.exec_module = exec_then  # (the loader of this one spec)
+        return spec
+
+
+def _when_imported(name: str, then) -> bool:
+    """Call ``then(module)`` now if module ``name`` is imported, else right after its first
+    import (numba imports most of its compiler's modules only when it first compiles); True."""
+    import sys
+
+    module = sys.modules.get(name)
+    if module is not None:
+        then(module)
+        return True
+    hook = next((f for f in sys.meta_path if isinstance(f, _AfterImport) and f.name == name),
+                None)
+    if hook is None:
+        hook = _AfterImport(name)
+        sys.meta_path.insert(0, hook)
+    hook.then.append(then)
+    return True
+
+
 def install_blas_probe() -> bool:
     """Let numba's import-time BLAS probe look for SciPy's BLAS module file instead of
     importing ``scipy.linalg`` (idempotent; only before numba has loaded ``numba.np.arraymath``).
@@ -1104,36 +1152,46 @@ def install_blas_probe() -> bool:
     process, first or warm run, for kernels that never call BLAS.  The replacement answers that
     one question by finding the module's file, and hands every later call back to numba's own
     ``ensure_blas`` (which imports SciPy and checks its integer width) before any BLAS routine is
-    compiled.  Returns True when installed.
+    compiled.  ``numba.np.linalg`` itself (~40 ms of imports) is not imported for it: the
+    replacement is put in when something first imports that module (``numba.np.arraymath``
+    does, while numba loads its registries to compile), so a warm run, which loads its kernels
+    without those registries (:func:`install_light_cache_load`), never imports it.  Returns True
+    when installed (or waiting for that import).
     """
     import sys
 
     if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
         return False  # too late, or the import is already paid
-    try:
-        from numba.np import linalg as np_linalg
-    except ImportError:  # pragma: no cover
-        return False
-    original = getattr(np_linalg, "ensure_blas", None)
-    if original is None or getattr(np_linalg, "_palpate_probe", False):  # pragma: no cover
-        return False
-    asked = []
 
-    def ensure_blas():
-        if asked:  # any later call (there is none in numba.np.arraymath today): numba's own
-            return original()
-        asked.append(True)
-        np_linalg.ensure_blas = original  # later importers get numba's function
-        if not _cython_blas_file_exists():
-            return original()  # numba's own ImportError (or success, if the probe is wrong)
-        return None
+    def patch(np_linalg) -> bool:
+        original = getattr(np_linalg, "ensure_blas", None)
+        if original is None or getattr(np_linalg, "_palpate_probe", False):  # pragma: no cover
+            return False
+        asked = []
 
-    return _replace(np_linalg, "_palpate_probe", ensure_blas=ensure_blas)
+        def ensure_blas():
+            if asked:  # any later call (there is none in numba.np.arraymath today): numba's own
+                return original()
+            asked.append(True)
+            np_linalg.ensure_blas = original  # later importers get numba's function
+            if not _cython_blas_file_exists():
+                return original()  # numba's own ImportError (or success, if the probe is wrong)
+            return None
+
+        return _replace(np_linalg, "_palpate_probe", ensure_blas=ensure_blas)
+
+    module = sys.modules.get("numba.np.linalg")
+    if module is not None:
+        return patch(module)
+    return _when_imported("numba.np.linalg", patch)
 
 
 def install() -> bool:
     """All thirteen installers; True when the other twelve are installed (the BLAS probe can
     only be installed before numba loads its CPU target, see :func:`install_blas_probe`).
+    The two that change numba's inliner, and the BLAS probe, are installed when numba first
+    imports the module concerned (as it starts compiling), so that a warm run, which compiles
+    nothing, does not pay those imports (~40 ms each).
 
     ``PALPATE_NUMBA_FASTPATHS=0`` in the environment installs none (numba exactly as it is:
     for a before/after measurement, or to rule these paths out when chasing a numba problem).
@@ -1149,8 +1207,9 @@ def install() -> bool:
     d = install_list_vars()
     e = install_bare_helpers()
     f = install_typing_memo()
-    g = install_inline_cache()
-    h = install_inline_single_copy()
+    # (numba imports its inliner when it first compiles: a warm run never does)
+    g = _when_imported("numba.core.inline_closurecall", lambda _: install_inline_cache())
+    h = _when_imported("numba.core.inline_closurecall", lambda _: install_inline_single_copy())
     i = install_live_map()
     j = install_abi_size_memo()
     k = install_pass_dependencies_memo()
