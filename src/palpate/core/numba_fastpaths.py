@@ -1124,14 +1124,14 @@ class _AfterImport:
 
 
 def _when_imported(name: str, then) -> bool:
-    """Call ``then(module)`` now if module ``name`` is imported, else right after its first
-    import (numba imports most of its compiler's modules only when it first compiles); True."""
+    """Call ``then(module)`` now if module ``name`` is imported (returning what it returns),
+    else right after its first import (numba imports most of its compiler's modules only when
+    it first compiles; True then)."""
     import sys
 
     module = sys.modules.get(name)
     if module is not None:
-        then(module)
-        return True
+        return bool(then(module))
     hook = next((f for f in sys.meta_path if isinstance(f, _AfterImport) and f.name == name),
                 None)
     if hook is None:
@@ -1180,9 +1180,6 @@ def install_blas_probe() -> bool:
 
         return _replace(np_linalg, "_palpate_probe", ensure_blas=ensure_blas)
 
-    module = sys.modules.get("numba.np.linalg")
-    if module is not None:
-        return patch(module)
     return _when_imported("numba.np.linalg", patch)
 
 
