@@ -21,9 +21,9 @@ from pathlib import Path
 WORKER = r'''
 import sys, time, numpy as np
 from palpate.core import layout as L
-from palpate.core.elastoplastic import EP_NPARAMS, EP_NSTATE
-from palpate.core.simulator import run_block
-from palpate.estimators import make_estimator
+from palpate.core.models.elastoplastic import EP_NPARAMS, EP_NSTATE
+from palpate.core.simulation.closed_loop import run_block
+from palpate.estimation.recursive import make_estimator
 from palpate.scenario import load_scenario
 from palpate.simulation import initial_state, kernel_parameters
 

@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from palpate.estimators import make_estimator
+from palpate.estimation.recursive import make_estimator
 
 
 def data(n, T=1e-4):

@@ -57,7 +57,7 @@ def make_recording(path, n, fs=1e4, seed=0):
     d = np.maximum(x, 0.0)
     f = np.where(d > 0, np.maximum(2500.0 * d + 35.0 * v, 0.0), 0.0) + rng.normal(0, 0.02, n)
     x = np.round(x / 1e-7) * 1e-7
-    from palpate.io import write_signals
+    from palpate.recordings.io import write_signals
     write_signals(path, {"t": t, "x": x, "f": f})
 
 
@@ -103,7 +103,7 @@ def main(argv=None):
         # in-process split (warm)
         import palpate
         t0 = time.perf_counter()
-        import palpate.identification  # noqa: F401  (imports: numpy, scipy, numba, pyarrow)
+        import palpate.identification.pipeline  # noqa: F401  (imports: numpy, scipy, numba, pyarrow)
         r = palpate.identify(rec, time="t", position="x", force="f", model="kv",
                              contact="threshold")
         splits = []

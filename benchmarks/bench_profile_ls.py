@@ -1,4 +1,4 @@
-"""Speed of the profile least-squares Hunt-Crossley estimator (palpate.profile_ls).
+"""Speed of the profile least-squares Hunt-Crossley estimator (palpate.estimation.profile_ls).
 
 Run:  PYTHONPATH=src python benchmarks/bench_profile_ls.py [--samples 100000] [--rounds 5]
       [--clock cpu|wall]
@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 
-from palpate.profile_ls import HuntCrossleyProfileLS
+from palpate.estimation.profile_ls import HuntCrossleyProfileLS
 
 
 def data(n, T=1e-4):

@@ -33,11 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
-from palpate.core import layout as L
-from palpate.core.simulator import run_block
-from palpate.reference import compile_reference, find_reference_source
-from palpate.scenario import load_scenario
-from palpate.simulation import _environment_arrays, initial_state, kernel_parameters
+from palpate.core.simulation import layout as L
+from palpate.core.simulation.closed_loop import run_block
+from palpate.simulation.reference import compile_reference, find_reference_source
+from palpate.scenario.schema import load_scenario
+from palpate.simulation.closed_loop import _environment_arrays, initial_state, kernel_parameters
 
 
 def time_palpate(steps: int, count: int, kernel: str = "exact", preset: str = "appendix-a"

@@ -37,7 +37,7 @@ import statistics
 import time
 
 from palpate import simulate
-from palpate.scenario import SCHEMA
+from palpate.scenario.schema import SCHEMA
 from palpate.studies import load_spec, sweep
 from palpate.studies.executors import DaskExecutor, LocalPool
 from palpate.studies.runner import execute_run, scenario_from_dict

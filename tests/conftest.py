@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from palpate.reference import find_reference_source
+from palpate.simulation.reference import find_reference_source
 
 
 @pytest.fixture(scope="session")

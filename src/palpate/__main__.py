@@ -1,4 +1,4 @@
 """``python -m palpate``: the command line."""
-from .cli import run
+from .cli.entry import run
 
 run()

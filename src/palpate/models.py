@@ -8,7 +8,7 @@ as a function of the penetration ``delta = x_slave - x_env`` (m) and its rate ``
 * :class:`HuntCrossley` — depth-dependent damping (3.8): ``F = k delta^n + lambda delta^n delta_dot``;
 * :class:`ElastoPlastic` — elastic (KV or HC) up to yield, linear hardening, permanent set,
   rupture with softening (figures 1.7, 1.8, 6.1).  History dependent: its kernel is
-  :func:`palpate.core.elastoplastic.elastoplastic_force`.
+  :func:`palpate.core.models.elastoplastic.elastoplastic_force`.
 
 All forces are zero for ``delta < 0``.  The tensile part (``F < 0`` while the surface is still
 penetrated and retracting fast: KV whenever ``K delta + D delta_dot < 0``, HC when
@@ -58,8 +58,8 @@ def _arrays(delta, delta_dot):
 
 def _law_force(model, delta, delta_dot, clip):
     """Force of a stateless model through the kernel the closed loop uses
-    (:func:`palpate.core.environment.contact_force`), broadcast over the inputs."""
-    from .core.environment import contact_force_many
+    (:func:`palpate.core.models.environment.contact_force`), broadcast over the inputs."""
+    from .core.models.environment import contact_force_many
     d, v = _arrays(delta, delta_dot)
     flat_d = np.ascontiguousarray(d, dtype=float).ravel()
     out = np.empty_like(flat_d)
@@ -290,8 +290,8 @@ class ElastoPlastic(_Model):
 
 
     def params(self) -> np.ndarray:
-        """Parameter array for :func:`palpate.core.elastoplastic.elastoplastic_force`."""
-        from .core.elastoplastic import make_params
+        """Parameter array for :func:`palpate.core.models.elastoplastic.elastoplastic_force`."""
+        from .core.models.elastoplastic import make_params
         return make_params(self.stiffness, self.damping, self.exponent,
                            self.damping_model == "hunt-crossley", self.yield_depth, self.hardening,
                            math.inf if self.ultimate_depth is None else self.ultimate_depth,
@@ -300,7 +300,7 @@ class ElastoPlastic(_Model):
     @staticmethod
     def initial_state() -> np.ndarray:
         """Fresh state array (virgin material), layout ``EP_S_*``."""
-        from .core.elastoplastic import make_state
+        from .core.models.elastoplastic import make_state
         return make_state()
 
     def force(self, delta, delta_dot, state=None):
@@ -309,7 +309,7 @@ class ElastoPlastic(_Model):
         ``delta``, ``delta_dot`` are 1-D sequences in time order; ``state`` (from
         :meth:`initial_state`) is updated in place if given, else a virgin state is used.
         """
-        from .core.elastoplastic import elastoplastic_force_many
+        from .core.models.elastoplastic import elastoplastic_force_many
         d, v = _arrays(delta, delta_dot)
         d = np.ascontiguousarray(np.atleast_1d(d).ravel())
         v = np.ascontiguousarray(np.atleast_1d(v).ravel())

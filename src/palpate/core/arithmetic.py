@@ -3,7 +3,7 @@
 The closed-loop block template (:mod:`.simulator.template`) computes its transcendental functions and its
 divisions through these helpers, so that a variant kernel can swap the arithmetic without a
 second copy of the model (:mod:`.arithmetic_fast` holds the fast versions, chosen at compile time by
-:func:`palpate.core.simulator.kernel_for`).  Here every helper is the listing's operation:
+:func:`palpate.core.simulation.closed_loop.kernel_for`).  Here every helper is the listing's operation:
 ``math.cos``/``math.sin`` of the phase, ``pow(δ, n)``, ``log(δ)``, division by the mass, so
 the exact kernel stays bit-exact to Appendix A.  The extra arguments (the rotation of one
 step, the oscillator state, the shared logarithm) are those the fast versions use; here they

@@ -2,7 +2,7 @@
 
 Each extension point has a tuple of names whose index is the code the kernels see.  The
 constants are written out (numba folds them into the compiled code; linters and IDEs resolve
-them) and ``tests/test_layouts.py`` checks them against the name tuples.  Adding a value to an
+them) and ``tests/core/test_layouts.py`` checks them against the name tuples.  Adding a value to an
 extension point is one line here: its name at the end of the tuple and its constant below.
 """
 
@@ -79,8 +79,8 @@ KERNELS = ("exact", "fast")
 KERNEL_EXACT = 0
 KERNEL_FAST = 1
 
-#: Kernel families of the library estimators (``prm[M_METHOD]`` of :mod:`palpate.core.rls`),
-#: one per estimator of :mod:`palpate.estimators`.
+#: Kernel families of the library estimators (``prm[M_METHOD]`` of :mod:`palpate.core.estimation.recursive`),
+#: one per estimator of :mod:`palpate.estimation.recursive`.
 ESTIMATOR_KERNELS = ("kelvin-voigt", "double-stage", "log", "kalman", "nlms", "sliding-window",
                      "gauss-newton")
 KV = 0

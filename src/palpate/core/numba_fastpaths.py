@@ -43,7 +43,7 @@ statements; the names each block mentions are gathered once, when the reconstruc
 (the fresh names it creates are new, so they are never a later variable to fix).  Blocks
 that do mention it go through numba's own handlers.  The IR it produces is identical to
 numba's (compared statement for statement on the appendix-a, clay-6.2 and dither-hc-7.4.3
-kernels, with a fixed ``PYTHONHASHSEED``; ``tests/test_numba_fastpaths.py`` does the same on
+kernels, with a fixed ``PYTHONHASHSEED``; ``tests/core/test_numba_fastpaths.py`` does the same on
 four functions); on those kernels the reconstruction takes 0.14-0.18 s instead of
 0.38-0.48 s.
 
@@ -882,7 +882,7 @@ def install_live_map() -> bool:
     compiling time.  The replacement runs the same two fixed points over the same blocks, edges
     and visiting order, with each set as the bits of a Python integer (variable i is bit i), so
     a union is one integer operation, and returns the same sets of names (least fixed points of
-    the same equations: ``tests/test_numba_fastpaths.py`` compares every call of a real
+    the same equations: ``tests/core/test_numba_fastpaths.py`` compares every call of a real
     kernel's compilation with numba's own result).
     """
     try:
@@ -1009,7 +1009,7 @@ def install_pass_dependencies_memo() -> bool:
 
 
 #: numba versions (major, minor) whose modules were checked for what
-#: :func:`install_light_cache_load` relies on (``tests/test_numba_fastpaths.py`` checks it again
+#: :func:`install_light_cache_load` relies on (``tests/core/test_numba_fastpaths.py`` checks it again
 #: on the numba installed).
 LIGHT_CACHE_LOAD_VERSIONS = ((0, 68),)
 

@@ -377,13 +377,13 @@ def rfob_regressors(sc, s):
     step T; the force of step i reaches it one step late (it enters the plant at the next
     step).  Seen every ``count = log_every`` steps, logged row k is therefore
     ``y_k = c y_(k-1) + sum_j w_j F(step count (k-1) + j - 1)``, with ``c = (1 - g)^count``,
-    ``w_j = g (1 - g)^(count-1-j)``, ``g = dob_cutoff T``.  :mod:`palpate.fitting` models it
+    ``w_j = g (1 - g)^(count-1-j)``, ``g = dob_cutoff T``.  :mod:`palpate.estimation.fitting` models it
     as ``y_k = c y_(k-1) + (1 - c) F_(k-1)``, which holds when the regressors (penetration
     and velocity) are taken at the weights' centroid, ``theta = (sum_j w_j j / sum_j w_j - 1)
     / count`` of a logging interval after row k-1 (0.40 for the listing's 600 rad/s, 0.1 ms,
     10 steps); they are interpolated there linearly.  The RFOB's inertia residual
     (``Mn (1/Gpd - 1.5 T) d(a_pd)/dt`` through the same low-pass, see
-    :meth:`palpate.online.OnlinePipeline._compensated`) is removed from the force, from the
+    :meth:`palpate.simulation.online.OnlinePipeline._compensated`) is removed from the force, from the
     logged ``a_slave_pd``.  Without the two, hc-7.4.2's lambda = 1e3 comes out as 2600;
     with them, within 0.1 %.
 
@@ -424,7 +424,7 @@ def identification_of_run(run):
 
     The loop's online estimate need not have converged (``hc-7.4.2`` ends far from the truth),
     so the stored parameters are the offline least-squares fit
-    (:mod:`palpate.fitting`) of the slave's RFOB force on the penetration and the
+    (:mod:`palpate.estimation.fitting`) of the slave's RFOB force on the penetration and the
     pseudo-derivative velocity over the contact, fitted through the RFOB's low-pass at the
     logging rate (:func:`rfob_regressors`).  The online estimate is kept in the summary under
     ``online``.
@@ -432,13 +432,13 @@ def identification_of_run(run):
     Returns
     -------
     model : str
-    fit : palpate.fitting.FitResult
+    fit : palpate.estimation.fitting.FitResult
     used : ndarray of bool
         The logged rows in contact.
     info : dict
         ``contact`` (time, position), ``cutoff`` (rad/s), ``sample_time`` (s).
     """
-    from .. import fitting
+    from ..estimation import fitting
     sc, s = run.scenario, run.signals
     kv_methods = ("kelvin-voigt",)
     model = "kelvin-voigt" if sc.estimator.method in kv_methods else "hunt-crossley"

@@ -6,7 +6,7 @@ distance therefore compares what the models *do*: the RMS difference of the two 
 over the penetration and velocity range that they share, relative to the query's force scale,
 with each point weighted by the inverse of the predicted-force variance that both covariances
 give (points where either model is uncertain count less).  See
-:mod:`palpate.core.matching` for the formula; docs/database.md explains the choice.
+:mod:`palpate.core.database.matching` for the formula; docs/database.md explains the choice.
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from ..core import matching as K
+from ..core.database import matching as K
 from .entries import PARAMETERS, Entry
 
 __all__ = ["Matcher", "distance", "query_of"]

@@ -444,14 +444,14 @@ class Database:
     def store(self, obj, name: str | None = None, tags=()) -> Entry:
         """Store an identification (:func:`palpate.identify`) or a simulated
         :class:`~palpate.simulation.Run` as a new entry; returns it with its id."""
-        from ..simulation import Run
+        from ..simulation.closed_loop import Run
         if isinstance(obj, Run):
             entry, signals = entry_from_run(obj, name=name, tags=tags)
             return self.add(entry, signals, source_signals="same")
         entry, signals = entry_from_identification(obj, name=name, tags=tags)
         source_signals = None
         if entry.source.get("kind") == "simulation" and entry.source.get("path"):
-            from ..io import read_signals
+            from ..recordings.io import read_signals
             source_signals, _ = read_signals(entry.source["path"])
         return self.add(entry, signals, source_signals=source_signals)
 
@@ -633,7 +633,7 @@ class Database:
 
         Reads only the columns the distance needs, straight into the packed arrays.
         """
-        from ..core import matching as K
+        from ..core.database import matching as K
         from .matching import Matcher, _CODES, _pack_cov
         sql = ("SELECT e.id, e.name, e.model, e.stiffness, e.damping, e.exponent, "
                "e.covariance, e.penetration_min, e.penetration_max, e.velocity_min, "
@@ -656,7 +656,7 @@ class Database:
     # -- exchange -------------------------------------------------------------------------------
     def export(self, refs, path: str | Path) -> Path:
         """Write entries and their signal files as one portable zip file (atomically)."""
-        from ..io import atomic_path
+        from ..recordings.io import atomic_path
         entries = [self.get(r) for r in refs]
         path = Path(path)
         with atomic_path(path) as tmp:

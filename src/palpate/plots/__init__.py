@@ -5,7 +5,7 @@ One function per figure content of the thesis; every function takes ``ax=None`` 
 sequence of axes to draw into, else a new figure in the house style :mod:`.style`) and
 returns its Figure; every axis carries its unit.  Run figures accept a
 :class:`~palpate.simulation.Run`, or the ``(signals, metadata)`` pair of
-:func:`palpate.io.read_signals`.
+:func:`palpate.recordings.io.read_signals`.
 
 ==========================  =====================================  ==========================
 function                    content                                thesis
@@ -39,13 +39,12 @@ from pathlib import Path
 from ._common import RunView, as_view, robust_limits, save_figure
 from .bilateral import plot_forces, plot_initial_transient, plot_positions
 from .detection import (goertzel_track, material_regimes, plot_contact_force,
-                        plot_contact_position, plot_deformation, plot_dither_acceleration,
-                        plot_goertzel, plot_rupture)
+    plot_contact_position, plot_deformation, plot_dither_acceleration, plot_goertzel,
+    plot_rupture)
 from .identification import (plot_identification, plot_identification_estimates,
-                             write_identification_figures)
-from .estimation import (plot_beta, plot_condition_4_33, plot_conditions,
-                         plot_estimated_force, plot_estimates, plot_exponent_beta,
-                         plot_penetration)
+    write_identification_figures)
+from .estimation import (plot_beta, plot_condition_4_33, plot_conditions, plot_estimated_force,
+    plot_estimates, plot_exponent_beta, plot_penetration)
 from .style import COLUMN_WIDTH, style, use
 from .theory import forgetting_law, plot_dither_bode, plot_forgetting_law, plot_hysteresis
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._common import (as_view, figure_function, in_window, legend, mark_events, new_axes,
-                      set_robust_ylim)
+    set_robust_ylim)
 from .style import COLORS
 
 __all__ = ["plot_forces", "plot_initial_transient", "plot_positions"]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._common import (as_view, contact_window, figure_function, finish_time_axes, in_window,
-                      legend, mark_events, new_axes, set_robust_ylim, unit_of_stiffness)
+    legend, mark_events, new_axes, set_robust_ylim, unit_of_stiffness)
 from .style import COLORS
 
 __all__ = ["plot_contact_force", "plot_contact_position", "plot_dither_acceleration",
@@ -102,7 +102,7 @@ def goertzel_track(view, signal="a_slave_pd"):
     convention) [m/s²], phase [rad].  The in-loop detector decimates the full-rate signal;
     from the logged rows (every ``log_every`` steps) the values agree only approximately.
     """
-    from ..detection import goertzel
+    from ..detection.detectors import goertzel
     v = as_view(view)
     t = v.t
     x = np.asarray(v.signals[signal], dtype=float)

@@ -5,10 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..conditions import THRESHOLD_4_33, conditions
+from ..estimation.conditions import THRESHOLD_4_33, conditions
 from ._common import (as_view, contact_window, figure_function, finish_time_axes, in_window,
-                      legend, mark_events, new_axes, set_robust_ylim, unit_of_damping,
-                      unit_of_stiffness)
+    legend, mark_events, new_axes, set_robust_ylim, unit_of_damping, unit_of_stiffness)
 from .style import COLORS
 
 __all__ = ["plot_estimates", "plot_beta", "plot_exponent_beta", "plot_estimated_force",
@@ -168,7 +167,7 @@ def plot_conditions(run, ax=None, window=None):
     Top: the two sides of (4.28), |δk + δλ ẋ| and |ε1/x^n| [N/m^n] (log scale; the condition
     holds while the first is far below the second).  Bottom: x^δn [-], which must stay
     close to 1 for the approximation (4.29).  Computed from the logged signals with the true
-    parameters (:func:`palpate.conditions.conditions`).  Two axes.
+    parameters (:func:`palpate.estimation.conditions.conditions`).  Two axes.
     """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.3)

@@ -59,7 +59,7 @@ def axis_label(key: str, label: str | None = None) -> str:
     """A varied key with its unit from the scenario schema: 'environment.stiffness [N/m]'."""
     if label:
         return label
-    from ..scenario import SCHEMA
+    from ..scenario.schema import SCHEMA
     s, _, k = key.partition(".")
     doc = SCHEMA.get(s, {}).get(k)
     unit = None

@@ -22,8 +22,8 @@ from typing import Any
 
 import numpy as np
 
-from ..core.layout import LOG_NAMES
-from ..scenario import SCHEMA
+from ..core.simulation.layout import LOG_NAMES
+from ..scenario.schema import SCHEMA
 
 __all__ = ["Metric", "parse_metrics", "SUMMARY_FIELDS", "DERIVED", "fisher_information",
            "cramer_rao_bound", "evaluate_metrics"]

@@ -21,7 +21,7 @@ def scenario_from_dict(values: dict, name: str = "sweep", *, trusted: bool = Fal
     ``trusted``: the values come from a validated scenario (the sweep validated every run
     before shipping it), so they are taken as they are; otherwise they are validated again.
     """
-    from ..scenario import SCHEMA, Scenario, load_scenario
+    from ..scenario.schema import SCHEMA, Scenario, load_scenario
     if not trusted:
         flat = {f"{s}.{k}": v for s, keys in values.items() for k, v in keys.items()}
         sc = load_scenario("appendix-a", flat)
@@ -45,7 +45,7 @@ def warm_up(values: dict | None | bool) -> None:
     """
     if values is False:
         return
-    from ..simulation import simulate
+    from ..simulation.closed_loop import simulate
     if values is None:
         values = {}
     short = {s: dict(k) for s, k in values.items()}
@@ -100,7 +100,7 @@ def execute_run(task: dict) -> dict:
         the run is a failed run, never an exception of the sweep.
     """
     from .metrics import evaluate_metrics
-    from ..simulation import simulate
+    from ..simulation.closed_loop import simulate
     t0, c0 = time.perf_counter(), time.process_time()
     out = {"index": task["index"], "run_id": task["run_id"], "status": "ok", "error": None,
            "metrics": {}}
@@ -128,7 +128,7 @@ def execute_run(task: dict) -> dict:
         out.update(status="failed", error=(problem + "; " if problem else "")
                    + f"metrics: {_one_line(exc)}")
     if task.get("keep_signals"):
-        from ..io import write_signals
+        from ..recordings.io import write_signals
         write_signals(Path(task["keep_signals"]) / f"{task['run_id']}.parquet", run.signals,
                       metadata={"scenario": task["scenario"], "summary": summary,
                                 "run_id": task["run_id"]})

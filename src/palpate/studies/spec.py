@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import PalpateInputError, ScenarioError
-from ..scenario import SCHEMA, Scenario, load_scenario
+from ..scenario.schema import SCHEMA, Scenario, load_scenario
 
 __all__ = ["SweepSpec", "SweepRun", "SweepSpecError", "load_spec", "studies", "run_id",
            "TOP_LEVEL_KEYS"]
@@ -96,7 +96,7 @@ def _base_dict(base: Scenario) -> dict:
 def _run_scenario(base: Scenario, combo: dict) -> tuple[Scenario | None, dict]:
     overrides = {k: v for k, v in combo.items() if k != BASE_KEY}
     if not _STRUCTURAL.intersection(overrides) and base.operator.profile != "from-file":
-        from ..scenario import _coerce
+        from ..scenario.schema import _coerce
         d = {s: dict(v) for s, v in _base_dict(base).items()}
         for key, value in overrides.items():
             section, k = key.split(".", 1)

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import PalpateInputError
-from ..io import atomic_path, json_default
+from ..recordings.io import atomic_path, json_default
 
 __all__ = ["ResultStore", "results_table"]
 

@@ -19,5 +19,5 @@ from .deformation import deformation_detector_process
 from .dither import dither_detector_process, onset_search, refine_onset
 from .layout import *  # noqa: F401,F403  (slots and event codes)
 from .params import (deformation_init, deformation_params, dither_init, dither_params,
-                     dither_ring_length, threshold_init, threshold_params)
+    dither_ring_length, threshold_init, threshold_params)
 from .threshold import threshold_crossed, threshold_detector_process

@@ -1,0 +1,1 @@
+"""Kernels of :mod:`palpate.identification`: the streaming identifier (:mod:`.streaming`)."""

@@ -1,0 +1,2 @@
+"""Kernels of :mod:`palpate.service`: the estimation service's per-datagram step
+(:mod:`.server`)."""
