@@ -18,12 +18,15 @@ import sys
 import tempfile
 from pathlib import Path
 
+# The module paths before the layout by capability: they import in both trees (in a tree
+# after it through palpate._moved, whose DeprecationWarning is silenced here).
 WORKER = r'''
-import sys, time, numpy as np
+import sys, time, warnings, numpy as np
+warnings.simplefilter("ignore", DeprecationWarning)
 from palpate.core import layout as L
-from palpate.core.models.elastoplastic import EP_NPARAMS, EP_NSTATE
-from palpate.core.simulation.closed_loop import run_block
-from palpate.estimation.recursive import make_estimator
+from palpate.core.elastoplastic import EP_NPARAMS, EP_NSTATE
+from palpate.core.simulator import run_block
+from palpate.estimators import make_estimator
 from palpate.scenario import load_scenario
 from palpate.simulation import initial_state, kernel_parameters
 

@@ -25,7 +25,7 @@ import pytest
 from scipy.signal import lfilter
 
 import palpate
-from palpate.cli import main as cli
+from palpate.cli import entry as cli
 from palpate.service.client import EstimatorClient, decode_reply, encode_request
 from palpate.core.service import server as K
 from palpate.estimation.recursive import make_estimator
