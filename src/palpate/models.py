@@ -5,7 +5,8 @@ as a function of the penetration ``delta = x_slave - x_env`` (m) and its rate ``
 (m/s):
 
 * :class:`KelvinVoigt` — spring K parallel to damper D (3.5): ``F = K delta + D delta_dot``;
-* :class:`HuntCrossley` — depth-dependent damping (3.8): ``F = k delta^n + lambda delta^n delta_dot``;
+* :class:`HuntCrossley` — depth-dependent damping (3.8): ``F = k delta^n + lambda delta^n
+delta_dot``;
 * :class:`ElastoPlastic` — elastic (KV or HC) up to yield, linear hardening, permanent set,
   rupture with softening (figures 1.7, 1.8, 6.1).  History dependent: its kernel is
   :func:`palpate.core.models.elastoplastic.elastoplastic_force`.
@@ -117,7 +118,8 @@ class KelvinVoigt(_Model):
         return 1.0
 
     def force(self, delta, delta_dot, clip=True):
-        """Contact force (3.5), N, vectorised over broadcastable ``delta`` (m), ``delta_dot`` (m/s).
+        """Contact force (3.5), N, vectorised over broadcastable ``delta`` (m), ``delta_dot``
+        (m/s).
 
         ``clip=True`` removes the tensile part (``F >= 0``); ``clip=False`` is the raw law.
         """
@@ -219,8 +221,8 @@ class ElastoPlastic(_Model):
     stiffness : float          k, N/m^n (elastic)
     damping : float            D (KV, N s/m) or lambda (HC, N s/m^(n+1)); default 0
     exponent : float           n; default 1
-    damping_model : str        "kelvin-voigt" (D delta_dot) or "hunt-crossley" (lambda e^n delta_dot)
-    yield_force, yield_depth : float   exactly one, N or m
+    damping_model : str        "kelvin-voigt" (D delta_dot) or "hunt-crossley" (lambda e^n
+    delta_dot) yield_force, yield_depth : float   exactly one, N or m
     hardening : float          tangent stiffness after yield K_t, N/m, ``0 <= K_t <`` the elastic
                                tangent ``n k delta_y^(n-1)``
     ultimate_depth, ultimate_force : float or None   at most one; None: no rupture
@@ -374,7 +376,8 @@ class EnergyAnalysis:
     H2 : float                 energy returned to the mass during restitution (P < 0), >= 0
     H3 : float                 energy into the environment during restitution (P > 0), >= 0
     dissipated : float         Delta H = H1 - H2 + H3 (3.6); for HC H3 = 0 (3.10)
-    loop_area : float          closed-path integral of F d(delta) (trapezoid), equals ``dissipated``
+    loop_area : float          closed-path integral of F d(delta) (trapezoid), equals
+    ``dissipated``
     t_max : float              time of maximum penetration (compression/restitution split)
     """
 

@@ -80,7 +80,8 @@ def _in_range(key):
     return _magnitudes().filter(ok).map(lambda v: (key, v))
 
 
-#: Keys every method takes (the method-specific ones are tested by tests/contracts/test_robustness.py).
+#: Keys every method takes (the method-specific ones are tested by
+#: tests/contracts/test_robustness.py).
 _COMMON = [k for k in _NUMERIC if k.split(".")[0] in
            ("simulation", "plant", "controller", "operator", "environment")]
 

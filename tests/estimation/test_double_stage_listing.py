@@ -2,8 +2,8 @@
 
 The C program is run with one logged row per step (COUNT = 1); its own estimator inputs
 (the penetration deltaX, the pseudo-derivative velocity and the RFOB force) are replayed
-through :class:`palpate.estimation.recursive.HuntCrossleyDoubleStage` with the listing's settings, and
-the estimates must be the listing's bit for bit, for every KL_EST x N_EST.
+through :class:`palpate.estimation.recursive.HuntCrossleyDoubleStage` with the listing's settings,
+and the estimates must be the listing's bit for bit, for every KL_EST x N_EST.
 """
 import numpy as np
 import pytest

@@ -1,4 +1,5 @@
-"""Open-loop tests of the streaming estimators (palpate.estimation.recursive, palpate.core.estimation.recursive).
+"""Open-loop tests of the streaming estimators (palpate.estimation.recursive,
+palpate.core.estimation.recursive).
 
 All data are closed-form synthetic signals; randomness only through seeded default_rng.
 """

@@ -1,8 +1,8 @@
 """The profile least-squares Hunt-Crossley estimator (palpate.estimation.profile_ls, kernel
-palpate.core.estimation.profile_ls) against independent references: the statistics and the per-exponent
-fits against numpy.linalg.lstsq on the weighted regression, the powers against numpy.power,
-the a-priori prediction against the previous estimate, and the one-solve-per-block path
-(``update_block``, used by ``palpate serve``) against the solve-per-sample path
+palpate.core.estimation.profile_ls) against independent references: the statistics and the
+per-exponent fits against numpy.linalg.lstsq on the weighted regression, the powers against
+numpy.power, the a-priori prediction against the previous estimate, and the one-solve-per-block
+path (``update_block``, used by ``palpate serve``) against the solve-per-sample path
 (``update_many``/``trace``, used by ``palpate identify``), bit for bit."""
 from __future__ import annotations
 

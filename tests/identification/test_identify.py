@@ -1,6 +1,6 @@
 """palpate identify / palpate.identify on the real recordings and on synthetic recordings with
-known truth; the offline reference is scipy.optimize.least_squares (palpate.estimation.fitting) and, for
-the synthetic ones, the truth itself."""
+known truth; the offline reference is scipy.optimize.least_squares (palpate.estimation.fitting)
+and, for the synthetic ones, the truth itself."""
 import json
 import subprocess
 import sys
@@ -53,7 +53,7 @@ def test_question1a_foam_reports_both(data_dir):
 
 def test_rigid_one_episode_per_impact(data_dir):
     from scipy.signal import find_peaks
-    rec = palpate.recordings.io.read_recording(data_dir / "tue-1dof" / "question1a_rigid.mat", **MAT)
+    rec = palpate.recordings.read_recording(data_dir / "tue-1dof" / "question1a_rigid.mat", **MAT)
     peaks, _ = find_peaks(rec.f, height=2.0, distance=int(0.2 * rec.sample_rate))
     s = _tue(data_dir, "question1a_rigid", model="kv").summary
     assert peaks.size == 7

@@ -1,5 +1,5 @@
-"""Readers of recordings (palpate.recordings.io.read_recording / inspect_file) on files the tests write and
-on the real recordings of ../shared/data."""
+"""Readers of recordings (palpate.recordings.read_recording / inspect_file) on files the tests
+write and on the real recordings of ../shared/data."""
 import numpy as np
 import pytest
 

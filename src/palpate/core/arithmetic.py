@@ -1,13 +1,14 @@
 """Arithmetic helpers of the closed-loop template: the listing's (exact) versions.
 
-The closed-loop block template (:mod:`.simulator.template`) computes its transcendental functions and its
-divisions through these helpers, so that a variant kernel can swap the arithmetic without a
-second copy of the model (:mod:`.arithmetic_fast` holds the fast versions, chosen at compile time by
-:func:`palpate.core.simulation.closed_loop.kernel_for`).  Here every helper is the listing's operation:
-``math.cos``/``math.sin`` of the phase, ``pow(δ, n)``, ``log(δ)``, division by the mass, so
-the exact kernel stays bit-exact to Appendix A.  The extra arguments (the rotation of one
-step, the oscillator state, the shared logarithm) are those the fast versions use; here they
-pass through untouched, and numba drops them from the compiled loop.
+The closed-loop block template (:mod:`.simulation.closed_loop.template`) computes its
+transcendental functions and its divisions through these helpers, so that a variant kernel can swap
+the arithmetic without a second copy of the model (:mod:`.simulation.arithmetic_fast` holds the
+fast versions, chosen at compile time by :func:`palpate.core.simulation.closed_loop.kernel_for`).
+Here every helper is the listing's operation: ``math.cos``/``math.sin`` of the phase, ``pow(δ,
+n)``, ``log(δ)``, division by the mass, so the exact kernel stays bit-exact to Appendix A.  The
+extra arguments (the rotation of one step, the oscillator state, the shared logarithm) are those
+the fast versions use; here they pass through untouched, and numba drops them from the compiled
+loop.
 
 Oscillators: ``osc = (cos, sin, next step)`` is the state of a rotation recurrence; ``rot =
 (cos, sin)`` of the phase advance of one step (from :func:`rotation`).

@@ -79,8 +79,9 @@ KERNELS = ("exact", "fast")
 KERNEL_EXACT = 0
 KERNEL_FAST = 1
 
-#: Kernel families of the library estimators (``prm[M_METHOD]`` of :mod:`palpate.core.estimation.recursive`),
-#: one per estimator of :mod:`palpate.estimation.recursive`.
+#: Kernel families of the library estimators (``prm[M_METHOD]`` of
+#: :mod:`palpate.core.estimation.recursive`), one per estimator of
+#: :mod:`palpate.estimation.recursive`.
 ESTIMATOR_KERNELS = ("kelvin-voigt", "double-stage", "log", "kalman", "nlms", "sliding-window",
                      "gauss-newton")
 KV = 0

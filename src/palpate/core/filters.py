@@ -4,8 +4,8 @@ The listing discretises the DOB and RFOB low-pass ``g / (s + g)`` as
 ``y_k = y_{k-1} + (u_{k-1} - y_{k-1}) a`` with ``a = g T`` (Appendix A; thesis eq. 2.5/2.7).
 The same recursion is needed outside the loop: to pass a regressor through the observer in
 the offline fit (:mod:`palpate.estimation.fitting`) and to model the RFOB's inertia residual in the
-online estimator (:mod:`palpate.simulation.online`).  ``scipy.signal.lfilter([0, a], [1, a - 1], u)``
-computes it too, but importing ``scipy.signal`` costs ~0.5 s of every process's start-up.
+online estimator (:mod:`palpate.simulation.online`).  ``scipy.signal.lfilter([0, a], [1, a - 1],
+u)`` computes it too, but importing ``scipy.signal`` costs ~0.5 s of every process's start-up.
 """
 from __future__ import annotations
 

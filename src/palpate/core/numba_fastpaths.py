@@ -1009,8 +1009,8 @@ def install_pass_dependencies_memo() -> bool:
 
 
 #: numba versions (major, minor) whose modules were checked for what
-#: :func:`install_light_cache_load` relies on (``tests/core/test_numba_fastpaths.py`` checks it again
-#: on the numba installed).
+#: :func:`install_light_cache_load` relies on (``tests/core/test_numba_fastpaths.py`` checks it
+#: again on the numba installed).
 LIGHT_CACHE_LOAD_VERSIONS = ((0, 68),)
 
 

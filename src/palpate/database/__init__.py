@@ -1,5 +1,6 @@
 """The haptic database (thesis chapter 1, figure 1.2): keep what was recognised, recognise a
-material by matching it against what was kept, and reproduce it (:mod:`palpate.database.reproduction`).
+material by matching it against what was kept, and reproduce it
+(:mod:`palpate.database.reproduction`).
 
 * :func:`open_database` / :class:`Database` -- SQLite (WAL, one file, the default) or
   PostgreSQL (``postgresql://...``, psycopg) with the same portable schema

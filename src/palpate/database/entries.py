@@ -377,14 +377,15 @@ def rfob_regressors(sc, s):
     step T; the force of step i reaches it one step late (it enters the plant at the next
     step).  Seen every ``count = log_every`` steps, logged row k is therefore
     ``y_k = c y_(k-1) + sum_j w_j F(step count (k-1) + j - 1)``, with ``c = (1 - g)^count``,
-    ``w_j = g (1 - g)^(count-1-j)``, ``g = dob_cutoff T``.  :mod:`palpate.estimation.fitting` models it
-    as ``y_k = c y_(k-1) + (1 - c) F_(k-1)``, which holds when the regressors (penetration
-    and velocity) are taken at the weights' centroid, ``theta = (sum_j w_j j / sum_j w_j - 1)
+    ``w_j = g (1 - g)^(count-1-j)``, ``g = dob_cutoff T``.  :mod:`palpate.estimation.fitting`
+    models it as ``y_k = c y_(k-1) + (1 - c) F_(k-1)``, which holds when the regressors
+    (penetration and velocity) are taken at the weights' centroid, ``theta = (sum_j w_j j / sum_j
+    w_j - 1)
     / count`` of a logging interval after row k-1 (0.40 for the listing's 600 rad/s, 0.1 ms,
     10 steps); they are interpolated there linearly.  The RFOB's inertia residual
     (``Mn (1/Gpd - 1.5 T) d(a_pd)/dt`` through the same low-pass, see
-    :meth:`palpate.simulation.online.OnlinePipeline._compensated`) is removed from the force, from the
-    logged ``a_slave_pd``.  Without the two, hc-7.4.2's lambda = 1e3 comes out as 2600;
+    :meth:`palpate.simulation.online.OnlinePipeline._compensated`) is removed from the force, from
+    the logged ``a_slave_pd``.  Without the two, hc-7.4.2's lambda = 1e3 comes out as 2600;
     with them, within 0.1 %.
 
     Returns

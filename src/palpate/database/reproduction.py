@@ -13,8 +13,8 @@ reproduction"):
     by the closed loop's own kernel (:func:`palpate.simulation.simulate`) with the stored
     model as the environment, so it cannot drift from the closed loop.
 ``"direct"``
-    the master alone (:mod:`palpate.core.database.reproduction`): the model's force at the master's own
-    penetration past the stored contact position is fed back as the slave's reaction force,
+    the master alone (:mod:`palpate.core.database.reproduction`): the model's force at the master's
+    own penetration past the stored contact position is fed back as the slave's reaction force,
     with no differential mode (the ideal transparent rendering of figure 1.4).
 
 When the entry's source is a simulated run, the reproduction is compared with it
@@ -39,9 +39,10 @@ RENDERINGS = ("bilateral", "direct")
 #: ``max(x_master - x_contact, 0)`` [m]; ``x_virtual``, ``v_virtual`` [m, m/s] the point where
 #: the model is rendered (the virtual slave's position and velocity; the master's position
 #: and pseudo-derivative velocity in the direct rendering), ``virtual_penetration`` its
-#: penetration (from the measured position in the direct rendering), ``contact`` 1 where it is > 0, ``f_virtual`` [N] the model's force there
-#: and ``f_feedback`` [N] the force fed back to the master's force loop as the slave's reaction
-#: (the virtual slave's RFOB; ``f_virtual`` itself in the direct rendering).
+#: penetration (from the measured position in the direct rendering), ``contact`` 1 where it is > 0,
+#: ``f_virtual`` [N] the model's force there and ``f_feedback`` [N] the force fed back to the
+#: master's force loop as the slave's reaction (the virtual slave's RFOB; ``f_virtual`` itself in
+#: the direct rendering).
 REPRODUCTION_COLUMNS = ("time", "x_master", "v_master", "v_master_pd", "f_operator",
                         "f_master_dob", "f_master_rfob", "f_master_disturbance", "f_dither",
                         "penetration", "x_contact", "x_virtual", "v_virtual",

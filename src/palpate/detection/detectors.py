@@ -142,8 +142,8 @@ def _contact_events(out, kind_contact="contact"):
 
 class _ContactBase:
     """What the closed loop needs of a contact detector run beside it
-    (:class:`palpate.simulation.online.OnlinePipeline`): ``process(t, x, a, f)`` on each block of loop
-    samples, ``contact``, ``events`` (dicts with ``type``, ``time``, ``position``, optionally
+    (:class:`palpate.simulation.online.OnlinePipeline`): ``process(t, x, a, f)`` on each block of
+    loop samples, ``contact``, ``events`` (dicts with ``type``, ``time``, ``position``, optionally
     ``coarse_time``), ``summary()``, and the two attributes below."""
 
     method = ""

@@ -88,7 +88,8 @@ def frequency_response(mass, frequency, stiffness=None, damping=0.0, contact=Tru
 
 
 def attenuation(mass, frequency, stiffness, damping=0.0):
-    """Contact / free gain ratio ``|G_c| / |G_nc| = |M s^2 / (M s^2 + D s + K)|`` at ``frequency`` (Hz).
+    """Contact / free gain ratio ``|G_c| / |G_nc| = |M s^2 / (M s^2 + D s + K)|`` at ``frequency``
+    (Hz).
 
     The expected Goertzel magnitude ratio (1 - reduction) for a rigidly held contact.
     """

@@ -1,8 +1,8 @@
 """Offline reference fits of a recording with :func:`scipy.optimize.least_squares`.
 
 These give the "ground truth" of a recording against which the online estimators of
-:mod:`palpate.estimation.recursive` are judged: the whole record is fitted at once, with no forgetting,
-no gate dynamics and no recursion.
+:mod:`palpate.estimation.recursive` are judged: the whole record is fitted at once, with no
+forgetting, no gate dynamics and no recursion.
 
 * :func:`fit_kelvin_voigt` -- F = K δ + D δ̇ (3.5);
 * :func:`fit_hunt_crossley` -- F = (k + λ δ̇) δⁿ (3.8).

@@ -10,7 +10,8 @@ and offers ``update(x, v, f) -> theta``, ``update_many(x, v, f) -> (N, p) array`
 ``trace(x, v, f) -> EstimatorTrace``, ``reset()``, ``reset_covariance()`` and the attributes
 ``theta``, ``P``, ``beta``, ``parameters`` (dict ``stiffness``/``damping``/``exponent``) and
 ``std`` (their standard deviations from P and the residual variance).  The numerics live in
-:mod:`palpate.core.estimation.recursive` (one numba kernel call per ``update``, ``update_many`` or ``trace``).
+:mod:`palpate.core.estimation.recursive` (one numba kernel call per ``update``, ``update_many`` or
+``trace``).
 
 Methods (registry :data:`ESTIMATORS`, factory :func:`make_estimator`):
 
@@ -74,8 +75,8 @@ class EstimatorTrace:
         correction) and the stage-2 a-priori error ``|ln(F/((k̂+λ̂δ̇)δ^n̂))| ≈ |δn ln δ|``
         (4.29 holds while it is ≪ 1).  Zero for other methods.
     cond_4_33, cond_4_34 : ndarray
-        ``|λ̂ δ̇ / k̂|`` (4.33, keep below 0.1) and ``|ε̂| / (k̂ δ^n̂)`` (4.34, keep ≪ 1), for every
-        Hunt-Crossley method; zero for Kelvin-Voigt and where no update took place.
+        ``|λ̂ δ̇ / k̂|`` (4.33, keep below 0.1) and ``|ε̂| / (k̂ δ^n̂)`` (4.34, keep ≪ 1), for
+        every Hunt-Crossley method; zero for Kelvin-Voigt and where no update took place.
     theta : ndarray, shape (N, p)
         Internal parameter vector after each sample.
     monitors : tuple of str
@@ -372,8 +373,9 @@ class Estimator:
     @property
     def kernel_arrays(self) -> tuple:
         """``(state, prm, buf, row)``: the live arrays of this estimator, for calling
-        :func:`palpate.core.estimation.recursive.update_one` / :func:`~palpate.core.estimation.recursive.update_block` from other
-        numba code (e.g. a simulator loop).  Mutating them mutates the estimator."""
+        :func:`palpate.core.estimation.recursive.update_one` /
+        :func:`~palpate.core.estimation.recursive.update_block` from other numba code (e.g. a
+        simulator loop).  Mutating them mutates the estimator."""
         return self._state, self._prm, self._buf, self._row
 
     @property
@@ -641,9 +643,10 @@ class HuntCrossleyGaussNewton(Estimator):
     e = ln f − ln F̂ of the *exact* model and Jacobian ψ = ∂ln F̂/∂θ =
     [1, k LP(δⁿδ̇)/F̂, k LP((1 + cδ̇)δⁿ ln δ)/F̂]; RLS with forgetting and anti-windup on (wψ, we).
     With ``weighting="force"`` (default) w = F̂ / F_scale (F_scale a slow average of f, w
-    clipped to [0.1, 10], and w = 1 while |e| > 0.05 so transients are not over-weighted) so that near convergence the cost is Σ(f − F̂)², the maximum-likelihood cost
-    for additive force noise; "none" minimises the relative error.  Cost per sample: one RLS
-    update of size 3, one ``pow``, two ``log`` and one ``exp``.
+    clipped to [0.1, 10], and w = 1 while |e| > 0.05 so transients are not over-weighted) so that
+    near convergence the cost is Σ(f − F̂)², the maximum-likelihood cost for additive force noise;
+    "none" minimises the relative error.  Cost per sample: one RLS update of size 3, one ``pow``,
+    two ``log`` and one ``exp``.
 
     A trust region scales each step so that |Δ ln k| ≤ ``max_log_stiffness_step`` [1] and
     |Δn| ≤ ``max_exponent_step`` [0.2]: a wrong start or an inconsistent transient cannot throw

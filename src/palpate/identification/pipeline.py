@@ -2,7 +2,7 @@
 
 The pipeline (docs/identify.md):
 
-1. read the recording (:func:`palpate.recordings.io.read_recording`) or take arrays, in SI units;
+1. read the recording (:func:`palpate.recordings.read_recording`) or take arrays, in SI units;
 2. detect the force sign per file (the contact force grows with the position, design.md §2)
    and the sensor's free-motion level (tare);
 3. run the online part once over the whole recording: :class:`palpate.identification.streaming.
@@ -196,9 +196,9 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
     ----------
     recording : str, Path, Recording, dict or tuple
         A file (then ``time``, ``position``, ``force`` and optionally ``velocity`` name its
-        columns, see :func:`palpate.recordings.io.read_recording`), a :class:`~palpate.recordings.io.Recording`, a
-        dict with ``t``, ``x``, ``f`` (``v``) or a tuple ``(t, x, f[, v])`` of arrays in SI
-        units (s, m, N, m/s).
+        columns, see :func:`palpate.recordings.read_recording`), a
+        :class:`~palpate.recordings.Recording`, a dict with ``t``, ``x``, ``f`` (``v``) or a tuple
+        ``(t, x, f[, v])`` of arrays in SI units (s, m, N, m/s).
     position_scale, force_scale : float
         Multiply position (and velocity) and force (after unit conversion).
     model : "hc" or "kv"

@@ -13,7 +13,8 @@ positive towards the environment), velocity (m/s, NaN to have it derived) and co
    and declaration are fed to the estimator (so nothing of the press is lost).  Each press is
    an *episode* with its own contact position (rigs drift);  a force rise while the slave moves
    away from the environment is not a contact;
-3. **estimation**: one estimator of :mod:`palpate.estimation.recursive` (built by :func:`make_estimator`)
+3. **estimation**: one estimator of :mod:`palpate.estimation.recursive` (built by
+:func:`make_estimator`)
    runs over all episodes; its standard deviations are evaluated every ``std_every`` samples.
 
 Everything is carried in the object's state, so that processing a stream in chunks of any size
@@ -34,8 +35,8 @@ __all__ = ["StreamingIdentifier", "make_estimator", "methods", "MODELS", "DEFAUL
 MODELS = {"kv": "kelvin-voigt", "kelvin-voigt": "kelvin-voigt",
           "hc": "hunt-crossley", "hunt-crossley": "hunt-crossley"}
 #: Default online method per model: for Hunt-Crossley the force-domain profile least squares
-#: (:mod:`palpate.estimation.profile_ls`), which fits real soft materials better than the log-linearised
-#: regression (4.31) and does not stall like a recursive Gauss-Newton.
+#: (:mod:`palpate.estimation.profile_ls`), which fits real soft materials better than the
+#: log-linearised regression (4.31) and does not stall like a recursive Gauss-Newton.
 DEFAULT_METHODS = {"kelvin-voigt": "kelvin-voigt", "hunt-crossley": "profile"}
 _METHOD_MODELS = {"kelvin-voigt": ("kelvin-voigt",), "double-stage": ("hunt-crossley",),
                   "log": ("hunt-crossley",), "gauss-newton": ("hunt-crossley",),

@@ -16,8 +16,8 @@ class RunView:
     """What the figure functions need from a run, whatever it came from.
 
     Built by :func:`as_view` from a :class:`palpate.simulation.Run`, or from the
-    ``(signals, metadata)`` pair of :func:`palpate.recordings.io.read_signals` (metadata ``scenario``:
-    the nested dict of ``Scenario.to_dict()``, ``summary``: the run summary).
+    ``(signals, metadata)`` pair of :func:`palpate.recordings.io.read_signals` (metadata
+    ``scenario``: the nested dict of ``Scenario.to_dict()``, ``summary``: the run summary).
     """
 
     signals: dict

@@ -1,9 +1,10 @@
 """One self-contained HTML report of a run or an identification output.
 
-``palpate report RUN -o report.html`` reads a file written by :func:`palpate.recordings.io.write_signals`
-(Parquet keeps the scenario or recording and the summary in its metadata; CSV/TSV only the
-signals) and writes a single HTML file that opens offline: no script, no external style
-sheet, font or image; the figures are embedded as base64 PNG.  It holds
+``palpate report RUN -o report.html`` reads a file written by
+:func:`palpate.recordings.io.write_signals` (Parquet keeps the scenario or recording and the
+summary in its metadata; CSV/TSV only the signals) and writes a single HTML file that opens
+offline: no script, no external style sheet, font or image; the figures are embedded as base64 PNG.
+It holds
 
 * the estimates with their standard deviations where the summary has them, and the truth;
 * the recording description, and the summary table (every field of the run or

@@ -70,8 +70,8 @@ def plot_dither_bode(mass=1.0, stiffness=1e5, damping=1e3, ax=None, dither_frequ
                      frequency=None):
     """Bode diagram of the dither-to-acceleration transfer functions (5.2, fig. 5.7): free
     motion G_nc = 1/M and contact G_c = s²/(M s² + D s + K), via python-control
-    (:func:`palpate.detection.transfer.frequency_response`); the dither frequency and the attenuation
-    there are marked.  Two axes (magnitude [dB re 1 (m/s²)/N], phase [deg])."""
+    (:func:`palpate.detection.transfer.frequency_response`); the dither frequency and the
+    attenuation there are marked.  Two axes (magnitude [dB re 1 (m/s²)/N], phase [deg])."""
     from ..detection.transfer import attenuation, frequency_response
     fig, (a, b) = new_axes(ax, nrows=2, height=1.3)
     f = np.logspace(-1, 3, 600) if frequency is None else np.asarray(frequency, dtype=float)

@@ -35,7 +35,8 @@ _LIBRARY_LOOP_KEYS = frozenset({"observer_matched", "observer_delay", "inertia_c
 
 def estimator_methods() -> tuple:
     """``estimator.method`` values: the in-loop double stage first, then the library estimators
-    of :data:`palpate.estimation.recursive.ESTIMATORS` (their double stage as "double-stage-rls")."""
+    of :data:`palpate.estimation.recursive.ESTIMATORS` (their double stage as
+    "double-stage-rls")."""
     from ..estimation.recursive import ESTIMATORS
     alias = {v: k for k, v in LOOP_ALIASES.items()}
     return (IN_KERNEL_METHOD,) + tuple(alias.get(name, name) for name in ESTIMATORS)

@@ -7,8 +7,8 @@
 ...         print(r.stiffness, r.damping, r.exponent)
 
 A request is ``[1, sequence, t1, x1, v1, f1, ..., tm, xm, vm, fm]`` as little-endian float64
-(1 <= m <= 256); the reply is the 13 float64 of :data:`palpate.core.service.server.REPLY_NAMES`.  The
-client numbers its datagrams: the first one (and the first after :meth:`EstimatorClient.reset`)
+(1 <= m <= 256); the reply is the 13 float64 of :data:`palpate.core.service.server.REPLY_NAMES`.
+The client numbers its datagrams: the first one (and the first after :meth:`EstimatorClient.reset`)
 has sequence 0, which starts a new episode on the server.
 """
 from __future__ import annotations

@@ -40,8 +40,8 @@ DEFAULT_PORT = 47800
 
 def estimator_for(model: str | None, method: str | None, options: dict | None = None):
     """``(model, estimator)`` of ``--model``/``--method``/``--set``, through the same code as
-    ``palpate identify`` (:func:`palpate.identification.streaming.make_estimator`); option names may carry
-    the ``estimator.`` prefix of the scenario keys.  ``model`` is "kv" or "hc".
+    ``palpate identify`` (:func:`palpate.identification.streaming.make_estimator`); option names
+    may carry the ``estimator.`` prefix of the scenario keys.  ``model`` is "kv" or "hc".
 
     Raises
     ------
@@ -60,8 +60,9 @@ def estimator_for(model: str | None, method: str | None, options: dict | None = 
 
 def _kernel_arrays(est):
     """``(kind, prm, initial state, buffer)`` of a freshly built estimator, for the compiled
-    per-datagram step: the RLS family of :mod:`palpate.estimation.recursive` (``kernel_arrays``) or the
-    profile least squares of :mod:`palpate.estimation.profile_ls` (its prm, state and statistics)."""
+    per-datagram step: the RLS family of :mod:`palpate.estimation.recursive` (``kernel_arrays``) or
+    the profile least squares of :mod:`palpate.estimation.profile_ls` (its prm, state and
+    statistics)."""
     from ..estimation.profile_ls import HuntCrossleyProfileLS
     if isinstance(est, HuntCrossleyProfileLS):
         return K.EST_PROFILE, est._prm.copy(), est._state.copy(), est._stats.copy()
@@ -88,17 +89,18 @@ class StreamPipeline:
     Per sample: the velocity (the sender's, or the pseudo-derivative of the position where it
     sent NaN), the contact (``env_position`` known, or the force threshold of §5.1 on the
     stream's own samples), the penetration δ = x − x_contact (0 before contact) and one
-    estimator update (:meth:`palpate.estimation.recursive.Estimator.update_many` on δ, v, f; the profile
-    least squares solves once per block, :meth:`palpate.estimation.profile_ls.HuntCrossleyProfileLS.
-    update_block`, with the same final estimate).
+    estimator update (:meth:`palpate.estimation.recursive.Estimator.update_many` on δ, v, f; the
+    profile least squares solves once per block,
+    :meth:`palpate.estimation.profile_ls.HuntCrossleyProfileLS.update_block`, with the same final
+    estimate).
 
     Parameters
     ----------
     model : {"kv", "hc"} or None
         Environment model (default "hc" unless ``method`` is Kelvin-Voigt).
     method : str or None
-        An estimator of :data:`palpate.estimation.recursive.ESTIMATORS` that fits the model (default
-        :data:`palpate.identification.streaming.DEFAULT_METHODS`: kelvin-voigt, profile).
+        An estimator of :data:`palpate.estimation.recursive.ESTIMATORS` that fits the model
+        (default :data:`palpate.identification.streaming.DEFAULT_METHODS`: kelvin-voigt, profile).
     env_position : float or None
         Known environment position (m); None: detect the contact by ``force_threshold``.
     force_threshold : float

@@ -1,7 +1,7 @@
 """``simulate(scenario) -> Run``: the closed loop of chapter 2 driven from a scenario.
 
-The numba kernel :func:`palpate.core.simulation.closed_loop.run_block` advances the loop by blocks; this
-module packs the scenario into the kernel's parameter array, runs the blocks (with a progress
+The numba kernel :func:`palpate.core.simulation.closed_loop.run_block` advances the loop by blocks;
+this module packs the scenario into the kernel's parameter array, runs the blocks (with a progress
 bar on a terminal), and turns the logged rows into signals and a summary.
 """
 from __future__ import annotations
@@ -95,10 +95,10 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
         identification_hold=sc.controller.hold_during_identification,
         library_estimator=sc.estimator.method != IN_KERNEL_METHOD)
     if sc.estimator.method != IN_KERNEL_METHOD:
-        # a library estimator (palpate.simulation.online) replaces the in-loop one, whose outputs never
-        # feed back: the kernel skips it (library_estimator), so its slots stay at their start
-        # and cannot show a divergence of an estimator nobody uses; its switches are frozen at
-        # the smallest code (fixed stages, constant law), one compiled kernel serving every
+        # a library estimator (palpate.simulation.online) replaces the in-loop one, whose outputs
+        # never feed back: the kernel skips it (library_estimator), so its slots stay at their
+        # start and cannot show a divergence of an estimator nobody uses; its switches are frozen
+        # at the smallest code (fixed stages, constant law), one compiled kernel serving every
         # library configuration
         values.update(forgetting_law=C.FF_CONSTANT, stage1=C.STAGE_FIXED,
                       stage2=C.STAGE_FIXED)
@@ -269,8 +269,8 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         by default the run is returned with ``run.diverged`` set.
     sink : callable, optional
         ``sink(chunk)`` receives the logged rows block by block (``{name: array}``, e.g.
-        :meth:`palpate.recordings.io.SignalWriter.write`), so that a run of any length needs bounded
-        memory.
+        :meth:`palpate.recordings.io.SignalWriter.write`), so that a run of any length needs
+        bounded memory.
     keep_signals : bool, optional
         Keep the signals in ``run.signals`` (default: True without ``sink``, False with it).
     max_memory : int, optional
@@ -420,8 +420,9 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
 
 def _compile_in_parallel(sc, p, s, log, trace, env_p, env_s, table_t, table_f, online):
     """On a first run, compile the closed-loop kernel in a child process while this one
-    compiles the estimator and detectors beside the loop (:func:`palpate.simulation.compilation.compile_ahead`;
-    nothing happens when the loop's kernel is cached or there is one CPU)."""
+    compiles the estimator and detectors beside the loop
+    (:func:`palpate.simulation.compilation.compile_ahead`; nothing happens when the loop's kernel
+    is cached or there is one CPU)."""
     from numba import typeof
 
     from .compilation import compile_ahead

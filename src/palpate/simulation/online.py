@@ -160,8 +160,8 @@ class OnlinePipeline:
 
     def kernels_ahead(self) -> list:
         """``(dispatcher, sig)`` of the detector kernels that a compiler in another process
-        can build ahead of :meth:`warm_up` (:func:`palpate.simulation.compilation.compile_ahead`): the
-        contact detector's (the dither detector's sample loop and window analysis) and the
+        can build ahead of :meth:`warm_up` (:func:`palpate.simulation.compilation.compile_ahead`):
+        the contact detector's (the dither detector's sample loop and window analysis) and the
         inertia compensation's low-pass, which :meth:`warm_up` then loads instead of
         compiling.  With the closed loop's kernel it makes the other process's share about
         this one's (the estimator and the shape fit of the contact refinement)."""

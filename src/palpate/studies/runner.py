@@ -96,8 +96,8 @@ def execute_run(task: dict) -> dict:
     -------
     dict
         ``index``, ``run_id``, ``status`` ("ok" or "failed"), ``error`` (one line or None),
-        ``metrics`` (``{name: value}``), ``elapsed`` (wall) and ``cpu`` (process time) [s]. An exception or a divergence of
-        the run is a failed run, never an exception of the sweep.
+        ``metrics`` (``{name: value}``), ``elapsed`` (wall) and ``cpu`` (process time) [s]. An
+        exception or a divergence of the run is a failed run, never an exception of the sweep.
     """
     from .metrics import evaluate_metrics
     from ..simulation.closed_loop import simulate

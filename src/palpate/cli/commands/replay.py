@@ -1,9 +1,10 @@
 """``palpate replay RECORDING --to HOST:PORT``: stream a recording into ``palpate serve``.
 
-The recording is read by the readers of ``palpate identify`` (:func:`palpate.recordings.io.read_recording`,
-same column options); samples go out in datagrams of ``--batch`` samples, in real time (the
-recording's own time stamps), at ``--rate`` samples per second, or, with ``--rate 0``, as fast
-as the server answers (one datagram in flight).  The replies are written in sequence order.
+The recording is read by the readers of ``palpate identify``
+(:func:`palpate.recordings.read_recording`, same column options); samples go out in datagrams of
+``--batch`` samples, in real time (the recording's own time stamps), at ``--rate`` samples per
+second, or, with ``--rate 0``, as fast as the server answers (one datagram in flight).  The replies
+are written in sequence order.
 """
 from __future__ import annotations
 

@@ -3,8 +3,8 @@
 This is the ``"direct"`` rendering of :func:`palpate.database.reproduction.reproduce`; its default,
 ``"bilateral"``, renders the model through a virtual slave in the closed loop's own kernel.
 
-The closed loop of :mod:`palpate.core.simulation.closed_loop` with the slave replaced by a rendering of a
-stored environment model.  The master keeps its plant (trapezoidal integration), its
+The closed loop of :mod:`palpate.core.simulation.closed_loop` with the slave replaced by a
+rendering of a stored environment model.  The master keeps its plant (trapezoidal integration), its
 pseudo-derivative, its DOB and its RFOB (figure 2.6), the operator profile and the
 force-threshold trigger (5.1).  The bilateral controller (2.7, 2.8) sees a virtual slave that
 sits exactly at the master's position (so the differential mode is zero) and whose reaction
@@ -19,10 +19,11 @@ then the closed loop's (2.7, 2.8) with ``ddx_dif_ref = 0``::
     ddxm_ref = -Kf (F_v - F_M_rfob) / (2 Mn)
 
 The parameters are the closed loop's packed array (``palpate.simulation.kernel_parameters``,
-slots of :mod:`palpate.core.simulation.layout`), so every scenario key of the master side means the same
-here, and every section is the closed loop's own (:mod:`palpate.core.simulation.closed_loop.sections`,
-:func:`palpate.core.models.environment.contact_force`, :func:`palpate.core.detection.threshold.
-threshold_crossed`), so the two cannot drift apart.
+slots of :mod:`palpate.core.simulation.layout`), so every scenario key of the master side means the
+same here, and every section is the closed loop's own
+(:mod:`palpate.core.simulation.closed_loop.sections`,
+:func:`palpate.core.models.environment.contact_force`,
+:func:`palpate.core.detection.threshold.threshold_crossed`), so the two cannot drift apart.
 """
 import math
 

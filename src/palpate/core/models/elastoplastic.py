@@ -12,7 +12,8 @@ the permanent set ``p`` lives only in ``state``.  With elastic deformation ``e =
   stiffness ``K_t = hardening``);
   after rupture at ``delta_u``: ``F_res + (F_u - F_res) exp(-(delta - delta_u)/l_s)``
   (exponential softening over ``l_s = softening_length``; ``l_s = 0``: immediate collapse);
-* spring force ``F_s = min(F_t, B(delta))``; when ``F_t > B`` the material flows: the state moves to
+* spring force ``F_s = min(F_t, B(delta))``; when ``F_t > B`` the material flows: the state moves
+to
   ``delta_max = delta``, ``F_max = B(delta)``, permanent set ``p = delta - (F_max/k)**(1/n)``
   (KV: ``p = delta_max - F_max/k``).  Unloading and reloading are elastic from ``p`` with the
   elastic law, so after release the surface stays at ``x_env + p``;

@@ -4,11 +4,11 @@ One call of :func:`process_datagram` handles one well-formed request of ``m`` sa
 stream: it validates the samples, resets the stream at sequence 0, counts sequence gaps, derives
 the velocity where the sender gave NaN (the controller's pseudo-derivative, Appendix A), detects
 the contact (known environment position, or the force threshold of §5.1), updates the estimator
-(:mod:`palpate.core.estimation.recursive`, the same per-sample step as ``Estimator.update_many``; the profile
-least squares, :mod:`palpate.core.estimation.profile_ls`, gets the datagram's samples in contact in one
-``update_block_final`` call, one solve of its grid per datagram and bit for bit the estimate
-of a solve per sample), writes the 13-double reply and, optionally, one log row per sample.
-:func:`serve_loop` is the whole receive loop (libc ``recvfrom``/``sendto``, request checks,
+(:mod:`palpate.core.estimation.recursive`, the same per-sample step as ``Estimator.update_many``;
+the profile least squares, :mod:`palpate.core.estimation.profile_ls`, gets the datagram's samples
+in contact in one ``update_block_final`` call, one solve of its grid per datagram and bit for bit
+the estimate of a solve per sample), writes the 13-double reply and, optionally, one log row per
+sample. :func:`serve_loop` is the whole receive loop (libc ``recvfrom``/``sendto``, request checks,
 the stream table with LRU eviction and idle expiry, the processing-time histogram), run
 without the GIL; Python never touches the samples.
 
@@ -120,8 +120,8 @@ STD_GENERIC, STD_KALMAN, STD_DOUBLE_STAGE, STD_NONE = 0, 1, 2, 3
 def parameter_std(state, prm, mode, log_par, out):
     """Standard deviations of (stiffness, damping, exponent) into ``out[0:3]``.
 
-    The compiled twin of ``palpate.estimation.recursive.Estimator.std``: σ²·P, where ``mode`` says how
-    the covariance is read (:data:`STD_KALMAN`: the Kalman filter's P is the covariance
+    The compiled twin of ``palpate.estimation.recursive.Estimator.std``: σ²·P, where ``mode`` says
+    how the covariance is read (:data:`STD_KALMAN`: the Kalman filter's P is the covariance
     itself; :data:`STD_DOUBLE_STAGE`: the stage-2 residual variance scales the exponent's;
     :data:`STD_NONE`: the normalised gradient has no covariance, NaN) and ``log_par`` that
     theta is [ln k, λ/k, n] (delta method).
@@ -154,8 +154,8 @@ def parameter_std(state, prm, mode, log_par, out):
 @njit(**_JIT)
 def profile_std(state, stats, out):
     """Standard deviations of the profile least-squares estimate into ``out[0:3]``: the
-    compiled twin of ``palpate.estimation.profile_ls.HuntCrossleyProfileLS.std`` (σ² S⁻¹ at the best
-    grid exponent, σ² 2/cost''(n) for n; NaN where not identifiable)."""
+    compiled twin of ``palpate.estimation.profile_ls.HuntCrossleyProfileLS.std`` (σ² S⁻¹ at the
+    best grid exponent, σ² 2/cost''(n) for n; NaN where not identifiable)."""
     out[0] = NAN
     out[1] = NAN
     out[2] = NAN

@@ -1,7 +1,7 @@
 """Arithmetic helpers of the fast closed-loop kernel (``simulation.kernel = "fast"``).
 
-Same model, same template (:mod:`.simulator.template`), other arithmetic (the exact
-versions are in :mod:`.arithmetic`):
+Same model, same template (:mod:`.closed_loop.template`), other arithmetic (the exact
+versions are in :mod:`palpate.core.arithmetic`):
 
 * the sine and cosine of the operator profile, the dithers and the ripple advance by a
   rotation recurrence, reseeded from ``math.cos``/``math.sin`` at the start of every block,

@@ -10,9 +10,9 @@ Everything here works on raw float64 arrays in SI units, laid out as :mod:`.layo
   the per-sample trace (what ``update_many`` and ``trace`` call).
 
 Both run the same per-sample dispatcher :func:`.step.step`, so a block gives bit for
-bit the result of the same samples fed one by one.  No exceptions are used for control flow: a failed gate or
-a non-finite candidate update is rejected: theta is restored, P restarts from P0 and the
-rejection is counted in ``state[S_NREJ]``.
+bit the result of the same samples fed one by one.  No exceptions are used for control flow: a
+failed gate or a non-finite candidate update is rejected: theta is restored, P restarts from P0 and
+the rejection is counted in ``state[S_NREJ]``.
 
 Modules: :mod:`.layout` (slots), :mod:`.linalg` (RLS/Kalman updates, Cholesky),
 :mod:`.forgetting` (4.22, 4.23), :mod:`.filters` (observer-matched regressors), one module

@@ -20,8 +20,8 @@ def step_gauss_newton(state, prm, x, v, f, gate, row):
 
     theta = [ln k, c = lambda/k, n];  F_hat = k (F1 + c F2) with F1 = LP(x^n), F2 = LP(x^n v)
     (LP = observer-matched low-pass, identity when off).  Residual e = ln f - ln F_hat of the
-    exact model, Jacobian psi = [1, k F2 / F_hat, k F3 / F_hat], F3 = LP(x^n ln x) + c LP(x^n v ln x),
-    optionally weighted by w = F_hat / F_scale (F_scale a slow mean of f; w = 1 while the
+    exact model, Jacobian psi = [1, k F2 / F_hat, k F3 / F_hat], F3 = LP(x^n ln x) + c LP(x^n v ln
+    x), optionally weighted by w = F_hat / F_scale (F_scale a slow mean of f; w = 1 while the
     relative error exceeds 5 %) so that near convergence the cost is the force
     squared error (maximum likelihood for additive force noise).
     """

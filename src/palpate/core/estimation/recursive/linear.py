@@ -15,11 +15,13 @@ from .layout import (M_EPS, M_FF, M_MODEL, M_MU, M_NFIX, M_OBS, M_P, M_WIN, S_ER
     S_FHAT, S_FU, S_FY, S_MON, S_SWCNT, S_SWG, S_SWPOS, S_SWSINCE, S_TH, T_C433, T_C434)
 
 #: Method code of :func:`step_linear` (KV, LOG, KALMAN, NLMS or SW), a compile-time constant
-#: replaced per method by :func:`palpate.core.estimation.recursive.kernels` (branches of the others are pruned).
+#: replaced per method by :func:`palpate.core.estimation.recursive.kernels` (branches of the others
+#: are pruned).
 METHOD = KV
 #: Regression model (``codes.REG_*``) when the method family has only one (KV: REG_KV, LOG:
-#: REG_LOG), frozen by :func:`palpate.core.estimation.recursive.kernels` so that numba prunes the other models'
-#: branches before typing them; -1: read from ``prm[M_MODEL]`` at run time (Kalman, NLMS, SW).
+#: REG_LOG), frozen by :func:`palpate.core.estimation.recursive.kernels` so that numba prunes the
+#: other models' branches before typing them; -1: read from ``prm[M_MODEL]`` at run time (Kalman,
+#: NLMS, SW).
 MODEL = -1
 
 

@@ -23,7 +23,8 @@ from .layout import (M_METHOD, M_MINF, M_MINPEN, M_RESET, M_RESETGAP, M_T, S_BAC
     T_C428, T_C429, T_C433, T_C434, T_ERR, T_FHAT, T_K, T_LAM, T_N, T_UPD)
 
 
-#: Kernel method names (``prm[M_METHOD]``): one per estimator of :mod:`palpate.estimation.recursive`.
+#: Kernel method names (``prm[M_METHOD]``): one per estimator of
+#: :mod:`palpate.estimation.recursive`.
 METHOD_NAMES = ESTIMATOR_KERNELS
 
 

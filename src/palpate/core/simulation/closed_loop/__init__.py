@@ -98,9 +98,9 @@ def kernel_for(switches, variant="listing", replace=None, kernel="exact"):
         function with the same signature.
     kernel : {"exact", "fast"}
         The arithmetic (``simulation.kernel``, :data:`ARITHMETIC`): the listing's (bit-exact
-        with the "listing" variant) or the fast helpers of :mod:`palpate.core.simulation.arithmetic_fast`,
-        substituted wherever the template and the helpers it calls use them, and compiled with
-        fastmath flags that keep NaN and inf.
+        with the "listing" variant) or the fast helpers of
+        :mod:`palpate.core.simulation.arithmetic_fast`, substituted wherever the template and the
+        helpers it calls use them, and compiled with fastmath flags that keep NaN and inf.
 
     Returns
     -------

@@ -12,11 +12,12 @@ The loop state includes the in-loop double-stage estimator's slots (``en`` ... `
 ``estimator.method = "double-stage"`` the listing's estimator is part of the run, and its
 blow-up is one.  With a library estimator the kernel does not run the in-loop one (parameter
 ``library_estimator``), so those slots keep their start values; the library estimator beside
-the loop (:mod:`palpate.simulation.online`) keeps its own estimates finite (its non-finite guard) and is
-not loop state.
+the loop (:mod:`palpate.simulation.online`) keeps its own estimates finite (its non-finite guard)
+and is not loop state.
 
-The driver allocates ``s`` with :data:`STATE_SIZE` slots (:func:`palpate.simulation.initial_state`);
-a caller passing the bare ``N_STATE`` slots gets no check (the hook tests the length).
+The driver allocates ``s`` with :data:`STATE_SIZE` slots
+(:func:`palpate.simulation.initial_state`); a caller passing the bare ``N_STATE`` slots gets no
+check (the hook tests the length).
 """
 from numba import njit
 

@@ -1,8 +1,8 @@
 """The block template of the closed-loop kernel (chapter 2).
 
-:func:`run_block_template` is plain Python: :func:`palpate.core.simulation.closed_loop.kernel_for` compiles
-one numba function from it per combination of the compile-time switches ``SW_*`` below (the
-listing's ``#if`` blocks), with this module's globals replaced by the chosen values.  The same
+:func:`run_block_template` is plain Python: :func:`palpate.core.simulation.closed_loop.kernel_for`
+compiles one numba function from it per combination of the compile-time switches ``SW_*`` below
+(the listing's ``#if`` blocks), with this module's globals replaced by the chosen values.  The same
 mechanism lets a variant kernel replace any global the template uses (a section, a shared
 kernel, :func:`block_check`) at compile time.
 
@@ -22,7 +22,8 @@ from .sections import (controller, countermeasure, dob, friction, listing_operat
     operator_force, pseudo_derivative, quantize, rfob)
 
 # Compile-time switches read by the template; each compiled kernel gets its own values
-# (see :func:`palpate.core.simulation.closed_loop.kernel_for`).  These values are the listing's defaults.
+# (see :func:`palpate.core.simulation.closed_loop.kernel_for`).  These values are the listing's
+# defaults.
 SW_ENVIRONMENT = MODEL_HUNT_CROSSLEY
 SW_STAGE1 = STAGE_STANDARD
 SW_STAGE2 = STAGE_STANDARD
@@ -121,7 +122,8 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
     do_trace = trace.shape[0] > 0
     force_signal = int(p[L.P_FORCE_SIGNAL])
     id_hold = p[L.P_IDENTIFICATION_HOLD] != 0.0
-    # a library estimator runs beside the loop (palpate.simulation.online): the in-loop one is not run
+    # a library estimator runs beside the loop (palpate.simulation.online): the in-loop one is not
+    # run
     in_loop_estimator = p[L.P_LIBRARY_ESTIMATOR] == 0.0
     if not SW_EXTRAS:  # compile-time: the listing's configuration, no option can be on
         quantized = noisy = nonideal = slave_dither = external = detected_ref = False
