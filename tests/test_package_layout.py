@@ -60,9 +60,9 @@ def test_no_module_of_palpate_imports_an_old_path():
              if not m.name.endswith("__main__")]
     assert len(names) > 90
     code = ("import importlib, sys\n"
+            "from palpate._moved import MOVED\n"
             f"for n in {names!r}: importlib.import_module(n)\n"
-            "old = sorted(set(sys.modules) & set(__import__('palpate._moved').\n"
-            "             _moved.MOVED))\n"
+            "old = sorted(set(sys.modules) & set(MOVED))\n"
             "assert not old, old\n")
     proc = subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c", code],
                           capture_output=True, text=True, timeout=300)

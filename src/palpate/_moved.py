@@ -57,11 +57,11 @@ def new_path(old: str) -> str | None:
     """The current path of the old module path ``old``, or None when it did not move."""
     if old in MOVED:
         return MOVED[old]
-    head, _, tail = old.rpartition(".")
-    while head:
+    head = old
+    while "." in head:
+        head = head.rpartition(".")[0]
         if head in PACKAGES:
-            return f"{MOVED[head]}.{old[len(head) + 1:]}"
-        head, _, tail = head.rpartition(".")
+            return MOVED[head] + old[len(head):]
     return None
 
 
