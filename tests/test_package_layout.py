@@ -50,7 +50,7 @@ def test_same_path_packages_keep_the_former_modules_public_names():
     assert palpate.scenario.parse_value is schema.parse_value
     assert palpate.cli.main is importlib.import_module("palpate.cli.entry").main
     with pytest.raises(AttributeError):
-        palpate.simulation._operator_table  # noqa: B018  (private names are not forwarded)
+        palpate.simulation._size  # noqa: B018  (private names are not forwarded)
     with pytest.raises(AttributeError):
         palpate.simulation.no_such_name  # noqa: B018
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from . import _moved
 
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: F401  (palpate.__version__)
 
 __all__ = ["simulate", "load_scenario", "Run", "identify", "Identification", "sweep",
            "estimation", "models"]

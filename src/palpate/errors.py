@@ -20,6 +20,10 @@ class RecordingError(PalpateInputError):
     """A recording cannot be read or has a missing or malformed column."""
 
 
+class SweepSpecError(PalpateInputError):
+    """A sweep specification names an unknown key, a bad range or a metric that does not exist."""
+
+
 class DivergenceError(RuntimeError):
     """The closed loop diverged (a non-finite or absurd loop state): raised by
     ``palpate.simulate(..., strict=True)``.

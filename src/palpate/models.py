@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .core import codes as _codes
+from .core import codes
 
 __all__ = [
     "KelvinVoigt", "HuntCrossley", "ElastoPlastic", "MODELS",
@@ -107,7 +107,7 @@ class KelvinVoigt(_Model):
     damping: float = 0.0
     name = "kelvin-voigt"
     scenario_defaults = {"stiffness": 1000.0, "damping": 100.0, "exponent": 1.0}
-    code = _codes.MODEL_KELVIN_VOIGT
+    code = codes.MODEL_KELVIN_VOIGT
 
     def __post_init__(self):
         self._check_law()
@@ -159,7 +159,7 @@ class HuntCrossley(_Model):
     exponent: float = 1.5
     name = "hunt-crossley"
     scenario_defaults = {"stiffness": 1e5, "damping": 1e4, "exponent": 1.2}
-    code = _codes.MODEL_HUNT_CROSSLEY
+    code = codes.MODEL_HUNT_CROSSLEY
 
     def __post_init__(self):
         self._check_law()
@@ -243,7 +243,7 @@ class ElastoPlastic(_Model):
     softening_length: float = 0.0
     name = "elasto-plastic"
     scenario_defaults = {"stiffness": 11200.0, "damping": 10.0, "exponent": 1.0}
-    code = _codes.MODEL_ELASTO_PLASTIC
+    code = codes.MODEL_ELASTO_PLASTIC
 
     def __post_init__(self):
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731

@@ -182,7 +182,7 @@ def test_inlined_exp_and_log():
 def test_exp_and_log_tables_are_generated():
     """The literal tables of the fast exp and log are what their generator computes."""
     from palpate.core.simulation import arithmetic_tables as T
-    assert T.generate() == (T._EXP_SBITS, T._EXP_TAIL, T._LOG_INVC, T._LOG_LOGC)
+    assert T.generate() == (T.EXP_SBITS, T.EXP_TAIL, T.LOG_INVC, T.LOG_LOGC)
 
 
 def test_fast_kernel_keeps_nan():

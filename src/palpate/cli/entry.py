@@ -28,7 +28,7 @@ class _Parser(argparse.ArgumentParser):
 def _build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser of every sub-command, or only of ``argv[0]`` when it names one: a run
     imports just its own command module (and what that needs), not all of them."""
-    from .. import __version__
+    from .._version import __version__
     from .commands import COMMANDS
     args = sys.argv[1:] if argv is None else argv
     names = (args[0],) if args and args[0] in COMMANDS else COMMANDS

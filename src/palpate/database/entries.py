@@ -15,6 +15,7 @@ import math
 import numpy as np
 
 from ..errors import PalpateInputError
+from .._numbers import finite_or_none
 
 __all__ = ["Entry", "PARAMETERS", "MODELS", "entry_from_identification", "entry_from_run",
            "identification_of_run", "rfob_regressors"]
@@ -124,23 +125,22 @@ class Entry:
             elif isinstance(v, tuple):
                 v = list(v)
             out[f.name] = v
-        return _json_ready(out)
+        return json_ready(out)
 
 
-def _json_ready(o):
+def json_ready(o):
     if isinstance(o, dict):
-        return {k: _json_ready(v) for k, v in o.items()}
+        return {k: json_ready(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
-        return [_json_ready(v) for v in o]
+        return [json_ready(v) for v in o]
     if isinstance(o, (np.floating, float)):
-        o = float(o)
-        return o if math.isfinite(o) else None
+        return finite_or_none(o)
     if isinstance(o, (np.integer,)):
         return int(o)
     if isinstance(o, np.bool_):
         return bool(o)
     if isinstance(o, np.ndarray):
-        return _json_ready(o.tolist())
+        return json_ready(o.tolist())
     return o
 
 
@@ -211,7 +211,7 @@ def _now() -> str:
 
 
 def _finalise(entry: Entry, signals: dict) -> Entry:
-    from .. import __version__
+    from .._version import __version__
     p = entry.parameters
     for key in PARAMETERS:
         if not math.isfinite(_num(p.get(key))):
@@ -359,8 +359,7 @@ def _str(x):
 
 
 def _opt(x):
-    v = _num(x)
-    return v if math.isfinite(v) else None
+    return finite_or_none(_num(x))
 
 
 def _default_name(source) -> str:

@@ -10,12 +10,12 @@ give (points where either model is uncertain count less).  See
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
 from ..core.database import matching as K
 from .entries import PARAMETERS, Entry
+from .._numbers import finite_or_none
 
 __all__ = ["Matcher", "distance", "query_of"]
 
@@ -24,10 +24,10 @@ GRID = 12
 #: Relative force floor ε of the weights: below 5 % of the query's force scale, a predicted
 #: force's uncertainty does not change a point's weight.
 EPS = 0.05
-_CODES = {"kelvin-voigt": 0, "hunt-crossley": 1}
+CODES = {"kelvin-voigt": 0, "hunt-crossley": 1}
 
 
-def _pack_cov(c) -> np.ndarray:
+def pack_cov(c) -> np.ndarray:
     c = np.asarray(c, dtype=float)
     c = np.where(np.isfinite(c), c, 0.0)
     return np.array([c[0, 0], c[0, 1], c[0, 2], c[1, 1], c[1, 2], c[2, 2]])
@@ -35,7 +35,7 @@ def _pack_cov(c) -> np.ndarray:
 
 def _row(model, parameters, prange, vrange) -> np.ndarray:
     r = np.zeros(K.N_MATCH)
-    r[K.MT_MODEL] = _CODES[model]
+    r[K.MT_MODEL] = CODES[model]
     r[K.MT_K], r[K.MT_L], r[K.MT_N] = (float(parameters[p]) for p in PARAMETERS)
     if model == "kelvin-voigt":
         r[K.MT_N] = 1.0
@@ -82,7 +82,7 @@ class Matcher:
         self.cov = np.empty((E, 6))
         for i, e in enumerate(self.entries):
             self.models[i] = _row(e.model, e.parameters, e.penetration_range, e.velocity_range)
-            self.cov[i] = _pack_cov(e.covariance)
+            self.cov[i] = pack_cov(e.covariance)
         self.ids = np.array([e.id if e.id is not None else -1 for e in self.entries])
         self.names = [e.name for e in self.entries]
         self._out = np.empty((E, K.N_MATCH_OUT))
@@ -108,7 +108,7 @@ class Matcher:
             raise PalpateInputError("cannot match: the estimate's penetration range "
                                     f"[{penetration_range[0]:g}, {p1:g}] m is empty")
         q = _row(model, parameters, penetration_range, velocity_range)
-        K.match_distances(q, _pack_cov(covariance), self.models, self.cov, self.grid,
+        K.match_distances(q, pack_cov(covariance), self.models, self.cov, self.grid,
                           self.eps, self._out)
         return self._out
 
@@ -127,8 +127,9 @@ class Matcher:
         idx = np.argpartition(d, n - 1)[:n] if n < len(d) else np.arange(len(d))
         idx = idx[np.argsort(d[idx], kind="stable")]
         self.ranking = [{"id": int(self.ids[i]), "name": self.names[i],
-                         "distance": _clean(d[i]), "sigma": _clean(out[i, K.MO_SIGMA]),
-                         "overlap": _clean(out[i, K.MO_OVERLAP])} for i in idx]
+                         "distance": finite_or_none(d[i]),
+                         "sigma": finite_or_none(out[i, K.MO_SIGMA]),
+                         "overlap": finite_or_none(out[i, K.MO_OVERLAP])} for i in idx]
         return self.ranking
 
     def update(self, parameters, covariance, penetration_range, velocity_range,
@@ -136,11 +137,6 @@ class Matcher:
         """Re-rank for a new estimate (e.g. each block of an online estimator)."""
         return self.rank((model, parameters, covariance, penetration_range, velocity_range),
                          top=top)
-
-
-def _clean(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def distance(a, b, grid: int = GRID, eps: float = EPS) -> float:

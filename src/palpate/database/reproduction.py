@@ -29,6 +29,7 @@ import time as _time
 import numpy as np
 
 from ..errors import PalpateInputError
+from .._numbers import finite_or_none
 
 __all__ = ["reproduce", "Reproduction", "fidelity", "RENDERINGS", "REPRODUCTION_COLUMNS"]
 
@@ -87,10 +88,10 @@ class Reproduction:
 
 
 def _source_scenario(entry, overrides: dict):
-    from ..scenario.schema import _build, load_scenario
+    from ..scenario.schema import build_scenario, load_scenario
     sc = entry.source.get("scenario") if entry.source.get("kind") == "simulation" else None
     if sc:
-        base = _build(entry.source.get("path") or entry.name, sc, "", None)
+        base = build_scenario(entry.source.get("path") or entry.name, sc, "", None)
         return base.with_overrides(**overrides) if overrides else base
     return load_scenario("appendix-a", overrides)
 
@@ -183,8 +184,9 @@ def reproduce(entry, source_signals: dict | None = None, *, operator: str | None
         "scenario": sc.name, "operator": sc.operator.profile, "steps": sc.simulation.steps,
         "sample_time": sc.simulation.sample_time,
         "contact": {"time": contact_time, "position": rendered["contact_position"]},
-        "max_penetration": _clean(np.max(sig["penetration"])) if sig["time"].size else None,
-        "max_force": _clean(np.max(sig["f_master_rfob"])) if sig["time"].size else None,
+        "max_penetration": (finite_or_none(np.max(sig["penetration"])) if sig["time"].size
+                            else None),
+        "max_force": finite_or_none(np.max(sig["f_master_rfob"])) if sig["time"].size else None,
         "fidelity": None,
         "warnings": warnings,
     }
@@ -200,13 +202,13 @@ def reproduce(entry, source_signals: dict | None = None, *, operator: str | None
 def _run_direct(sc, env):
     """The master alone against the model at its own penetration (core.virtual)."""
     from ..core.database import reproduction as V
-    from ..simulation.closed_loop import _operator_table, kernel_parameters
+    from ..simulation.closed_loop import operator_table, kernel_parameters
     p = kernel_parameters(sc)
     s = np.zeros(V.N_VIRTUAL_STATE)
     s[V.VS_COUNTER] = sc.simulation.log_every
     steps, count = sc.simulation.steps, sc.simulation.log_every
     log = np.empty(((steps - 1) // count + 1, V.N_VIRTUAL_LOG))
-    table_t, table_f = _operator_table(sc)
+    table_t, table_f = operator_table(sc)
     if sc.plant.current_noise > 0:
         noise = np.random.default_rng(sc.simulation.seed).standard_normal((steps, 1))
         noise *= sc.plant.current_noise
@@ -312,22 +314,18 @@ def fidelity(rep: Reproduction, source: dict) -> dict | None:
     f_rng, d_rng = float(np.ptp(f_src)), float(np.ptp(d_src))
     touched = np.flatnonzero(rep.signals["contact"] > 0)
     return {
-        "force_nrmse": _clean(np.sqrt(np.mean((f_rep - f_src) ** 2)) / f_rng) if f_rng > 0
+        "force_nrmse": finite_or_none(np.sqrt(np.mean((f_rep - f_src) ** 2)) / f_rng) if f_rng > 0
         else None,
-        "penetration_error": _clean(np.sqrt(np.mean((d_rep - d_src) ** 2)) / d_rng)
+        "penetration_error": finite_or_none(np.sqrt(np.mean((d_rep - d_src) ** 2)) / d_rng)
         if d_rng > 0 else None,
-        "peak_penetration_error": _clean(abs(d_rep.max() - peak) / peak) if peak > 0 else None,
+        "peak_penetration_error": (finite_or_none(abs(d_rep.max() - peak) / peak) if peak > 0
+                                   else None),
         "samples": int(contact.sum()),
         "max_penetration": {"source": peak, "reproduction": float(d_rep.max())},
         "contact_onset": {"source": float(source["time"][np.flatnonzero(contact)[0]]),
                           "reproduction": float(rep.signals["time"][touched[0]])
                           if touched.size else None},
     }
-
-
-def _clean(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def plot_reproduction(rep: Reproduction, ax=None):

@@ -33,6 +33,7 @@ import numpy as np
 from ..errors import PalpateInputError
 from . import schema
 from .entries import PARAMETERS, Entry, entry_from_identification, entry_from_run
+from .._numbers import finite_or_none
 
 __all__ = ["Database", "DatabaseError", "open_database", "SignalStore"]
 
@@ -301,7 +302,7 @@ def _check_version(name, version):
     if version is None:
         return
     if int(version) > schema.SCHEMA_VERSION:
-        from .. import __version__
+        from .._version import __version__
         raise DatabaseError(f"{name}: written by a newer palpate (schema {int(version)}; "
                             f"palpate {__version__} reads up to {schema.SCHEMA_VERSION}): "
                             "upgrade palpate")
@@ -322,8 +323,8 @@ _JSON_SOURCE = ("columns", "scales", "units", "scenario")
 def _dumps(o) -> str | None:
     if o is None:
         return None
-    from .entries import _json_ready
-    return json.dumps(_json_ready(o), allow_nan=False, sort_keys=True)
+    from .entries import json_ready
+    return json.dumps(json_ready(o), allow_nan=False, sort_keys=True)
 
 
 def _loads(s):
@@ -332,14 +333,6 @@ def _loads(s):
 
 def _f(x):
     return math.nan if x is None else float(x)
-
-
-def _db_float(x):
-    """A float for a DOUBLE PRECISION column (None for NaN)."""
-    if x is None:
-        return None
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 class Database:
@@ -403,7 +396,7 @@ class Database:
             cur.close()
 
     def _migrate(self):
-        from .. import __version__
+        from .._version import __version__
         with self._transaction(write=False) as cur:
             version = self._version(cur)
         _check_version(self.name, version)
@@ -491,20 +484,20 @@ class Database:
         s = e.source
         vals = [s.get(k) if k not in _JSON_SOURCE else _dumps(s.get(k))
                 for k in _SOURCE_COLUMNS]
-        vals[_SOURCE_COLUMNS.index("sample_rate")] = _db_float(s.get("sample_rate"))
-        vals[_SOURCE_COLUMNS.index("duration")] = _db_float(s.get("duration"))
+        vals[_SOURCE_COLUMNS.index("sample_rate")] = finite_or_none(s.get("sample_rate"))
+        vals[_SOURCE_COLUMNS.index("duration")] = finite_or_none(s.get("duration"))
         source_id = cur.one(f"INSERT INTO sources ({', '.join(_SOURCE_COLUMNS)}) VALUES "
                             f"({', '.join('?' * len(_SOURCE_COLUMNS))}) RETURNING id",
                             vals)[0]
         p, sd = e.parameters, e.std
         row = (e.name, e.model, e.method, float(p["stiffness"]), float(p["damping"]),
-               float(p["exponent"]), _db_float(sd.get("stiffness")),
-               _db_float(sd.get("damping")), _db_float(sd.get("exponent")),
+               float(p["exponent"]), finite_or_none(sd.get("stiffness")),
+               finite_or_none(sd.get("damping")), finite_or_none(sd.get("exponent")),
                _dumps(np.asarray(e.covariance).tolist()),
                float(e.penetration_range[0]), float(e.penetration_range[1]),
-               float(e.velocity_range[0]), float(e.velocity_range[1]), _db_float(e.force_max),
-               _db_float(e.contact.get("time")), _db_float(e.contact.get("position")),
-               _db_float(e.fit.get("rmse")), _db_float(e.fit.get("nrmse")),
+               float(e.velocity_range[0]), float(e.velocity_range[1]), finite_or_none(e.force_max),
+               finite_or_none(e.contact.get("time")), finite_or_none(e.contact.get("position")),
+               finite_or_none(e.fit.get("rmse")), finite_or_none(e.fit.get("nrmse")),
                None if e.samples is None else int(e.samples), _dumps(e.options),
                _dumps(e.offline), _dumps(e.identifiable), _dumps(list(e.warnings)),
                _dumps(e.summary), source_id, e.signals_sha256, int(e.signals_rows),
@@ -634,7 +627,7 @@ class Database:
         Reads only the columns the distance needs, straight into the packed arrays.
         """
         from ..core.database import matching as K
-        from .matching import Matcher, _CODES, _pack_cov
+        from .matching import Matcher, CODES, pack_cov
         sql = ("SELECT e.id, e.name, e.model, e.stiffness, e.damping, e.exponent, "
                "e.covariance, e.penetration_min, e.penetration_max, e.velocity_min, "
                "e.velocity_max FROM entries e")
@@ -647,9 +640,9 @@ class Database:
         models = np.empty((len(rows), K.N_MATCH))
         cov = np.empty((len(rows), 6))
         for i, r in enumerate(rows):
-            models[i] = (_CODES[r[2]], r[3], r[4], 1.0 if r[2] == "kelvin-voigt" else r[5],
+            models[i] = (CODES[r[2]], r[3], r[4], 1.0 if r[2] == "kelvin-voigt" else r[5],
                          r[7], r[8], min(r[9], r[10]), max(r[9], r[10]))
-            cov[i] = _pack_cov(json.loads(r[6]))
+            cov[i] = pack_cov(json.loads(r[6]))
         return Matcher.from_arrays(models, cov, [int(r[0]) for r in rows],
                                    [r[1] for r in rows], **options)
 

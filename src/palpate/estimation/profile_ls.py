@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from ..core.estimation import profile_ls as _k
+from ..core.estimation import profile_ls as pls
 from .recursive import EstimatorTrace
 
 __all__ = ["HuntCrossleyProfileLS"]
@@ -72,7 +72,7 @@ class HuntCrossleyProfileLS:
             raise ValueError("option initial_stiffness must be positive")
         self._prm = np.array([lo, h, m, b, float(o["min_penetration"]), float(o["min_force"])])
         self._stats = np.zeros((5, m))
-        self._state = np.zeros(_k.S_SIZE)
+        self._state = np.zeros(pls.S_SIZE)
         self._p = 3
         self.reset()
 
@@ -80,10 +80,10 @@ class HuntCrossleyProfileLS:
         """Forget all samples."""
         self._stats[:] = 0.0
         self._state[:] = 0.0
-        self._state[_k.S_K] = float(self.options["initial_stiffness"])
-        self._state[_k.S_LAM] = float(self.options["initial_damping"])
-        self._state[_k.S_N] = float(self.options["initial_exponent"])
-        self._state[_k.S_CURV] = math.nan
+        self._state[pls.S_K] = float(self.options["initial_stiffness"])
+        self._state[pls.S_LAM] = float(self.options["initial_damping"])
+        self._state[pls.S_N] = float(self.options["initial_exponent"])
+        self._state[pls.S_CURV] = math.nan
 
     def reset_covariance(self):
         """Same as :meth:`reset` (the statistics are the covariance)."""
@@ -102,8 +102,8 @@ class HuntCrossleyProfileLS:
     def _block(self, x, v, f, want):
         x, v, f = self._arrays(x, v, f)
         th = np.empty((x.size, 3))
-        tr = np.empty((x.size if want else 1, _k.T_COLS))
-        _k.update_block(self._prm, self._stats, self._state, x, v, f, th, tr, want)
+        tr = np.empty((x.size if want else 1, pls.T_COLS))
+        pls.update_block(self._prm, self._stats, self._state, x, v, f, th, tr, want)
         return th, tr
 
     def update(self, x, v, f):
@@ -123,7 +123,7 @@ class HuntCrossleyProfileLS:
         = [k, λ, n] after the block.
         """
         x, v, f = self._arrays(x, v, f)
-        _k.update_block_final(self._prm, self._stats, self._state, x, v, f)
+        pls.update_block_final(self._prm, self._stats, self._state, x, v, f)
         return self.theta
 
     def trace(self, x, v, f):
@@ -131,39 +131,39 @@ class HuntCrossleyProfileLS:
         th, tr = self._block(x, v, f, True)
         c = tr.T.copy()
         z = np.zeros(th.shape[0])
-        return EstimatorTrace(stiffness=c[_k.T_K], damping=c[_k.T_LAM], exponent=c[_k.T_N],
-                              f_hat=c[_k.T_FHAT], error=c[_k.T_ERR],
-                              beta=np.full(th.shape[0], self._prm[_k.P_BETA]),
-                              updated=c[_k.T_UPD] != 0.0, cond_4_28=z, cond_4_29=z,
+        return EstimatorTrace(stiffness=c[pls.T_K], damping=c[pls.T_LAM], exponent=c[pls.T_N],
+                              f_hat=c[pls.T_FHAT], error=c[pls.T_ERR],
+                              beta=np.full(th.shape[0], self._prm[pls.P_BETA]),
+                              updated=c[pls.T_UPD] != 0.0, cond_4_28=z, cond_4_29=z,
                               cond_4_33=z, cond_4_34=z, theta=th, monitors=())
 
     @property
     def theta(self):
-        return self._state[[_k.S_K, _k.S_LAM, _k.S_N]].copy()
+        return self._state[[pls.S_K, pls.S_LAM, pls.S_N]].copy()
 
     @property
     def beta(self):
-        return float(self._prm[_k.P_BETA])
+        return float(self._prm[pls.P_BETA])
 
     @property
     def samples(self) -> int:
         """Samples that passed the gate."""
-        return int(self._state[_k.S_COUNT])
+        return int(self._state[pls.S_COUNT])
 
     @property
     def parameters(self):
-        return {"stiffness": float(self._state[_k.S_K]), "damping": float(self._state[_k.S_LAM]),
-                "exponent": float(self._state[_k.S_N])}
+        return {"stiffness": float(self._state[pls.S_K]), "damping": float(self._state[pls.S_LAM]),
+                "exponent": float(self._state[pls.S_N])}
 
     @property
     def P(self):
         """Covariance of (k, λ, n): σ² S⁻¹ at the best grid exponent, σ² 2/cost''(n) for n."""
         C = np.full((3, 3), math.nan)
-        nobs = self._state[_k.S_COUNT]
-        j = int(self._state[_k.S_BEST])
+        nobs = self._state[pls.S_COUNT]
+        j = int(self._state[pls.S_BEST])
         if nobs <= 3:
             return C
-        s2 = self._state[_k.S_COST] / (nobs - 3)
+        s2 = self._state[pls.S_COST] / (nobs - 3)
         S = np.array([[self._stats[0, j], self._stats[1, j]],
                       [self._stats[1, j], self._stats[2, j]]])
         det = S[0, 0] * S[1, 1] - S[0, 1] ** 2
@@ -172,7 +172,7 @@ class HuntCrossleyProfileLS:
                 C[0, 0] = s2 / S[0, 0]
         else:
             C[:2, :2] = s2 * np.linalg.inv(S)
-        curv = self._state[_k.S_CURV]
+        curv = self._state[pls.S_CURV]
         C[2, :2] = C[:2, 2] = 0.0
         C[2, 2] = 2.0 * s2 / curv if curv > 0 else math.nan
         return C
@@ -186,8 +186,8 @@ class HuntCrossleyProfileLS:
 
     @property
     def residual_variance(self):
-        nobs = self._state[_k.S_COUNT]
-        return float(self._state[_k.S_COST] / nobs) if nobs > 0 else math.nan
+        nobs = self._state[pls.S_COUNT]
+        return float(self._state[pls.S_COST] / nobs) if nobs > 0 else math.nan
 
     def __repr__(self):
         p = self.parameters

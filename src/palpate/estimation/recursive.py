@@ -33,8 +33,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..core import codes as _c
-from ..core.estimation import recursive as _k
+from ..core import codes
+from ..core.estimation import recursive as rls
 
 __all__ = [
     "EstimatorTrace", "Estimator", "KelvinVoigtRLS", "HuntCrossleyDoubleStage", "HuntCrossleyLog",
@@ -46,12 +46,12 @@ def _table(names, first=0):
     return {name: float(code) for code, name in enumerate(names[first:], first)}
 
 
-_FORGETTING = _table(_c.FORGETTING_LAWS)
-_OBSERVER = _table(_c.OBSERVER_DISCRETIZATIONS, first=1)  # "off" is observer_cutoff=None
-_ANTI_WINDUP = _table(_c.ANTI_WINDUP)
-_STAGE = _table(_c.STAGES)
+_FORGETTING = _table(codes.FORGETTING_LAWS)
+_OBSERVER = _table(codes.OBSERVER_DISCRETIZATIONS, first=1)  # "off" is observer_cutoff=None
+_ANTI_WINDUP = _table(codes.ANTI_WINDUP)
+_STAGE = _table(codes.STAGES)
 _RESET = {"none": 0.0, "contact-onset": 1.0}
-_MODEL = _table(_c.REGRESSIONS)
+_MODEL = _table(codes.REGRESSIONS)
 _WEIGHTING = {"none": 0.0, "force": 1.0}
 
 
@@ -209,75 +209,75 @@ class Estimator:
         opts.update(options)
         _check_numeric_options(type(self).__name__, opts)
         self.options = opts
-        prm = np.zeros(_k.PARAM_SIZE)
-        prm[_k.M_METHOD] = self._code
-        prm[_k.M_BETA0] = 1.0
-        prm[_k.M_NMIN] = -np.inf
-        prm[_k.M_NMAX] = np.inf
+        prm = np.zeros(rls.PARAM_SIZE)
+        prm[rls.M_METHOD] = self._code
+        prm[rls.M_BETA0] = 1.0
+        prm[rls.M_NMIN] = -np.inf
+        prm[rls.M_NMAX] = np.inf
         p, th0 = self._configure(opts, prm)
-        fixed = _k.FIXED_MODEL.get(self._code)
-        if fixed is not None and prm[_k.M_MODEL] != fixed:  # a kernel compiled for one model
+        fixed = rls.FIXED_MODEL.get(self._code)
+        if fixed is not None and prm[rls.M_MODEL] != fixed:  # a kernel compiled for one model
             raise ValueError(f"{type(self).__name__}: the {self.method!r} kernel family has "
                              f"only regression model {fixed}")
         self._p = p
-        prm[_k.M_P] = p
-        prm[_k.M_TH0:_k.M_TH0 + p] = th0
+        prm[rls.M_P] = p
+        prm[rls.M_TH0:rls.M_TH0 + p] = th0
         # covariance
         if "initial_covariance" in opts:
             c = np.broadcast_to(np.asarray(opts["initial_covariance"], dtype=float), (p,))
             if not np.all(np.isfinite(c)) or np.any(c <= 0) or np.any(c > MAX_INITIAL_COVARIANCE):
                 raise ValueError(f"option initial_covariance={opts['initial_covariance']!r} "
                                  f"must be positive and at most {MAX_INITIAL_COVARIANCE:g}")
-            prm[_k.M_P0:_k.M_P0 + p] = c
+            prm[rls.M_P0:rls.M_P0 + p] = c
         self._configure_covariance(opts, prm)
         # forgetting and anti-windup
         if "forgetting" in opts:
-            prm[_k.M_FF] = _choice("forgetting", opts["forgetting"], _FORGETTING)
+            prm[rls.M_FF] = _choice("forgetting", opts["forgetting"], _FORGETTING)
             b = float(opts["forgetting_factor"])
             if not 0.0 < b <= 1.0:
                 raise ValueError(f"option forgetting_factor={b!r} must be in (0, 1]")
-            prm[_k.M_BETA0] = b
-            prm[_k.M_A1], prm[_k.M_A2], prm[_k.M_A3] = (float(opts["alpha1"]), float(opts["alpha2"]),
+            prm[rls.M_BETA0] = b
+            prm[rls.M_A1], prm[rls.M_A2], prm[rls.M_A3] = (float(opts["alpha1"]), float(opts["alpha2"]),
                                                         float(opts["alpha3"]))
-            prm[_k.M_EXPA] = float(opts["exponential_alpha"])
-            prm[_k.M_EXPMU] = float(opts["exponential_rate"])
-            if not 0.0 <= prm[_k.M_A1] < 1.0 or not 0.0 <= prm[_k.M_EXPA] < 1.0:
+            prm[rls.M_EXPA] = float(opts["exponential_alpha"])
+            prm[rls.M_EXPMU] = float(opts["exponential_rate"])
+            if not 0.0 <= prm[rls.M_A1] < 1.0 or not 0.0 <= prm[rls.M_EXPA] < 1.0:
                 raise ValueError("options alpha1 and exponential_alpha must be in [0, 1)")
         if "anti_windup" in opts:
-            prm[_k.M_AW] = _choice("anti_windup", opts["anti_windup"], _ANTI_WINDUP)
+            prm[rls.M_AW] = _choice("anti_windup", opts["anti_windup"], _ANTI_WINDUP)
             mt = opts["max_trace"]
-            prm[_k.M_MAXTR] = float(np.sum(prm[_k.M_P0:_k.M_P0 + 3])) if mt is None else float(mt)
-            if not prm[_k.M_MAXTR] > 0:
+            prm[rls.M_MAXTR] = float(np.sum(prm[rls.M_P0:rls.M_P0 + 3])) if mt is None else float(mt)
+            if not prm[rls.M_MAXTR] > 0:
                 raise ValueError("option max_trace must be positive")
         # gate, sampling, observer-matched filtering, covariance reset
-        prm[_k.M_MINPEN] = float(opts["min_penetration"])
-        prm[_k.M_MINF] = float(opts["min_force"])
+        prm[rls.M_MINPEN] = float(opts["min_penetration"])
+        prm[rls.M_MINF] = float(opts["min_force"])
         T = float(opts["sample_time"])
         if not T > 0:
             raise ValueError(f"option sample_time={T!r} must be positive")
-        prm[_k.M_T] = T
+        prm[rls.M_T] = T
         G = opts["observer_cutoff"]
         disc = _choice("observer_discretization", opts["observer_discretization"], _OBSERVER)
         if G is not None:
             G = float(G)
             if not G > 0:
                 raise ValueError(f"option observer_cutoff={G!r} must be positive (rad/s) or None")
-            if disc != _c.OBS_EXACT and not G * T < 1.0:
+            if disc != codes.OBS_EXACT and not G * T < 1.0:
                 raise ValueError(f"option observer_cutoff={G!r} must be below 1/sample_time "
                                  f"= {1.0 / T:g} rad/s for the Euler discretisations")
-            prm[_k.M_OBS] = disc
-            prm[_k.M_OBSA] = -math.expm1(-G * T) if disc == _c.OBS_EXACT else G * T
-        prm[_k.M_RESET] = _choice("covariance_reset", opts["covariance_reset"], _RESET)
-        prm[_k.M_RESETGAP] = float(opts["reset_gap"])
-        if not prm[_k.M_RESETGAP] >= 0:
+            prm[rls.M_OBS] = disc
+            prm[rls.M_OBSA] = -math.expm1(-G * T) if disc == codes.OBS_EXACT else G * T
+        prm[rls.M_RESET] = _choice("covariance_reset", opts["covariance_reset"], _RESET)
+        prm[rls.M_RESETGAP] = float(opts["reset_gap"])
+        if not prm[rls.M_RESETGAP] >= 0:
             raise ValueError(f"option reset_gap={opts['reset_gap']!r} must be >= 0 (samples)")
         self._prm = prm
-        self._state = np.zeros(_k.STATE_SIZE)
-        nbuf = int(prm[_k.M_WIN]) if self._code == _k.SW else 1
+        self._state = np.zeros(rls.STATE_SIZE)
+        nbuf = int(prm[rls.M_WIN]) if self._code == rls.SW else 1
         self._buf = np.zeros((nbuf, 4))
-        self._row = np.zeros(_k.TRACE_COLS)
+        self._row = np.zeros(rls.TRACE_COLS)
         self._theta_view = self._state[:p]
-        kern = _k.kernels(self._code)  # this family's kernels only (compiled on first use)
+        kern = rls.kernels(self._code)  # this family's kernels only (compiled on first use)
         self._update_one = kern.update_one
         self._update_block = kern.update_block
         self._physical = kern.physical
@@ -293,11 +293,11 @@ class Estimator:
     # -- streaming API -------------------------------------------------------------------------
     def reset(self):
         """Restore the initial parameters, covariance, forgetting factor and filter states."""
-        _k.init_state(self._prm, self._state, self._buf)
+        rls.init_state(self._prm, self._state, self._buf)
 
     def reset_covariance(self):
         """Restore P to its initial value, keeping theta (e.g. at a new contact)."""
-        _k.reset_covariance(self._prm, self._state)
+        rls.reset_covariance(self._prm, self._state)
 
     def update(self, x, v, f):
         """Process one sample and return theta (internal parameters, shape (p,)).
@@ -324,7 +324,7 @@ class Estimator:
         x, v, f = _as_block(x, v, f)
         n = x.size
         th = np.empty((n, self._p))
-        tr = np.empty((n if want_trace else 1, _k.TRACE_COLS))
+        tr = np.empty((n if want_trace else 1, rls.TRACE_COLS))
         self._update_block(self._state, self._prm, self._buf, x, v, f, th, tr, want_trace,
                            self._row)
         return th, tr
@@ -337,11 +337,11 @@ class Estimator:
         """Process a block of samples and return an :class:`EstimatorTrace` (one kernel call)."""
         th, tr = self._block(x, v, f, True)
         c = tr.T.copy()
-        return EstimatorTrace(stiffness=c[_k.T_K], damping=c[_k.T_LAM], exponent=c[_k.T_N],
-                              f_hat=c[_k.T_FHAT], error=c[_k.T_ERR], beta=c[_k.T_BETA],
-                              updated=c[_k.T_UPD] != 0.0, cond_4_28=c[_k.T_C428],
-                              cond_4_29=c[_k.T_C429], cond_4_33=c[_k.T_C433],
-                              cond_4_34=c[_k.T_C434], theta=th, monitors=self._monitors)
+        return EstimatorTrace(stiffness=c[rls.T_K], damping=c[rls.T_LAM], exponent=c[rls.T_N],
+                              f_hat=c[rls.T_FHAT], error=c[rls.T_ERR], beta=c[rls.T_BETA],
+                              updated=c[rls.T_UPD] != 0.0, cond_4_28=c[rls.T_C428],
+                              cond_4_29=c[rls.T_C429], cond_4_33=c[rls.T_C433],
+                              cond_4_34=c[rls.T_C434], theta=th, monitors=self._monitors)
 
     # -- attributes ----------------------------------------------------------------------------
     @property
@@ -352,12 +352,12 @@ class Estimator:
     @property
     def P(self) -> np.ndarray:
         """Covariance matrix P (copy), shape (p, p)."""
-        return self._state[_k.S_P:_k.S_P + 9].reshape(3, 3)[:self._p, :self._p].copy()
+        return self._state[rls.S_P:rls.S_P + 9].reshape(3, 3)[:self._p, :self._p].copy()
 
     @property
     def beta(self) -> float:
         """Forgetting factor the next update will use."""
-        return float(self._state[_k.S_BETA])
+        return float(self._state[rls.S_BETA])
 
     @property
     def parameters(self) -> dict[str, float]:
@@ -368,7 +368,7 @@ class Estimator:
     @property
     def residual_variance(self) -> float:
         """Running mean of the squared a-priori residual (units of the regression output)."""
-        return float(self._state[_k.S_S2])
+        return float(self._state[rls.S_S2])
 
     @property
     def kernel_arrays(self) -> tuple:
@@ -382,15 +382,15 @@ class Estimator:
     def rejected(self) -> int:
         """Input samples skipped because x, v or f was not finite or absurdly large
         (:data:`palpate.core.samples.SAMPLE_LIMIT`); they changed nothing."""
-        return int(self._state[_k.S_NSKIP])
+        return int(self._state[rls.S_NSKIP])
 
     @property
     def rejected_updates(self) -> int:
         """Candidate updates rejected because they were not finite."""
-        return int(self._state[_k.S_NREJ])
+        return int(self._state[rls.S_NREJ])
 
     def _theta_cov(self):
-        return self._state[_k.S_S2] * self.P
+        return self._state[rls.S_S2] * self.P
 
     @property
     def std(self) -> dict[str, float]:
@@ -398,8 +398,8 @@ class Estimator:
         logarithmic parameterisation); an approximation when forgetting is on."""
         C = self._theta_cov()
         k, lam, n = self._physical(self._state, self._prm)
-        log_par = self._code == _k.GN or (self._code != _k.DS and
-                                          self._prm[_k.M_MODEL] == _c.REG_LOG)
+        log_par = self._code == rls.GN or (self._code != rls.DS and
+                                          self._prm[rls.M_MODEL] == codes.REG_LOG)
         if log_par:
             sk = abs(k) * math.sqrt(max(C[0, 0], 0.0))
             vl = lam * lam * C[0, 0] + 2 * lam * k * C[0, 1] + k * k * C[1, 1]
@@ -425,12 +425,12 @@ def _log_theta0(opts):
 
 
 def _exponent_bounds(opts, prm):
-    prm[_k.M_CMAX] = float(opts["max_damping_ratio"])
-    if not prm[_k.M_CMAX] > 0:
+    prm[rls.M_CMAX] = float(opts["max_damping_ratio"])
+    if not prm[rls.M_CMAX] > 0:
         raise ValueError("option max_damping_ratio must be positive (s)")
-    prm[_k.M_NMIN] = float(opts["min_exponent"])
-    prm[_k.M_NMAX] = float(opts["max_exponent"])
-    if not prm[_k.M_NMIN] < prm[_k.M_NMAX]:
+    prm[rls.M_NMIN] = float(opts["min_exponent"])
+    prm[rls.M_NMAX] = float(opts["max_exponent"])
+    if not prm[rls.M_NMIN] < prm[rls.M_NMAX]:
         raise ValueError("option min_exponent must be smaller than max_exponent")
 
 
@@ -450,12 +450,12 @@ class KelvinVoigtRLS(Estimator):
     """
 
     method = "kelvin-voigt"
-    _code = _k.KV
+    _code = rls.KV
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_RECORDING_DEFAULTS,
                  "initial_covariance": 1e12}
 
     def _configure(self, opts, prm):
-        prm[_k.M_MODEL] = _c.REG_KV
+        prm[rls.M_MODEL] = codes.REG_KV
         return 2, [float(opts["initial_stiffness"]), float(opts["initial_damping"])]
 
 
@@ -476,30 +476,30 @@ class HuntCrossleyDoubleStage(Estimator):
     """
 
     method = "double-stage"
-    _code = _k.DS
+    _code = rls.DS
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS, "anti_windup": "none",
                  "exponent_initial_covariance": 0.001, "stage1": "standard", "stage2": "standard",
                  "min_exponent": 1.0, "max_exponent": np.inf}
     _monitors = ("cond_4_28", "cond_4_29", "cond_4_33", "cond_4_34")
 
     def _configure(self, opts, prm):
-        prm[_k.M_STAGE1] = _choice("stage1", opts["stage1"], _STAGE)
-        prm[_k.M_STAGE2] = _choice("stage2", opts["stage2"], _STAGE)
+        prm[rls.M_STAGE1] = _choice("stage1", opts["stage1"], _STAGE)
+        prm[rls.M_STAGE2] = _choice("stage2", opts["stage2"], _STAGE)
         _exponent_bounds(opts, prm)
         return 3, [float(opts["initial_stiffness"]), float(opts["initial_damping"]),
                    float(opts["initial_exponent"])]
 
     def _configure_covariance(self, opts, prm):
         c = np.broadcast_to(np.asarray(opts["initial_covariance"], dtype=float), (3,))
-        prm[_k.M_P0], prm[_k.M_P0 + 1] = c[0], c[1]
+        prm[rls.M_P0], prm[rls.M_P0 + 1] = c[0], c[1]
         r = float(opts["exponent_initial_covariance"])
         if not r > 0:
             raise ValueError("option exponent_initial_covariance must be positive")
-        prm[_k.M_P0 + 2] = r
+        prm[rls.M_P0 + 2] = r
 
     def _theta_cov(self):
-        C = self._state[_k.S_S2] * self.P
-        C[2, 2] = self._state[_k.S_S2N] * self._state[_k.S_P + 8]
+        C = self._state[rls.S_S2] * self.P
+        C[2, 2] = self._state[rls.S_S2N] * self._state[rls.S_P + 8]
         return C
 
 
@@ -516,13 +516,13 @@ class HuntCrossleyLog(Estimator):
     """
 
     method = "log"
-    _code = _k.LOG
+    _code = rls.LOG
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS, **_RECORDING_DEFAULTS,
                  "initial_covariance": 1e6, "min_penetration": 1e-4, "min_force": 0.1}
     _monitors = ("cond_4_33", "cond_4_34")
 
     def _configure(self, opts, prm):
-        prm[_k.M_MODEL] = _c.REG_LOG
+        prm[rls.M_MODEL] = codes.REG_LOG
         _exponent_bounds(opts, prm)
         return 3, _log_theta0(opts)
 
@@ -533,15 +533,15 @@ class _RegressionMixin:
 
     def _model(self, opts, prm):
         m = _choice("model", opts["model"], _MODEL)
-        prm[_k.M_MODEL] = m
+        prm[rls.M_MODEL] = m
         if opts["min_penetration"] is None:
-            opts["min_penetration"] = 1e-4 if m == _c.REG_LOG else 0.0
+            opts["min_penetration"] = 1e-4 if m == codes.REG_LOG else 0.0
         if opts["min_force"] is None:
-            opts["min_force"] = 0.1 if m == _c.REG_LOG else 0.0
-        if m == _c.REG_LOG:
+            opts["min_force"] = 0.1 if m == codes.REG_LOG else 0.0
+        if m == codes.REG_LOG:
             _exponent_bounds(opts, prm)
             return 3, _log_theta0(opts)
-        prm[_k.M_NFIX] = float(opts["initial_exponent"])
+        prm[rls.M_NFIX] = float(opts["initial_exponent"])
         return 2, [float(opts["initial_stiffness"]), float(opts["initial_damping"])]
 
 
@@ -560,7 +560,7 @@ class KalmanRLS(_RegressionMixin, Estimator):
     """
 
     method = "kalman"
-    _code = _k.KALMAN
+    _code = rls.KALMAN
     _defaults = {**_REG_OPTIONS, "process_noise": 1e-9, "measurement_noise": 1e-4,
                  "anti_windup": "trace", "max_trace": None}
 
@@ -569,11 +569,11 @@ class KalmanRLS(_RegressionMixin, Estimator):
         q = np.broadcast_to(np.asarray(opts["process_noise"], dtype=float), (p,))
         if np.any(q < 0) or not np.all(np.isfinite(q)):
             raise ValueError("option process_noise must be non-negative and finite")
-        prm[_k.M_Q:_k.M_Q + p] = q
+        prm[rls.M_Q:rls.M_Q + p] = q
         r = float(opts["measurement_noise"])
         if not r > 0:
             raise ValueError("option measurement_noise must be positive")
-        prm[_k.M_RNOISE] = r
+        prm[rls.M_RNOISE] = r
         return p, th
 
     def _theta_cov(self):
@@ -589,7 +589,7 @@ class NormalizedGradient(_RegressionMixin, Estimator):
     """
 
     method = "nlms"
-    _code = _k.NLMS
+    _code = rls.NLMS
     _defaults = {**_REG_OPTIONS, "step_size": 0.5, "regularization": 1e-9}
 
     def _configure(self, opts, prm):
@@ -597,9 +597,9 @@ class NormalizedGradient(_RegressionMixin, Estimator):
         mu = float(opts["step_size"])
         if not 0 < mu < 2:
             raise ValueError(f"option step_size={mu!r} must be in (0, 2)")
-        prm[_k.M_MU] = mu
-        prm[_k.M_EPS] = float(opts["regularization"])
-        if not prm[_k.M_EPS] > 0:
+        prm[rls.M_MU] = mu
+        prm[rls.M_EPS] = float(opts["regularization"])
+        if not prm[rls.M_EPS] > 0:
             raise ValueError(f"option regularization={opts['regularization']!r} must be > 0")
         return p, th
 
@@ -621,7 +621,7 @@ class SlidingWindowLS(_RegressionMixin, Estimator):
     """
 
     method = "sliding-window"
-    _code = _k.SW
+    _code = rls.SW
     _defaults = {**_REG_OPTIONS, "window": 1000}
 
     def _configure(self, opts, prm):
@@ -630,7 +630,7 @@ class SlidingWindowLS(_RegressionMixin, Estimator):
         if not (float(w0).is_integer() and p <= w0 <= MAX_WINDOW):
             raise ValueError(f"option window={w0!r} must be an integer in [{p}, {MAX_WINDOW}]")
         w = int(w0)
-        prm[_k.M_WIN] = w
+        prm[rls.M_WIN] = w
         return p, th
 
 
@@ -657,17 +657,17 @@ class HuntCrossleyGaussNewton(Estimator):
     """
 
     method = "gauss-newton"
-    _code = _k.GN
+    _code = rls.GN
     _defaults = {**_RLS_OPTIONS, **_COMMON_OPTIONS, **_HC_OPTIONS, "forgetting": "exponential",
                  "min_penetration": 1e-4, "min_force": 0.1, "weighting": "force",
                  "max_log_stiffness_step": 1.0, "max_exponent_step": 0.2}
     _monitors = ("cond_4_33", "cond_4_34")
 
     def _configure(self, opts, prm):
-        prm[_k.M_WEIGHT] = _choice("weighting", opts["weighting"], _WEIGHTING)
-        prm[_k.M_STEPK] = float(opts["max_log_stiffness_step"])
-        prm[_k.M_STEPN] = float(opts["max_exponent_step"])
-        if not (prm[_k.M_STEPK] > 0 and prm[_k.M_STEPN] > 0):
+        prm[rls.M_WEIGHT] = _choice("weighting", opts["weighting"], _WEIGHTING)
+        prm[rls.M_STEPK] = float(opts["max_log_stiffness_step"])
+        prm[rls.M_STEPN] = float(opts["max_exponent_step"])
+        if not (prm[rls.M_STEPK] > 0 and prm[rls.M_STEPN] > 0):
             raise ValueError("options max_log_stiffness_step and max_exponent_step must be positive")
         _exponent_bounds(opts, prm)
         return 3, _log_theta0(opts)
@@ -729,8 +729,8 @@ def step(s: EstimatorState, x: float, v: float, f: float) -> tuple[EstimatorStat
     """Pure one-sample update: returns ``(new_state, theta)``; ``s`` is left untouched."""
     st = s.state.copy()
     buf = s.buf.copy()
-    _k.kernels(int(s.prm[_k.M_METHOD])).update_one(st, s.prm, buf, _scalar("x", x), _scalar("v", v),
-                                                   _scalar("f", f), np.zeros(_k.TRACE_COLS))
+    rls.kernels(int(s.prm[rls.M_METHOD])).update_one(st, s.prm, buf, _scalar("x", x), _scalar("v", v),
+                                                   _scalar("f", f), np.zeros(rls.TRACE_COLS))
     return s._replace(state=st, buf=buf), st[:s.p].copy()
 
 
@@ -739,7 +739,7 @@ def run(method: str, x, v, f, **options) -> np.ndarray:
     s = initial_state(method, **options)
     x, v, f = _as_block(x, v, f)
     th = np.empty((x.size, s.p))
-    _k.kernels(int(s.prm[_k.M_METHOD])).update_block(
-        s.state, s.prm, s.buf, x, v, f, th, np.empty((1, _k.TRACE_COLS)), False,
-        np.zeros(_k.TRACE_COLS))
+    rls.kernels(int(s.prm[rls.M_METHOD])).update_block(
+        s.state, s.prm, s.buf, x, v, f, th, np.empty((1, rls.TRACE_COLS)), False,
+        np.zeros(rls.TRACE_COLS))
     return th

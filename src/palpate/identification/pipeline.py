@@ -28,6 +28,7 @@ import numpy as np
 from ..errors import PalpateInputError
 from ..recordings.reader import Recording, read_recording
 from .streaming import MODELS, StreamingIdentifier, make_estimator
+from .._numbers import finite_or_none
 
 __all__ = ["identify", "Identification", "IDENTIFIABILITY_LIMIT"]
 
@@ -177,11 +178,6 @@ def _parse_range(r):
     if not (0.0 <= lo < hi):
         raise PalpateInputError(f"--range {lo}:{hi}: needs 0 <= DMIN < DMAX (m)")
     return lo, hi
-
-
-def _num(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
 
 
 def identify(recording, *, time=None, position=None, force=None, velocity=None,
@@ -557,18 +553,20 @@ def _episode_fit(model, d, v, f, elastic):
     res = f - A @ th
     rmse = float(np.sqrt(np.mean(res ** 2)))
     rngf = float(np.ptp(f))
-    par = {"stiffness": _num(th[0]), "damping": None if elastic else _num(th[1]),
-           "exponent": 1.0}
-    return {"parameters": par, "rmse": _num(rmse), "nrmse": _num(rmse / rngf) if rngf else None,
+    par = {"stiffness": finite_or_none(th[0]),
+           "damping": None if elastic else finite_or_none(th[1]), "exponent": 1.0}
+    return {"parameters": par, "rmse": finite_or_none(rmse),
+            "nrmse": finite_or_none(rmse / rngf) if rngf else None,
             "samples": int(f.size), "method": "numpy.linalg.lstsq"}
 
 
 def _fit_dict(r, elastic):
-    par = {k: _num(v) for k, v in r.parameters.items()}
-    std = {k: _num(v) for k, v in r.std.items()}
+    par = {k: finite_or_none(v) for k, v in r.parameters.items()}
+    std = {k: finite_or_none(v) for k, v in r.std.items()}
     if elastic:
         par["damping"] = std["damping"] = None
-    return {"parameters": par, "std": std, "rmse": _num(r.rmse), "nrmse": _num(r.nrmse),
+    return {"parameters": par, "std": std, "rmse": finite_or_none(r.rmse),
+            "nrmse": finite_or_none(r.nrmse),
             "samples": r.samples, "success": r.success}
 
 
@@ -580,4 +578,5 @@ def _fit_metrics(model, p, d, v, f):
     res = f - fh
     rmse = float(np.sqrt(np.mean(res ** 2)))
     rngf = float(np.ptp(f))
-    return {"rmse": _num(rmse), "nrmse": _num(rmse / rngf) if rngf > 0 else None}
+    return {"rmse": finite_or_none(rmse),
+            "nrmse": finite_or_none(rmse / rngf) if rngf > 0 else None}

@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from ..errors import PalpateInputError
+from .._numbers import finite_or_none
 
 __all__ = ["StreamingIdentifier", "make_estimator", "methods", "MODELS", "DEFAULT_METHODS", "OUTPUTS"]
 
@@ -480,7 +481,7 @@ class StreamingIdentifier:
         if self._updates == 0:
             return {"stiffness": None, "damping": None, "exponent": None}
         p = self.estimator.parameters
-        return {k: (float(v) if math.isfinite(v) else None) for k, v in p.items()}
+        return {k: finite_or_none(v) for k, v in p.items()}
 
     # -------------------------------------------------------------------- estimation
     def _estimate(self, d, v, f, o, base):
@@ -567,7 +568,7 @@ class StreamingIdentifier:
         if self._updates == 0:
             return {"stiffness": None, "damping": None, "exponent": None}
         s = self.estimator.std
-        return {k: (float(v) if math.isfinite(v) else None) for k, v in s.items()}
+        return {k: finite_or_none(v) for k, v in s.items()}
 
 
 def _first(f, pos, level, above):

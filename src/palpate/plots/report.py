@@ -102,7 +102,7 @@ def img_tag(png: bytes, alt: str) -> str:
 
 def render_html(title: str, sections: list[tuple[str, str]], subtitle: str = "") -> str:
     """A complete HTML document from ``(heading, inner html)`` sections."""
-    from .. import __version__
+    from .._version import __version__
     parts = [f"<h2>{html.escape(h)}</h2>\n{body}" for h, body in sections]
     sub = f'<p class="meta">{html.escape(subtitle)}</p>' if subtitle else ""
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"

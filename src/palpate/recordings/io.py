@@ -70,7 +70,7 @@ def check_output_path(path: str | Path, option: str = "-o") -> Path:
     if str(path) == "":
         raise PalpateInputError(f"{option}: empty path (give a file name, e.g. run.parquet)")
     path = Path(path)
-    _format_of(path)
+    format_of(path)
     target = _real_target(path)
     if target.is_dir():
         raise PalpateInputError(f"{path}: is a directory ({option} needs a file name)")
@@ -146,7 +146,7 @@ def atomic_path(path: str | Path):
         raise
 
 
-def _format_of(path: Path) -> str:
+def format_of(path: Path) -> str:
     suffix = path.suffix.lower()
     if suffix in (".parquet", ".pq"):
         return "parquet"
@@ -194,7 +194,7 @@ class SignalWriter(_AtomicOutput):
 
     def __init__(self, path: str | Path, names):
         self._open(path)
-        self.fmt = _format_of(self.path)
+        self.fmt = format_of(self.path)
         self.names = list(names)
         self._buf: list[dict] = []
         self._rows = 0
@@ -289,7 +289,7 @@ def write_signals(path: str | Path, signals: dict, metadata: dict | None = None)
     round-trip exactly.
     """
     path = Path(path)
-    fmt = _format_of(path)
+    fmt = format_of(path)
     with atomic_path(path) as tmp:
         if fmt == "parquet":
             import pyarrow.parquet as pq
@@ -346,7 +346,7 @@ class BackgroundWrite(_AtomicOutput):
         self._writer = None
         self._error = None
         self._thread = None
-        if _format_of(self.path) == "parquet":
+        if format_of(self.path) == "parquet":
             import threading
             self._thread = threading.Thread(target=self._encode, name="palpate-write",
                                             daemon=True)
@@ -366,7 +366,7 @@ class BackgroundWrite(_AtomicOutput):
         place."""
         try:
             if self._thread is None:
-                fmt = _format_of(self.path)
+                fmt = format_of(self.path)
                 _write_text(self._tmp, self._signals, "," if fmt == "csv" else "\t")
             else:
                 self._thread.join()
@@ -407,7 +407,7 @@ def _arrow_array(v):
 def read_signals(path: str | Path) -> tuple[dict, dict]:
     """Read a run written by :func:`write_signals`: ``(signals, metadata)``."""
     path = Path(path)
-    fmt = _format_of(path)
+    fmt = format_of(path)
     if fmt == "parquet":
         import pyarrow.parquet as pq
         table = pq.read_table(path)

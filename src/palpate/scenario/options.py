@@ -46,10 +46,8 @@ def _check_given(sc, section: str, takes, label: str, since: str | None = "metho
     """ScenarioError naming the first key of ``[section]`` given (where ``section.since`` was
     given, or later) but not taken.  A key given at its schema default changes nothing and
     is not an error (a full dump, ``Scenario.to_toml()``, loads back)."""
-    from .schema import SCHEMA
-    vals = sc.values[section]
     bad = sorted(k for k in sc.given(section, since) - set(takes)
-                 if vals[k] != SCHEMA[section][k].default)
+                 if not sc.is_default(f"{section}.{k}"))
     if bad:
         raise ScenarioError(f"key '{section}.{bad[0]}' is not an option of {label} "
                             f"(it takes: {', '.join(sorted(takes))})")

@@ -17,7 +17,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Callable
 
-from ..core import codes as _codes
+from ..core import codes
 from ..errors import ScenarioError
 
 __all__ = ["Scenario", "load_scenario", "presets", "SCHEMA"]
@@ -109,11 +109,11 @@ def _window(v):
     return None
 
 
-STAGES = _codes.STAGES
-ENVIRONMENT_MODELS = _codes.ENVIRONMENT_MODELS
+STAGES = codes.STAGES
+ENVIRONMENT_MODELS = codes.ENVIRONMENT_MODELS
 #: ``operator.profile``: the kernel's profiles, and "piecewise" (``operator.segments``), which
 #: the driver turns into the kernel's interpolation table (as "from-file").
-OPERATOR_PROFILES = _codes.OPERATOR_PROFILES + ("piecewise",)
+OPERATOR_PROFILES = codes.OPERATOR_PROFILES + ("piecewise",)
 SEGMENT_SHAPES = ("constant", "sine", "ramp")
 
 
@@ -183,7 +183,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
                               check=_non_negative),
         "kernel": Key("exact", "choice", "closed-loop kernel: 'exact' (the listing's "
                       "arithmetic, bit-exact) or 'fast' (same model, faster arithmetic, "
-                      "within 1e-7; docs/performance.md)", choices=_codes.KERNELS),
+                      "within 1e-7; docs/performance.md)", choices=codes.KERNELS),
     },
     "plant": {
         "mass": Key(0.5, "float", "Mn, nominal mass of each motor [kg]", check=_positive),
@@ -229,7 +229,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "disturbance_identification": Key("last-sample", "choice",
                                           "capture the DOB at the last standstill sample "
                                           "(listing) or average it (section 7.2)",
-                                          choices=_codes.IDENTIFICATION_MODES),
+                                          choices=codes.IDENTIFICATION_MODES),
         "hold_during_identification": Key(False, "bool",
                                           "hold both motors at their start position during "
                                           "the standstill identification (section 7.2; off "
@@ -300,7 +300,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "forgetting_factor": Key(0.99, "float", "BETA, initial/constant forgetting factor",
                                  check=_unit_interval),
         "forgetting": Key("error-dependent", "choice", "UPDATE: forgetting law (4.23)",
-                          choices=_codes.FORGETTING_LAWS),
+                          choices=codes.FORGETTING_LAWS),
         "alpha1": Key(0.05, "float", "alpha1 of (4.23)"),
         "alpha2": Key(500.0, "float", "alpha2 of (4.23) [1/N]"),
         "alpha3": Key(2.0, "float", "alpha3 of (4.23) [N]"),
@@ -315,7 +315,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "stage2": Key("standard", "choice", "N_EST", choices=STAGES),
         "penetration_reference": Key("true-position", "choice",
                                      "penetration from the true or the detected position",
-                                     choices=_codes.PENETRATION_REFERENCES),
+                                     choices=codes.PENETRATION_REFERENCES),
         "observer_matched": Key(True, "bool",
                                 "filter the regressors through the RFOB's low-pass "
                                 "(library methods)"),
@@ -339,11 +339,11 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "window": Key(None, "float-or-none", "sliding-window LS: window length [samples]",
                       check=_window),
         "anti_windup": Key(None, "choice", "covariance anti-windup (library methods; "
-                           "default: the estimator's)", choices=_codes.ANTI_WINDUP),
+                           "default: the estimator's)", choices=codes.ANTI_WINDUP),
         "force_signal": Key("rfob", "choice",
                             "force the estimator sees: the slave RFOB (listing), a force "
                             "sensor (true force + plant.force_noise) or the true contact "
-                            "force", choices=_codes.FORCE_SIGNALS),
+                            "force", choices=codes.FORCE_SIGNALS),
     },
     "contact": {
         "method": Key("threshold", "choice", "contact detection",
@@ -386,7 +386,7 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "tolerance": Key(0.05, "float", "stability tolerance of the elastic estimate",
                          check=_unit_interval),
         "countermeasure": Key("none", "choice", "action when deformation is detected",
-                              choices=_codes.COUNTERMEASURES),
+                              choices=codes.COUNTERMEASURES),
         "limit_force": Key(1.0, "float", "operator force limit / retract force [N]",
                            check=_non_negative),
         "countermeasure_on": Key("deformation", "choice",
@@ -409,7 +409,7 @@ def _format_allowed(section: str) -> str:
     return ", ".join(SCHEMA[section])
 
 
-def _coerce(key: str, spec: Key, value: Any) -> Any:
+def coerce_value(key: str, spec: Key, value: Any) -> Any:
     """Check the TOML type of ``value`` against ``spec`` and return the normalised value."""
     kind = spec.kind
     if kind in ("float", "float-or-none"):
@@ -497,6 +497,17 @@ class Scenario:
         first = self._layers.get(f"{section}.{since}", 0)
         return {k for k in keys if self._layers.get(f"{section}.{k}", 0) >= first}
 
+    def is_default(self, dotted: str) -> bool:
+        """Whether the key ``"section.key"`` holds its schema default (given or not).
+
+        Parameters
+        ----------
+        dotted : str
+            The scenario key, for example ``"contact.threshold"``.
+        """
+        section, key = dotted.split(".", 1)
+        return self.values[section][key] == SCHEMA[section][key].default
+
     def __getitem__(self, dotted: str):
         section, key = dotted.split(".", 1)
         return self.values[section][key]
@@ -521,7 +532,7 @@ class Scenario:
         _apply_overrides(raw, ov)
         layer = max(self._layers.values(), default=0) + 1
         layers = dict(self._layers, **{k: layer for k in ov})
-        return _build(self.name, raw, self.description, self.base_dir, layers)
+        return build_scenario(self.name, raw, self.description, self.base_dir, layers)
 
     def __repr__(self):
         return f"Scenario({self.name!r})"
@@ -571,7 +582,7 @@ def _apply_overrides(raw: dict, overrides: dict[str, Any]) -> None:
         raw[section][key] = value
 
 
-def _build(name: str, raw: dict, description: str, base_dir: Path | None,
+def build_scenario(name: str, raw: dict, description: str, base_dir: Path | None,
            layers: dict | None = None) -> Scenario:
     values: dict[str, dict[str, Any]] = {}
     for section, keys in raw.items():
@@ -585,7 +596,7 @@ def _build(name: str, raw: dict, description: str, base_dir: Path | None,
                                     f"(allowed in [{section}]: {_format_allowed(section)})")
     for section, keys in SCHEMA.items():
         given = raw.get(section, {})
-        values[section] = {k: (_coerce(f"{section}.{k}", spec, given[k]) if k in given
+        values[section] = {k: (coerce_value(f"{section}.{k}", spec, given[k]) if k in given
                                else spec.default) for k, spec in keys.items()}
     env = values["environment"]
     from ..models import MODELS  # model-dependent defaults, declared by each model
@@ -678,7 +689,7 @@ def load_scenario(path_or_preset: str | Path = "appendix-a", overrides: dict | N
     ov.update(_normalise_overrides(kw_overrides))
     _apply_overrides(raw, ov)
     layers.update(dict.fromkeys(ov, 1))
-    return _build(name, raw, description, base_dir, layers)
+    return build_scenario(name, raw, description, base_dir, layers)
 
 
 def _load_raw(path_or_preset, _depth=0):

@@ -124,7 +124,8 @@ class StreamPipeline:
                  env_position: float | None = None, force_threshold: float = 0.1,
                  derivative_cutoff: float | None = None, min_updates: int = 20,
                  options: dict | None = None):
-        from ..core import detection as D
+        from ..core.detection.layout import TH_NPARAMS
+        from ..core.detection.params import threshold_params
         self.model, self.estimator = estimator_for(model, method, options)
         self.method = self.estimator.method
         conf = np.zeros(K.CONF_SIZE)
@@ -135,7 +136,7 @@ class StreamPipeline:
             if not (math.isfinite(ft) and ft > 0):
                 raise PalpateInputError(f"--force-threshold {force_threshold!r}: must be a "
                                         "positive force (N)")
-            conf[K.CF_DET:K.CF_DET + D.TH_NPARAMS] = D.threshold_params(
+            conf[K.CF_DET:K.CF_DET + TH_NPARAMS] = threshold_params(
                 ft, -math.inf, release=0.5 * ft, release_samples=1, rearm=True)
         else:
             x = float(env_position)

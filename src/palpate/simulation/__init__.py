@@ -3,7 +3,8 @@
 * :mod:`.closed_loop` -- the driver: parameters packed for the kernel, blocks, the run's
   signals and summary (kernel: :mod:`palpate.core.simulation`);
 * :mod:`.online` -- what runs beside the loop, block by block (library estimators, detectors);
-* :mod:`.compilation` -- the compile notice, compile-ahead and ``palpate compile``;
+* :mod:`.compilation` -- the compile notice and compile-ahead;
+* :mod:`.deployment` -- :func:`precompile`, what ``palpate compile`` runs;
 * :mod:`.reference` -- the thesis' Appendix A C program, compiled and run as a reference.
 """
 from __future__ import annotations
@@ -18,7 +19,7 @@ __getattr__, __dir__ = lazy_exports(__name__, {
     **dict.fromkeys(["simulate", "Run", "kernel_parameters", "initial_state", "memory_budget",
                      "log_bytes"], "closed_loop"),
     "OnlinePipeline": "online",
-    "compile_notice": "compilation", "precompile": "compilation",
+    "compile_notice": "compilation", "precompile": "deployment",
     **dict.fromkeys(["find_reference_source", "compile_reference", "run_reference"],
                     "reference"),
 }, rest="closed_loop")

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import codes as C
+from ..core import codes
 from ..core.simulation import layout as L
 from ..core.slots import pack
 from ..errors import DivergenceError, PalpateInputError, ScenarioError
@@ -59,11 +59,11 @@ PARAM_KEYS = {
 }
 #: Kernel parameters holding the code (:mod:`palpate.core.codes`) of a scenario choice.
 PARAM_CODES = {
-    "identification_mode": ("controller.disturbance_identification", C.IDENTIFICATION_MODES),
-    "environment_model": ("environment.model", C.ENVIRONMENT_MODELS),
-    "forgetting_law": ("estimator.forgetting", C.FORGETTING_LAWS),
-    "stage1": ("estimator.stage1", C.STAGES), "stage2": ("estimator.stage2", C.STAGES),
-    "penetration_reference": ("estimator.penetration_reference", C.PENETRATION_REFERENCES),
+    "identification_mode": ("controller.disturbance_identification", codes.IDENTIFICATION_MODES),
+    "environment_model": ("environment.model", codes.ENVIRONMENT_MODELS),
+    "forgetting_law": ("estimator.forgetting", codes.FORGETTING_LAWS),
+    "stage1": ("estimator.stage1", codes.STAGES), "stage2": ("estimator.stage2", codes.STAGES),
+    "penetration_reference": ("estimator.penetration_reference", codes.PENETRATION_REFERENCES),
 }
 #: Kernel parameters the driver sets while it runs (zero at the start).
 DRIVER_PARAMS = ("slave_dither_amplitude", "slave_dither_frequency", "slave_dither_start",
@@ -74,7 +74,7 @@ DRIVER_PARAMS = ("slave_dither_amplitude", "slave_dither_frequency", "slave_dith
 def kernel_parameters(sc: Scenario) -> np.ndarray:
     """Pack a scenario into the kernel's ``params`` array (``layout.PARAM_NAMES``)."""
     values = {name: sc[key] for name, key in PARAM_KEYS.items()}
-    values.update({name: C.code(table, sc[key]) for name, (key, table) in PARAM_CODES.items()})
+    values.update({name: codes.code(table, sc[key]) for name, (key, table) in PARAM_CODES.items()})
     values.update(dict.fromkeys(DRIVER_PARAMS, 0.0))
     pl = sc.plant
     kt = pl.actual_force_constant if pl.actual_force_constant is not None else pl.force_constant
@@ -86,11 +86,11 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
         noise_enabled=pl.current_noise > 0 or pl.force_noise > 0,
         nonideal_plant=pl.coulomb_friction > 0 or pl.viscous_friction > 0
         or pl.ripple_amplitude > 0,
-        # "piecewise" runs as the kernel's table profile (see _operator_table)
-        operator_profile=C.PROFILE_FROM_FILE if sc.operator.profile == "piecewise"
-        else C.code(C.OPERATOR_PROFILES, sc.operator.profile),
+        # "piecewise" runs as the kernel's table profile (see operator_table)
+        operator_profile=codes.PROFILE_FROM_FILE if sc.operator.profile == "piecewise"
+        else codes.code(codes.OPERATOR_PROFILES, sc.operator.profile),
         # library methods take the force in palpate.simulation.online
-        force_signal=C.code(C.FORCE_SIGNALS, sc.estimator.force_signal)
+        force_signal=codes.code(codes.FORCE_SIGNALS, sc.estimator.force_signal)
         if sc.estimator.method == IN_KERNEL_METHOD else 0,
         identification_hold=sc.controller.hold_during_identification,
         library_estimator=sc.estimator.method != IN_KERNEL_METHOD)
@@ -100,8 +100,8 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
         # start and cannot show a divergence of an estimator nobody uses; its switches are frozen
         # at the smallest code (fixed stages, constant law), one compiled kernel serving every
         # library configuration
-        values.update(forgetting_law=C.FF_CONSTANT, stage1=C.STAGE_FIXED,
-                      stage2=C.STAGE_FIXED)
+        values.update(forgetting_law=codes.FF_CONSTANT, stage1=codes.STAGE_FIXED,
+                      stage2=codes.STAGE_FIXED)
     return pack(L.PARAM_NAMES, **values)
 
 
@@ -151,7 +151,7 @@ def piecewise_table(segments, sample_time, end_time):
     return np.concatenate(ts), np.concatenate(fs)
 
 
-def _operator_table(sc: Scenario):
+def operator_table(sc: Scenario):
     op = sc.operator
     if op.profile == "piecewise":
         T = sc.simulation.sample_time
@@ -308,7 +308,7 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     p = kernel_parameters(sc)
     s = initial_state(sc)
     env_p, env_s = _environment_arrays(sc)
-    table_t, table_f = _operator_table(sc)
+    table_t, table_f = operator_table(sc)
     rng = np.random.default_rng(sc.simulation.seed)
     noisy = p[L.P_NOISE_ENABLED] != 0.0
     online = OnlinePipeline(sc, p)

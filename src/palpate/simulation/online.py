@@ -15,8 +15,9 @@ import math
 
 import numpy as np
 
-from ..core import codes as C
+from ..core import codes
 from ..core.simulation import layout as L
+from .._numbers import finite_or_none
 from ..scenario.options import (contact_detector_from_scenario,
     deformation_detector_from_scenario, estimator_from_scenario)
 
@@ -67,7 +68,7 @@ class OnlinePipeline:
         if self.deformation is not None:
             d = sc.deformation
             self._cm_on = d.countermeasure_on
-            p[L.P_COUNTERMEASURE] = C.code(C.COUNTERMEASURES, d.countermeasure)
+            p[L.P_COUNTERMEASURE] = codes.code(codes.COUNTERMEASURES, d.countermeasure)
             p[L.P_COUNTERMEASURE_FORCE] = d.limit_force
         self.countermeasure_time = None
         self.final = None
@@ -266,32 +267,31 @@ class OnlinePipeline:
         """Complete a run's summary with the estimator's final values and the detectors."""
         if self.estimator is not None and self.final is not None:
             tr = self.final
-            summary["estimate"] = {"stiffness": _f(tr.stiffness[-1]),
-                                   "damping": _f(tr.damping[-1]),
-                                   "exponent": _f(tr.exponent[-1])}
-            summary["estimator"]["final_force_error"] = _f(tr.error[-1])
-            summary["estimator"]["final_beta"] = _f(tr.beta[-1])
+            summary["estimate"] = {"stiffness": finite_or_none(tr.stiffness[-1]),
+                                   "damping": finite_or_none(tr.damping[-1]),
+                                   "exponent": finite_or_none(tr.exponent[-1])}
+            summary["estimator"]["final_force_error"] = finite_or_none(tr.error[-1])
+            summary["estimator"]["final_beta"] = finite_or_none(tr.beta[-1])
             # sigma^2 P of the final estimate (an approximation under forgetting; None where
             # the estimator has no covariance)
-            summary["estimator"]["std"] = {k: _f(v) for k, v in self.estimator.std.items()}
+            summary["estimator"]["std"] = {k: finite_or_none(v)
+                                           for k, v in self.estimator.std.items()}
             summary["estimator"]["rejected_samples"] = self.estimator.rejected
         if self.contact is not None:
             c = self.contact.summary(true_position=self.sc.environment.position)
-            summary["contact"] = {k: _f(v) if isinstance(v, float) else v for k, v in c.items()}
+            summary["contact"] = {k: finite_or_none(v) if isinstance(v, float) else v
+                                  for k, v in c.items()}
             if self.contact_refined is not None:
                 summary["contact"]["window_time"] = summary["contact"]["time"]
                 summary["contact"]["time"], summary["contact"]["position"] = self.contact_refined
                 summary["contact"]["position_error"] = (self.contact_refined[1]
                                                         - self.sc.environment.position)
-            summary["contact"]["declared_time"] = _f(state[L.S_TIME_C]) \
+            summary["contact"]["declared_time"] = finite_or_none(state[L.S_TIME_C]) \
                 if state[L.S_TRIGGER] != 0.0 else None
         if self.deformation is not None:
             summary["events"] = list(self.events)
             summary["countermeasure"] = {"mode": self.sc.deformation.countermeasure,
                                          "time": self.countermeasure_time}
-            summary["deformation"] = {"elastic_stiffness": _f(self.deformation.reference)}
+            summary["deformation"] = {
+                "elastic_stiffness": finite_or_none(self.deformation.reference)}
 
-
-def _f(x):
-    x = float(x)
-    return x if math.isfinite(x) else None

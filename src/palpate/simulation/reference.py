@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import codes as C
+from ..core import codes
 
 __all__ = ["find_reference_source", "compile_reference", "run_reference", "scenario_overrides",
            "DEFINE_TO_KEY", "TSV_TO_SIGNAL"]
@@ -40,7 +40,7 @@ DEFINE_TO_KEY = {
     "F_CMD": ("operator.force", float),
     "FSIN": ("operator.frequency", float),
     "fd": ("operator.dither_frequency", float),
-    "ENVIRONMENT": ("environment.model", lambda v: C.ENVIRONMENT_MODELS[int(v)]),
+    "ENVIRONMENT": ("environment.model", lambda v: codes.ENVIRONMENT_MODELS[int(v)]),
     "X_ENV": ("environment.position", float),
     "BETA": ("estimator.forgetting_factor", float),
     "UPDATE": ("estimator.forgetting", lambda v: "error-dependent" if int(v) else "constant"),
@@ -51,8 +51,8 @@ DEFINE_TO_KEY = {
     "LINIT": ("estimator.initial_damping", float),
     "NINIT": ("estimator.initial_exponent", float),
     "GAMMA": ("estimator.initial_covariance", float),
-    "KL_EST": ("estimator.stage1", lambda v: C.STAGES[int(v)]),
-    "N_EST": ("estimator.stage2", lambda v: C.STAGES[int(v)]),
+    "KL_EST": ("estimator.stage1", lambda v: codes.STAGES[int(v)]),
+    "N_EST": ("estimator.stage2", lambda v: codes.STAGES[int(v)]),
 }
 #: The environment constants depend on the model: (KV name, HC name) -> key.
 _ENV_DEFINES = {"stiffness": ("Ke", "K"), "damping": ("De", "Lambda"), "exponent": (None, "NEXP")}

@@ -375,10 +375,10 @@ class DaskExecutor:
                 i, batch = futures.pop(f)
                 if f.status != "finished":
                     # KilledWorker: the workers running the batch died too many times
-                    from .runner import _one_line
+                    from .runner import one_line
                     exc = res[1] if isinstance(res, tuple) else res
                     res = [{"index": t["index"], "run_id": t["run_id"], "status": "failed",
-                            "error": f"dask: {_one_line(exc)}", "metrics": {}} for t in batch]
+                            "error": f"dask: {one_line(exc)}", "metrics": {}} for t in batch]
                 on_result(res)
                 f.release()
                 if len(futures) <= window // 2:  # refill the window, half of it at a time

@@ -20,6 +20,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+from ..errors import SweepSpecError
+
 __all__ = ["check_figures", "write_figures", "heatmap", "scatter", "box", "bound",
            "axis_label"]
 
@@ -30,7 +32,6 @@ _OPTIONAL = {"y", "by", "label", "name", "kind", "bound", "x", "metric", "log"}
 
 def check_figures(origin, figures, varied, metrics):
     """Validate ``[[figure]]`` tables against the varied keys and metrics."""
-    from .spec import SweepSpecError
     for i, f in enumerate(figures):
         where = f"{origin}: [[figure]] {i}"
         kind = f.get("kind")

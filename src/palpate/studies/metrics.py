@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..core.simulation.layout import LOG_NAMES
+from ..errors import SweepSpecError
 from ..scenario.schema import SCHEMA
 
 __all__ = ["Metric", "parse_metrics", "SUMMARY_FIELDS", "DERIVED", "fisher_information",
@@ -142,7 +143,6 @@ class Metric:
 
     def check(self, origin: str, scenario: dict | None) -> None:
         """Raise :class:`SweepSpecError` if a path or signal does not exist."""
-        from .spec import SweepSpecError
         where = f"{origin}: [metrics] '{self.name}'"
         if self.kind in ("path", "missing"):
             if not path_exists(self.args[0]):
@@ -166,7 +166,6 @@ class Metric:
 
 def parse_metrics(origin: str, table: dict) -> dict[str, Metric]:
     """Parse ``[metrics]``; operands may name earlier or later metrics, paths or numbers."""
-    from .spec import SweepSpecError
     out: dict[str, Metric] = {}
     names = set(table)
     for name, rule in table.items():
@@ -231,7 +230,6 @@ def _deps(m: Metric, names) -> list[str]:
 
 
 def _check_cycles(origin, metrics):
-    from .spec import SweepSpecError
     state = {}
 
     def visit(n, chain):

@@ -108,7 +108,7 @@ def execute_run(task: dict) -> dict:
         sc = scenario_from_dict(task["scenario"], task.get("name", "sweep"), trusted=True)
         run = simulate(sc, progress=False)
     except Exception as exc:
-        out.update(status="failed", error=_one_line(exc))
+        out.update(status="failed", error=one_line(exc))
         out["elapsed"], out["cpu"] = time.perf_counter() - t0, time.process_time() - c0
         return out
     summary = run.summary
@@ -126,7 +126,7 @@ def execute_run(task: dict) -> dict:
                                           run.signals)
     except Exception as exc:
         out.update(status="failed", error=(problem + "; " if problem else "")
-                   + f"metrics: {_one_line(exc)}")
+                   + f"metrics: {one_line(exc)}")
     if task.get("keep_signals"):
         from ..recordings.io import write_signals
         write_signals(Path(task["keep_signals"]) / f"{task['run_id']}.parquet", run.signals,
@@ -150,6 +150,6 @@ def execute_pickled(blob: bytes) -> list[dict]:
     return execute_batch(pickle.loads(blob))
 
 
-def _one_line(exc: BaseException) -> str:
+def one_line(exc: BaseException) -> str:
     msg = " ".join(str(exc).split())
     return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import PalpateInputError, ScenarioError
+from ..errors import ScenarioError, SweepSpecError
 from ..scenario.schema import SCHEMA, Scenario, load_scenario
 
 __all__ = ["SweepSpec", "SweepRun", "SweepSpecError", "load_spec", "studies", "run_id",
@@ -45,10 +45,6 @@ TOP_LEVEL_KEYS = ("description", "base", "combine", "seed", "set", "vary", "metr
 #: The pseudo-key ``base`` may be varied over preset names (or scenario files).
 BASE_KEY = "base"
 _DISTRIBUTIONS = ("linear", "log", "uniform", "log_uniform", "normal", "seeds", "values")
-
-
-class SweepSpecError(PalpateInputError):
-    """A sweep specification names an unknown key, a bad range or a metric that does not exist."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -96,11 +92,11 @@ def _base_dict(base: Scenario) -> dict:
 def _run_scenario(base: Scenario, combo: dict) -> tuple[Scenario | None, dict]:
     overrides = {k: v for k, v in combo.items() if k != BASE_KEY}
     if not _STRUCTURAL.intersection(overrides) and base.operator.profile != "from-file":
-        from ..scenario.schema import _coerce
+        from ..scenario.schema import coerce_value
         d = {s: dict(v) for s, v in _base_dict(base).items()}
         for key, value in overrides.items():
             section, k = key.split(".", 1)
-            v = _coerce(key, SCHEMA[section][k], value)
+            v = coerce_value(key, SCHEMA[section][k], value)
             if v is None:
                 d[section].pop(k, None)
             else:

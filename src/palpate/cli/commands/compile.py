@@ -15,7 +15,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ...simulation.compilation import precompile
+    from ...simulation.deployment import precompile
 
     def log(line):
         sys.stderr.write(line + "\n")

@@ -87,9 +87,9 @@ def check_output(path) -> Path | None:
     """Validate an output path before any work (format, directory)."""
     if path is None:
         return None
-    from ...recordings.io import _format_of
+    from ...recordings.io import format_of
     out = Path(path)
-    _format_of(out)
+    format_of(out)
     if not out.parent.exists():
         raise PalpateInputError(f"{out}: directory {out.parent} does not exist")
     return out

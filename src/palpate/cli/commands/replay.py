@@ -17,6 +17,7 @@ import numpy as np
 from ...errors import PalpateInputError
 from .common import print_json
 from .identify import add_column_options
+from ..._numbers import finite_or_none
 
 
 def register(sub) -> None:
@@ -134,9 +135,9 @@ def run(args) -> int:
     out = None
     if args.output:
         from pathlib import Path
-        from ...recordings.io import _format_of
+        from ...recordings.io import format_of
         out = Path(args.output)
-        _format_of(out)
+        format_of(out)
         if not out.parent.is_dir():
             raise PalpateInputError(f"{out}: directory {out.parent} does not exist")
     rec = read_recording(args.recording, time=args.time, position=args.position,
@@ -157,7 +158,7 @@ def run(args) -> int:
         "replies": int(got.sum()), "missing": int((~got).sum()),
         "rejected": int(np.sum(replies[got, 2] == 2)),
         "velocity": "recording" if rec.v is not None else "server",
-        "final": None if last is None else {name: _num(last[j]) for j, name in
+        "final": None if last is None else {name: finite_or_none(last[j]) for j, name in
                                             enumerate(REPLY_NAMES)},
         "rtt_us": _pct(rtt[got] * 1e6), "elapsed_s": elapsed,
     }
@@ -173,10 +174,6 @@ def run(args) -> int:
         sys.stderr.write(msg + "\n")
     return 0
 
-
-def _num(v):
-    v = float(v)
-    return v if math.isfinite(v) else None
 
 
 def _pct(a):

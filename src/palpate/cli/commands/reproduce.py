@@ -38,8 +38,8 @@ def run(args) -> int:
     from ...database.reproduction import reproduce
     out = Path(args.output) if args.output else None
     if out is not None:
-        from ...recordings.io import _format_of
-        _format_of(out)
+        from ...recordings.io import format_of
+        format_of(out)
         if not out.parent.exists():
             raise PalpateInputError(f"{out}: directory {out.parent} does not exist")
     if args.figures and not Path(args.figures).parent.exists():

@@ -32,8 +32,8 @@ import numpy as np
 from numba import njit, types
 
 from .. import detection as _d
-from ..estimation import profile_ls as _p
-from ..estimation import recursive as _k
+from ..estimation import profile_ls as pls
+from ..estimation import recursive as rls
 
 # ----------------------------------------------------------------------------- wire format
 VERSION = 1.0
@@ -61,8 +61,8 @@ CF_LOGPAR = 6        # 1: the estimator's theta is [ln k, lambda/k, n] (log, gau
 CF_STDMODE = 7       # STD_* of parameter_std
 CF_DET = 8           # threshold detector params (TH_NPARAMS)
 CF_EST = 16          # estimator prm (PARAM_SIZE; the profile estimator's P_SIZE)
-CF_EST0 = CF_EST + _k.PARAM_SIZE   # the estimator's initial state (what a reset restores)
-CONF_SIZE = CF_EST0 + _k.STATE_SIZE
+CF_EST0 = CF_EST + rls.PARAM_SIZE   # the estimator's initial state (what a reset restores)
+CONF_SIZE = CF_EST0 + rls.STATE_SIZE
 EST_RLS, EST_PROFILE = 0, 1
 
 # ----------------------------------------------------------------------------- stream layout
@@ -84,8 +84,8 @@ SV_G = 14            # pseudo-derivative cutoff of the episode (rad/s), NaN unti
 SV_RPOS = 15         # samples pushed into the delay ring (next write at SV_RPOS % RING)
 ST_DET = 16
 ST_EST = ST_DET + 8                # (threshold detector state: TH_NSTATE <= 8 slots)
-ST_ROW = ST_EST + _k.STATE_SIZE
-ST_RING = ST_ROW + _k.TRACE_COLS   # delay ring: RING rows of (t, x, f)
+ST_ROW = ST_EST + rls.STATE_SIZE
+ST_RING = ST_ROW + rls.TRACE_COLS   # delay ring: RING rows of (t, x, f)
 RING = 256
 STREAM_SIZE = ST_RING + 3 * RING
 
@@ -131,15 +131,15 @@ def parameter_std(state, prm, mode, log_par, out):
         out[1] = NAN
         out[2] = NAN
         return
-    p = int(prm[_k.M_P])
-    s2 = 1.0 if mode == STD_KALMAN else state[_k.S_S2]
-    c00 = s2 * state[_k.S_P]
-    c01 = s2 * state[_k.S_P + 1]
-    c11 = s2 * state[_k.S_P + 4]
-    c22 = s2 * state[_k.S_P + 8]
+    p = int(prm[rls.M_P])
+    s2 = 1.0 if mode == STD_KALMAN else state[rls.S_S2]
+    c00 = s2 * state[rls.S_P]
+    c01 = s2 * state[rls.S_P + 1]
+    c11 = s2 * state[rls.S_P + 4]
+    c22 = s2 * state[rls.S_P + 8]
     if mode == STD_DOUBLE_STAGE:
-        c22 = state[_k.S_S2N] * state[_k.S_P + 8]
-    k, lam, n = _k.physical(state, prm)
+        c22 = state[rls.S_S2N] * state[rls.S_P + 8]
+    k, lam, n = rls.physical(state, prm)
     if log_par:
         out[0] = abs(k) * math.sqrt(max(c00, 0.0))
         vl = lam * lam * c00 + 2.0 * lam * k * c01 + k * k * c11
@@ -159,11 +159,11 @@ def profile_std(state, stats, out):
     out[0] = NAN
     out[1] = NAN
     out[2] = NAN
-    nobs = state[_p.S_COUNT]
+    nobs = state[pls.S_COUNT]
     if nobs <= 3.0:
         return
-    j = int(state[_p.S_BEST])
-    s2 = state[_p.S_COST] / (nobs - 3.0)
+    j = int(state[pls.S_BEST])
+    s2 = state[pls.S_COST] / (nobs - 3.0)
     s00 = stats[0, j]
     s01 = stats[1, j]
     s11 = stats[2, j]
@@ -174,7 +174,7 @@ def profile_std(state, stats, out):
     else:
         out[0] = math.sqrt(abs(s2 * s11 / det))
         out[1] = math.sqrt(abs(s2 * s00 / det))
-    curv = state[_p.S_CURV]
+    curv = state[pls.S_CURV]
     if curv > 0.0:
         out[2] = math.sqrt(abs(2.0 * s2 / curv))
 
@@ -183,8 +183,8 @@ def profile_std(state, stats, out):
 def _updates(conf, est):
     """Estimator updates since the episode start."""
     if int(conf[CF_KIND]) == EST_PROFILE:
-        return est[_p.S_COUNT]
-    return est[_k.S_NUPD]
+        return est[pls.S_COUNT]
+    return est[rls.S_NUPD]
 
 
 @njit(**_JIT)
@@ -193,7 +193,7 @@ def reset_stream(conf, st, buf):
     stream number, its counters and sequence tracking)."""
     for j in range(ST_EST - ST_DET):
         st[ST_DET + j] = 0.0
-    for j in range(_k.STATE_SIZE):
+    for j in range(rls.STATE_SIZE):
         st[ST_EST + j] = conf[CF_EST0 + j]
     buf[:, :] = 0.0
     st[SV_TLAST] = NAN
@@ -245,8 +245,8 @@ def _delayed(st, tq):
 @njit(**_JIT)
 def fill_reply(conf, st, buf, seq, status, reply):
     """The 13-double reply of §10 from the stream's current state."""
-    est = st[ST_EST:ST_EST + _k.STATE_SIZE]
-    prm = conf[CF_EST:CF_EST + _k.PARAM_SIZE]
+    est = st[ST_EST:ST_EST + rls.STATE_SIZE]
+    prm = conf[CF_EST:CF_EST + rls.PARAM_SIZE]
     reply[0] = VERSION
     reply[1] = seq
     reply[2] = status
@@ -255,17 +255,17 @@ def fill_reply(conf, st, buf, seq, status, reply):
     reply[5] = st[SV_XC] if st[SV_CONTACT] != 0.0 else NAN
     if _updates(conf, est) > 0.0:
         if int(conf[CF_KIND]) == EST_PROFILE:
-            reply[6] = est[_p.S_K]
-            reply[7] = est[_p.S_LAM]
-            reply[8] = est[_p.S_N]
-            reply[9] = est[_p.S_FHAT]
+            reply[6] = est[pls.S_K]
+            reply[7] = est[pls.S_LAM]
+            reply[8] = est[pls.S_N]
+            reply[9] = est[pls.S_FHAT]
             profile_std(est, buf, reply[10:13])
         else:
-            k, lam, n = _k.physical(est, prm)
+            k, lam, n = rls.physical(est, prm)
             reply[6] = k
             reply[7] = lam
             reply[8] = n
-            reply[9] = est[_k.S_FHAT]
+            reply[9] = est[rls.S_FHAT]
             parameter_std(est, prm, int(conf[CF_STDMODE]), conf[CF_LOGPAR] != 0.0,
                           reply[10:13])
     else:  # no update yet in this episode: unknown
@@ -321,9 +321,9 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
         st[SV_EPISODE] += 1.0
         st[SV_EXPECT] = seq + 1.0
     # -- samples
-    prm = conf[CF_EST:CF_EST + _k.PARAM_SIZE]
-    est = st[ST_EST:ST_EST + _k.STATE_SIZE]
-    row = st[ST_ROW:ST_ROW + _k.TRACE_COLS]
+    prm = conf[CF_EST:CF_EST + rls.PARAM_SIZE]
+    est = st[ST_EST:ST_EST + rls.STATE_SIZE]
+    row = st[ST_ROW:ST_ROW + rls.TRACE_COLS]
     det_prm = conf[CF_DET:CF_DET + _d.TH_NPARAMS]
     det = st[ST_DET:ST_DET + _d.TH_NSTATE]
     det_out = np.empty((1, _d.C_NCOLS))
@@ -406,7 +406,7 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
                 pf[npro] = fu
                 npro += 1
             else:
-                _k.update_one(est, prm, buf, delta, vu, fu, row)
+                rls.update_one(est, prm, buf, delta, vu, fu, row)
         st[SV_INC] = 1.0 if delta > 0.0 else 0.0
         st[SV_TLAST] = t
         if logging:
@@ -422,7 +422,7 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             log[r, L_VU] = vu
             log[r, L_DELTA] = delta
     if npro > 0:
-        _p.update_block_final(prm, buf, est, pd[:npro], pv[:npro], pf[:npro])
+        pls.update_block_final(prm, buf, est, pd[:npro], pv[:npro], pf[:npro])
     st[SV_XINT] = xint
     st[SV_VPD] = vpd
     st[SV_SAMPLES] += m

@@ -26,7 +26,7 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
-from .arithmetic_tables import LOG_OFF, _EXP_SBITS, _EXP_TAIL, _LOG_INVC, _LOG_LOGC
+from .arithmetic_tables import LOG_OFF, EXP_SBITS, EXP_TAIL, LOG_INVC, LOG_LOGC
 from ..jit import INLINE
 
 #: fastmath flags of the fast kernel (LLVM fast-math flags that keep NaN/inf semantics).
@@ -125,8 +125,8 @@ def _fence(typingctx, x):
     return types.float64(types.float64), codegen
 
 
-_EXP_SB = np.array(_EXP_SBITS, dtype=np.int64)
-_EXP_T = np.array(_EXP_TAIL)
+_EXP_SB = np.array(EXP_SBITS, dtype=np.int64)
+_EXP_T = np.array(EXP_TAIL)
 _INV_LN2_N = float.fromhex("0x1.71547652b82fep7")  # 128 / ln 2
 _NEG_LN2_HI_N = float.fromhex("-0x1.62e42fefa0000p-8")  # ln2/128, 36 bits: k * hi is exact
 _NEG_LN2_LO_N = float.fromhex("-0x1.cf79abc9e3b3ap-47")
@@ -163,8 +163,8 @@ def exp(x):
     return (scale + scale * tmp) * _TWO_M1022
 
 
-_LOG_IC = np.array(_LOG_INVC)
-_LOG_LC = np.array(_LOG_LOGC)
+_LOG_IC = np.array(LOG_INVC)
+_LOG_LC = np.array(LOG_LOGC)
 _LN2_HI = float.fromhex("0x1.62e42fefa3800p-1")  # k * hi is exact
 _LN2_LO = float.fromhex("0x1.ef35793c76730p-45")
 _LOG_NEAR1_LO = 0x3FEE000000000000  # bits of 1 - 1/16
