@@ -1,4 +1,5 @@
-"""The observers' first-order discrete low-pass, as a kernel (no scipy.signal at run time).
+"""The controller's discrete filters: the observers' first-order low-pass, as a kernel (no
+scipy.signal at run time), and one step of the pseudo-derivative.
 
 The listing discretises the DOB and RFOB low-pass ``g / (s + g)`` as
 ``y_k = y_{k-1} + (u_{k-1} - y_{k-1}) a`` with ``a = g T`` (Appendix A; thesis eq. 2.5/2.7).
@@ -10,6 +11,41 @@ u)`` computes it too, but importing ``scipy.signal`` costs ~0.5 s of every proce
 from __future__ import annotations
 
 from numba import njit
+
+from .jit import INLINE
+
+
+@njit(**INLINE)
+def pseudo_derivative_step(G, dt, x, x_int, v_prev):
+    """One step of the pseudo-derivative ``G s / (s + G)`` of Appendix A (cutoff ``G`` rad/s).
+
+    ``v = G (x - x_int)``, then ``x_int += dt (v_prev + v) / 2`` (trapezoidal integration of
+    the output), in the listing's order of operations.  The closed loop applies it twice per
+    step (velocity, then acceleration, :func:`palpate.core.simulation.closed_loop.sections.
+    pseudo_derivative`); the streaming identifier and ``serve`` once per sample, with the
+    samples' own time steps.
+
+    Parameters
+    ----------
+    G : float
+        Cutoff [rad/s].
+    dt : float
+        Time step [s].
+    x : float
+        Input of this step (a position [m], or a velocity [m/s] for the second stage).
+    x_int : float
+        Integrator state (the input's low-passed value).
+    v_prev : float
+        Output of the previous step.
+
+    Returns
+    -------
+    (float, float)
+        The output ``v`` (the input's derivative) and the updated ``x_int``.
+    """
+    v = G * (x - x_int)
+    x_int += dt * (v_prev + v) * 0.5
+    return v, x_int
 
 
 @njit(cache=True, fastmath=False)

@@ -21,9 +21,11 @@ then the closed loop's (2.7, 2.8) with ``ddx_dif_ref = 0``::
 The parameters are the closed loop's packed array (``palpate.simulation.kernel_parameters``,
 slots of :mod:`palpate.core.simulation.layout`), so every scenario key of the master side means the
 same here, and every section is the closed loop's own
-(:mod:`palpate.core.simulation.closed_loop.sections`,
-:func:`palpate.core.models.environment.contact_force`,
-:func:`palpate.core.detection.threshold.threshold_crossed`), so the two cannot drift apart.
+(:mod:`palpate.core.simulation.closed_loop.sections`: the master's plant, encoder and
+pseudo-derivative are one call of ``measured_motor``, as in the loop, beside ``controller``,
+``dob``, ``rfob`` and the operator profiles; :func:`palpate.core.models.environment.
+contact_force`, :func:`palpate.core.detection.threshold.threshold_crossed`), so the two cannot
+drift apart.
 """
 import math
 
@@ -35,8 +37,8 @@ from ..codes import PROFILE_APPENDIX_A
 from ..detection.threshold import threshold_crossed
 from ..models.environment import contact_force
 from ..jit import INLINE, JIT, PI
-from ..simulation.closed_loop.sections import (controller, dob, friction, listing_operator, motor,
-    operator_force, pseudo_derivative, quantize, rfob)
+from ..simulation.closed_loop.sections import (controller, dob, friction, listing_operator,
+    measured_motor, operator_force, rfob)
 
 #: Virtual environment (``env`` array): model code (codes.MODELS: 0 KV, 1 HC), K or k [N/m^n],
 #: D or lambda [N s/m^(n+1)], n [-], contact position [m].
@@ -226,12 +228,11 @@ def run_virtual_block(p, env, s, i0, n, log, row0, noise, table_t, table_f):
                 - friction(Fc, Bv, dxm_res)
         if noisy:
             Fm_tot += Kt * noise[k, 0]
-        ddxm_temp, dxm_temp, xm_temp = motor(Fm_tot, M, T, ddxm_res, dxm_res, xm_res)
-        xm_meas = quantize(xm_temp, q_enc) if q_enc > 0.0 else xm_temp
-        # --- pseudo-derivative (without PD the observers see 0, as in the closed loop) ----
-        if PD:
-            Ddxm_temp, Dddxm_temp, xm_int, dxm_int = pseudo_derivative(
-                Gpd, T, xm_meas, xm_int, dxm_int, Ddxm_res, Dddxm_res)
+        # the closed loop's master step: plant, encoder, pseudo-derivative (without PD the
+        # observers see 0, as in the closed loop)
+        ddxm_temp, dxm_temp, xm_temp, xm_meas, Ddxm_temp, Dddxm_temp, xm_int, dxm_int = \
+            measured_motor(Fm_tot, M, T, ddxm_res, dxm_res, xm_res, q_enc > 0.0, q_enc, PD, Gpd,
+                           xm_int, dxm_int, Ddxm_temp, Dddxm_temp, Ddxm_res, Dddxm_res)
         # --- DOB and RFOB (figure 2.6) ----------------------------------------------------
         eFm_dob, Fm_int = dob(Fm_int, Fm_ref, Ddxm_temp, Mn, Gobs, T)
         if time < t_id:

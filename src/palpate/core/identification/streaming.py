@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from numba import njit
 
+from ..filters import pseudo_derivative_step
+
 # pseudo-derivative state: [initialised, last x integral I, last output v]
 PD_INIT, PD_INT, PD_V, PD_SIZE = 0, 1, 2, 3
 
@@ -28,8 +30,7 @@ def pseudo_derivative(state, G, t, x, t_prev, out):
         dt = t[k] - t_prev
         if G * dt >= 2.0 and bad < 0:
             bad = k
-        v = G * (x[k] - state[PD_INT])
-        state[PD_INT] += dt * (state[PD_V] + v) * 0.5
+        v, state[PD_INT] = pseudo_derivative_step(G, dt, x[k], state[PD_INT], state[PD_V])
         state[PD_V] = v
         out[k] = v
         t_prev = t[k]

@@ -10,6 +10,7 @@ import math
 from numba import njit
 
 from ...arithmetic import cosine, per_mass, sine
+from ...filters import pseudo_derivative_step
 from ...codes import CM_HOLD, CM_LIMIT, CM_RETRACT, PROFILE_CONSTANT, PROFILE_RAMP, PROFILE_SINE
 from ...jit import INLINE, PI
 
@@ -120,11 +121,33 @@ def quantize(x, q):
 def pseudo_derivative(Gpd, T, x_meas, x_int, dx_int, Dx_res, Ddx_res):
     """Pseudo-derivatives (cutoff Gpd) of the measured position: velocity and acceleration
     ``(Dx, Ddx)`` and the integrator states ``(x_int, dx_int)``."""
-    Dx = Gpd * (x_meas - x_int)
-    x_int += T * (Dx_res + Dx) * 0.5
-    Ddx = Gpd * (Dx - dx_int)
-    dx_int += T * (Ddx_res + Ddx) * 0.5
+    Dx, x_int = pseudo_derivative_step(Gpd, T, x_meas, x_int, Dx_res)
+    Ddx, dx_int = pseudo_derivative_step(Gpd, T, Dx, dx_int, Ddx_res)
     return Dx, Ddx, x_int, dx_int
+
+
+@njit(**INLINE)
+def measured_motor(F_tot, M, T, ddx_res, dx_res, x_res, quantized, q_enc, pd, Gpd, x_int,
+                   dx_int, Dx, Ddx, Dx_res, Ddx_res):
+    """One motor's step as its controller sees it: the plant (:func:`motor`), the encoder
+    (:func:`quantize`, where ``quantized``) and, with ``pd``, the pseudo-derivatives of the
+    measured position (:func:`pseudo_derivative`; without, ``Dx`` and ``Ddx`` are returned as
+    given).  The master and slave of the closed loop and the master of the database's direct
+    rendering (:mod:`palpate.core.database.reproduction`) all step through it.
+
+    Returns
+    -------
+    tuple of float
+        ``(ddx, dx, x, x_meas, Dx, Ddx, x_int, dx_int)``: the plant's acceleration [m/s^2],
+        velocity [m/s] and position [m], the measured position [m], the pseudo-derivative
+        velocity [m/s] and acceleration [m/s^2] and the two integrator states.
+    """
+    ddx, dx, x = motor(F_tot, M, T, ddx_res, dx_res, x_res)
+    x_meas = quantize(x, q_enc) if quantized else x
+    if pd:
+        Dx, Ddx, x_int, dx_int = pseudo_derivative(Gpd, T, x_meas, x_int, dx_int, Dx_res,
+                                                   Ddx_res)
+    return ddx, dx, x, x_meas, Dx, Ddx, x_int, dx_int
 
 
 @njit(**INLINE)

@@ -18,8 +18,8 @@ from ...models.environment import contact_force
 from ...jit import PI
 from ...estimation.recursive.double_stage import listing_double_stage
 from .divergence import block_check  # the per-block hook (a variant may replace it)
-from .sections import (controller, countermeasure, dob, friction, listing_operator, motor,
-    operator_force, pseudo_derivative, quantize, rfob)
+from .sections import (controller, countermeasure, dob, friction, listing_operator,
+    measured_motor, operator_force, rfob)
 
 # Compile-time switches read by the template; each compiled kernel gets its own values
 # (see :func:`palpate.core.simulation.closed_loop.kernel_for`).  These values are the listing's
@@ -251,19 +251,13 @@ def run_block_template(p, s, i0, n, log, row0, noise, table_t, table_f, trace, e
         if noisy:
             Fm_tot += Kt * noise[k, 0]
             Fs_tot += Kt * noise[k, 1]
-        ddxm_temp, dxm_temp, xm_temp = motor(Fm_tot, M, T, ddxm_res, dxm_res, xm_res)
-        ddxs_temp, dxs_temp, xs_temp = motor(Fs_tot, M, T, ddxs_res, dxs_res, xs_res)
-        if quantized:  # measured positions (encoder)
-            xm_meas = quantize(xm_temp, q_enc)
-            xs_meas = quantize(xs_temp, q_enc)
-        else:
-            xm_meas = xm_temp
-            xs_meas = xs_temp
-        if SW_PD:
-            Ddxm_temp, Dddxm_temp, xm_int, dxm_int = pseudo_derivative(
-                Gpd, T, xm_meas, xm_int, dxm_int, Ddxm_res, Dddxm_res)
-            Ddxs_temp, Dddxs_temp, xs_int, dxs_int = pseudo_derivative(
-                Gpd, T, xs_meas, xs_int, dxs_int, Ddxs_res, Dddxs_res)
+        # plants, encoders (measured positions) and pseudo-derivatives
+        ddxm_temp, dxm_temp, xm_temp, xm_meas, Ddxm_temp, Dddxm_temp, xm_int, dxm_int = \
+            measured_motor(Fm_tot, M, T, ddxm_res, dxm_res, xm_res, quantized, q_enc, SW_PD,
+                           Gpd, xm_int, dxm_int, Ddxm_temp, Dddxm_temp, Ddxm_res, Dddxm_res)
+        ddxs_temp, dxs_temp, xs_temp, xs_meas, Ddxs_temp, Dddxs_temp, xs_int, dxs_int = \
+            measured_motor(Fs_tot, M, T, ddxs_res, dxs_res, xs_res, quantized, q_enc, SW_PD,
+                           Gpd, xs_int, dxs_int, Ddxs_temp, Dddxs_temp, Ddxs_res, Dddxs_res)
         # --- environment (3.5, 3.8) -------------------------------------------------------
         if xs_temp > X_ENV:
             d_env = xs_temp - X_ENV
