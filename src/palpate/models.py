@@ -6,7 +6,7 @@ as a function of the penetration ``delta = x_slave - x_env`` (m) and its rate ``
 
 * :class:`KelvinVoigt` — spring K parallel to damper D (3.5): ``F = K delta + D delta_dot``;
 * :class:`HuntCrossley` — depth-dependent damping (3.8): ``F = k delta^n + lambda delta^n
-delta_dot``;
+  delta_dot``;
 * :class:`ElastoPlastic` — elastic (KV or HC) up to yield, linear hardening, permanent set,
   rupture with softening (figures 1.7, 1.8, 6.1).  History dependent: its kernel is
   :func:`palpate.core.models.elastoplastic.elastoplastic_force`.

@@ -13,7 +13,7 @@ moves from 0 (free) towards +180° (contact, low frequency), the second cue of f
 
 Bilateral loop: with ideal position coupling and force servoing (acceleration-based bilateral
 control with ideal DOBs) master and slave move as one body, so pass
-``mass = M_master + M_slave`` (1 kg for Appendix A: 0.1 N -> 0.1 m/s^2, raw Goertzel |X| ~ 1
+``mass = M_master + M_slave`` (1 kg for Appendix A: 0.1 N -> 0.1 m/s^2, raw Goertzel ``|X|`` ~ 1
 for N = 20, matching Table 5.2).  The finite-gain loop is left to the simulator.
 
 python-control (``control.tf``) or ``scipy.signal`` are imported lazily.
@@ -74,7 +74,7 @@ def frequency_response(mass, frequency, stiffness=None, damping=0.0, contact=Tru
 
     Returns
     -------
-    magnitude : ndarray   |G(j omega)|, (m/s^2)/N
+    magnitude : ndarray   ``|G(j omega)|``, (m/s^2)/N
     phase : ndarray       arg G(j omega), rad in (-pi, pi]
     """
     f = np.atleast_1d(np.asarray(frequency, dtype=float))

@@ -25,7 +25,7 @@ plot_contact_position       position and detected surface          fig. 5.2
 plot_dither_acceleration    acceleration and dither                fig. 5.8
 plot_goertzel               Goertzel magnitude and phase           fig. 5.9, Table 5.2
 plot_deformation            stiffness and penetration              fig. 6.2, Table 6.1
-plot_rupture                force, penetration, stiffness, regimes figs 1.7, 1.8
+plot_rupture                force, penetration, k, regimes         figs 1.7, 1.8
 plot_hysteresis             hysteresis loop and power flow         figs 3.4, 3.5
 plot_dither_bode            Bode of the dither transfer functions  fig. 5.7
 plot_forgetting_law         forgetting law (4.23)                  fig. 4.1

@@ -98,7 +98,7 @@ def goertzel_track(view, signal="a_slave_pd"):
     the logged rows: boxcar decimation to ``contact.analysis_rate``, windows of
     ``contact.window`` samples from ``contact.dither_start`` (5.3).
 
-    Returns ``(t_end, magnitude, phase)``: window end times [s], raw |X| (Table 5.2
+    Returns ``(t_end, magnitude, phase)``: window end times [s], raw ``|X|`` (Table 5.2
     convention) [m/s²], phase [rad].  The in-loop detector decimates the full-rate signal;
     from the logged rows (every ``log_every`` steps) the values agree only approximately.
     """

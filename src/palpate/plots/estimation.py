@@ -164,7 +164,7 @@ def plot_estimated_force(run, ax=None, window=None):
 def plot_conditions(run, ax=None, window=None):
     """Conditions (4.28) and (4.29) of the double-stage estimator (figs 7.19, 7.20).
 
-    Top: the two sides of (4.28), |δk + δλ ẋ| and |ε1/x^n| [N/m^n] (log scale; the condition
+    Top: the two sides of (4.28), ``|δk + δλ ẋ|`` and ``|ε1/x^n|`` [N/m^n] (log scale; the condition
     holds while the first is far below the second).  Bottom: x^δn [-], which must stay
     close to 1 for the approximation (4.29).  Computed from the logged signals with the true
     parameters (:func:`palpate.estimation.conditions.conditions`).  Two axes.
@@ -195,7 +195,7 @@ def plot_conditions(run, ax=None, window=None):
 
 @figure_function
 def plot_condition_4_33(run, ax=None, window=None):
-    """Condition (4.33) of the logarithmic method, |λ̂ ẋ / k̂| against its bound 0.1
+    """Condition (4.33) of the logarithmic method, ``|λ̂ ẋ / k̂|`` against its bound 0.1
     (fig. 7.28); the samples above the bound are shaded."""
     v = as_view(run)
     fig, (a,) = new_axes(ax, nrows=1, height=1.5)
