@@ -24,6 +24,11 @@ class DivergenceError(RuntimeError):
     """The closed loop diverged (a non-finite or absurd loop state): raised by
     ``palpate.simulate(..., strict=True)``.
 
+    Parameters
+    ----------
+    run : palpate.Run
+        The run up to the divergence.
+
     Attributes
     ----------
     run : palpate.Run
@@ -36,7 +41,13 @@ class DivergenceError(RuntimeError):
 
 
 def describe_divergence(d: dict) -> str:
-    """One line for ``{"time", "step", "signal"}`` of a diverged run."""
+    """One line for ``{"time", "step", "signal"}`` of a diverged run.
+
+    Parameters
+    ----------
+    d : dict
+        ``{"time", "step", "signal"}`` of the divergence.
+    """
     what = ("a division by zero" if d["signal"] == "division by zero"
             else f"{d['signal']} is not finite or absurdly large")
     return f"the simulation diverged at t = {d['time']:.6g} s (step {d['step']}): {what}"

@@ -101,6 +101,13 @@ class KelvinVoigt(_Model):
     ``F = K delta + D delta_dot`` for ``delta >= 0``, else 0.  The impact shock force at
     ``delta = 0`` (``D v_i``) and the tensile force at release are the physical
     inconsistencies discussed in §3.4.
+
+    Parameters
+    ----------
+    stiffness : float
+        Spring K (N/m).
+    damping : float
+        Damper D (N s/m).
     """
 
     stiffness: float
@@ -122,6 +129,15 @@ class KelvinVoigt(_Model):
         (m/s).
 
         ``clip=True`` removes the tensile part (``F >= 0``); ``clip=False`` is the raw law.
+
+        Parameters
+        ----------
+        delta : array_like
+            Penetration δ (m).
+        delta_dot : array_like
+            Penetration rate δ̇ (m/s).
+        clip : bool
+            Remove the tensile part (``F >= 0``); ``False`` gives the raw law.
         """
         return _law_force(self, delta, delta_dot, clip)
 
@@ -132,6 +148,13 @@ class KelvinVoigt(_Model):
         Derived for separation at ``delta = 0`` with the tensile force allowed (half a damped
         period of the linear oscillator).  Returns 0 when the contact is (critically) overdamped,
         ``D^2 >= 4 m K``.
+
+        Parameters
+        ----------
+        mass : float
+            Mass (kg).
+        impact_speed : float, optional
+            Impact speed (m/s); unused.
         """
         m = _check_positive("mass", mass)
         disc = 4.0 * m * self.stiffness - self.damping ** 2
@@ -167,11 +190,27 @@ class HuntCrossley(_Model):
 
     def force(self, delta, delta_dot, clip=True):
         """Contact force (3.8), N, vectorised.  ``clip=True`` removes the tensile part that
-        appears when ``delta_dot < -k/lambda``; ``clip=False`` is the raw law."""
+        appears when ``delta_dot < -k/lambda``; ``clip=False`` is the raw law.
+
+        Parameters
+        ----------
+        delta : array_like
+            Penetration δ (m).
+        delta_dot : array_like
+            Penetration rate δ̇ (m/s).
+        clip : bool
+            Remove the tensile part (``F >= 0``); ``False`` gives the raw law.
+        """
         return _law_force(self, delta, delta_dot, clip)
 
     def equivalent_kelvin_voigt(self, delta):
-        """Local KV coefficients (3.9): ``(K, D) = (k delta^(n-1), lambda delta^n)``."""
+        """Local KV coefficients (3.9): ``(K, D) = (k delta^(n-1), lambda delta^n)``.
+
+        Parameters
+        ----------
+        delta : array_like
+            Penetration δ (m).
+        """
         d = np.maximum(np.asarray(delta, dtype=float), 0.0)
         return self.stiffness * d ** (self.exponent - 1.0), self.damping * d ** self.exponent
 
@@ -180,6 +219,13 @@ class HuntCrossley(_Model):
 
         First-order approximation in ``alpha = lambda v_i / k`` (Hunt & Crossley, Marhefka &
         Orin): valid for ``alpha << 1``; independent of the mass and of n.  Clipped at 0.
+
+        Parameters
+        ----------
+        mass : float, optional
+            Mass (kg); unused (accepted for symmetry with :class:`KelvinVoigt`).
+        impact_speed : float
+            Impact speed v_i (m/s).
         """
         v = _check_positive("impact_speed", impact_speed)
         return max(0.0, 1.0 - 2.0 * self.damping * v / (3.0 * self.stiffness))
@@ -228,6 +274,8 @@ class ElastoPlastic(_Model):
     ultimate_depth, ultimate_force : float or None   at most one; None: no rupture
     residual_force : float     N, force floor after rupture; default 0
     softening_length : float   m; default 0
+    yield_force : float, optional
+        Force at yield (N); or give ``yield_depth``.
     """
 
     stiffness: float
@@ -310,6 +358,15 @@ class ElastoPlastic(_Model):
 
         ``delta``, ``delta_dot`` are 1-D sequences in time order; ``state`` (from
         :meth:`initial_state`) is updated in place if given, else a virgin state is used.
+
+        Parameters
+        ----------
+        delta : array_like
+            Penetration δ (m).
+        delta_dot : array_like
+            Penetration rate δ̇ (m/s).
+        state : ndarray, optional
+            History state from :meth:`initial_state`, updated in place.
         """
         from .core.models.elastoplastic import elastoplastic_force_many
         d, v = _arrays(delta, delta_dot)
@@ -322,7 +379,13 @@ class ElastoPlastic(_Model):
         return out
 
     def backbone(self, delta):
-        """Monotonic-loading spring force B(delta), N (no damping), vectorised."""
+        """Monotonic-loading spring force B(delta), N (no damping), vectorised.
+
+        Parameters
+        ----------
+        delta : array_like
+            Penetration δ (m).
+        """
         d = np.maximum(np.asarray(delta, dtype=float), 0.0)
         f = np.where(d <= self.yield_depth, self.stiffness * d ** self.exponent,
                      self.yield_force + self.hardening * (d - self.yield_depth))
@@ -339,6 +402,11 @@ class ElastoPlastic(_Model):
         """Closed-form permanent set after loading to ``max_penetration`` and releasing (m).
 
         ``p = delta_max - (B(delta_max)/k)^(1/n)`` beyond yield, else 0 (before rupture).
+
+        Parameters
+        ----------
+        max_penetration : float
+            Largest penetration reached (m).
         """
         d = np.asarray(max_penetration, dtype=float)
         b = self.backbone(d)
@@ -353,12 +421,32 @@ MODELS: dict[str, type] = {cls.name: cls for cls in (KelvinVoigt, HuntCrossley, 
 
 
 def power_flow(force, velocity):
-    """Power flowing into the environment (3.4), ``P = F x_dot`` (W); positive into it."""
+    """Power flowing into the environment (3.4), ``P = F x_dot`` (W); positive into it.
+
+    Parameters
+    ----------
+    force : array_like
+        Contact force F (N).
+    velocity : array_like
+        Velocity ẋ (m/s).
+    """
     return np.asarray(force, dtype=float) * np.asarray(velocity, dtype=float)
 
 
 def hysteresis_loop(model, delta, delta_dot, clip=True):
-    """Force-penetration loop of a trajectory: returns ``(delta, F)`` arrays (fig. 3.4a, 3.5a)."""
+    """Force-penetration loop of a trajectory: returns ``(delta, F)`` arrays (fig. 3.4a, 3.5a).
+
+    Parameters
+    ----------
+    model : KelvinVoigt, HuntCrossley or ElastoPlastic
+        The environment model.
+    delta : array_like
+        Penetration δ (m).
+    delta_dot : array_like
+        Penetration rate δ̇ (m/s).
+    clip : bool
+        Remove the tensile part (``F >= 0``); ``False`` gives the raw law.
+    """
     d = np.asarray(delta, dtype=float)
     if isinstance(model, ElastoPlastic):
         return d, model.force(d, delta_dot)
@@ -434,7 +522,29 @@ def energy_analysis(time, delta, force, delta_dot=None):
 
 @dataclass(frozen=True)
 class Impact:
-    """Result of :func:`simulate_impact`: trajectory during contact and outcome."""
+    """Result of :func:`simulate_impact`: trajectory during contact and outcome.
+
+    Attributes
+    ----------
+    time : ndarray
+        Time from impact (s).
+    delta : ndarray
+        Penetration (m).
+    delta_dot : ndarray
+        Penetration rate (m/s).
+    force : ndarray
+        Contact force (N).
+    impact_speed : float
+        Speed at impact (m/s).
+    exit_speed : float
+        Speed at separation (m/s).
+    restitution : float
+        Coefficient of restitution ``-exit_speed / impact_speed``.
+    contact_time : float
+        Duration of the contact (s).
+    separated : bool
+        Whether the mass separated within the integration.
+    """
 
     time: np.ndarray = field(repr=False)
     delta: np.ndarray = field(repr=False)
@@ -461,6 +571,10 @@ def simulate_impact(model, mass, impact_speed, separation="position", rtol=1e-10
     separation : {"position", "force"}
         "position": the raw law with tensile force, separation when ``delta`` returns to 0 (the
         assumption behind 3.7); "force": no tension, separation when the force reaches 0.
+    rtol : float
+        Relative tolerance of the integrator.
+    points : int
+        Samples of the returned trajectory.
     """
     from scipy.integrate import solve_ivp
 
@@ -518,6 +632,19 @@ def restitution_coefficient(model, mass=None, impact_speed=None, method="closed-
 
     ``method="simulation"`` integrates :func:`simulate_impact` (needs ``mass`` and
     ``impact_speed``).
+
+    Parameters
+    ----------
+    model : KelvinVoigt, HuntCrossley or ElastoPlastic
+        The environment model.
+    mass : float, optional
+        Mass (kg); needed by ``method="simulation"`` and by Kelvin-Voigt.
+    impact_speed : float, optional
+        Impact speed (m/s).
+    method : {"closed-form", "simulation"}
+        Closed form or :func:`simulate_impact`.
+    separation : {"position", "force"}
+        Separation criterion of the simulation (see :func:`simulate_impact`).
     """
     if method == "closed-form":
         if isinstance(model, KelvinVoigt):

@@ -51,6 +51,13 @@ def _on_sigterm(signum, frame):
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line on ``argv`` and return its exit code (docs/cli.md).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The arguments after ``palpate``; default ``sys.argv[1:]``.
+    """
     parser = _build_parser(argv)
     args = parser.parse_args(argv)
     from ..simulation.compilation import compile_notice

@@ -100,7 +100,13 @@ class Entry:
     created_at: str | None = None
 
     def environment_model(self, clip: bool = True):
-        """The stored model as a :mod:`palpate.models` object (force in N)."""
+        """The stored model as a :mod:`palpate.models` object (force in N).
+
+        Parameters
+        ----------
+        clip : bool
+            Clip the tensile force, as :class:`palpate.models.KelvinVoigt` does.
+        """
         from ..models import HuntCrossley, KelvinVoigt
         p = self.parameters
         if self.model == "kelvin-voigt":
@@ -246,6 +252,15 @@ def entry_from_identification(ident, name: str | None = None, tags=()) -> tuple[
     the elastic part was fitted alone) is stored as 0 and flagged.  The covariance is the
     offline least-squares covariance σ² (JᵀJ)⁻¹ on the same samples when there is one (it
     keeps the strong k-n correlation of a power law), else the diagonal of the std.
+
+    Parameters
+    ----------
+    ident : palpate.identification.Identification
+        The result of :func:`palpate.identify`.
+    name : str, optional
+        Entry name; default: the recording's or scenario's.
+    tags : sequence of str
+        Tags of the entry.
     """
     s = dict(ident.summary)
     model = _model_name(s.get("model"))
@@ -474,6 +489,19 @@ def entry_from_run(run, name: str | None = None, tags=(), run_sha256: str | None
     The environment is identified from the run's own signals (:func:`identification_of_run`).
     The entry's signals are the run's logged signals; the source is the simulated run (its
     scenario, sample rate and duration; ``run_sha256`` is filled in by the store).
+
+    Parameters
+    ----------
+    run : palpate.simulation.Run
+        The simulated run.
+    name : str, optional
+        Entry name; default: the recording's or scenario's.
+    tags : sequence of str
+        Tags of the entry.
+    run_sha256 : str, optional
+        sha256 of the run's file, when it was written.
+    path : str or Path, optional
+        That file.
     """
     model, fit, used, info = identification_of_run(run)
     sc, s = run.scenario, run.signals

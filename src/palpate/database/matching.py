@@ -90,7 +90,23 @@ class Matcher:
 
     @classmethod
     def from_arrays(cls, models, cov, ids, names, grid=GRID, eps=EPS) -> "Matcher":
-        """A matcher over packed arrays (``core.matching`` layout), e.g. for benchmarks."""
+        """A matcher over packed arrays (``core.matching`` layout), e.g. for benchmarks.
+
+        Parameters
+        ----------
+        models : ndarray
+            Packed entry models (``core.matching`` layout).
+        cov : ndarray
+            Their covariances.
+        ids : sequence of int
+            Entry ids.
+        names : sequence of str
+            Entry names.
+        grid : int
+            Penetration cells of the quadrature.
+        eps : float
+            Relative force floor of the weights.
+        """
         self = cls([], grid, eps)
         self.models = np.ascontiguousarray(models, dtype=float)
         self.cov = np.ascontiguousarray(cov, dtype=float)
@@ -101,7 +117,21 @@ class Matcher:
 
     def distances(self, model, parameters, covariance, penetration_range,
                   velocity_range) -> np.ndarray:
-        """``(E, 3)`` array: distance, separation z and overlap to every entry."""
+        """``(E, 3)`` array: distance, separation z and overlap to every entry.
+
+        Parameters
+        ----------
+        model : str
+            ``"kelvin-voigt"`` or ``"hunt-crossley"``.
+        parameters : dict
+            ``stiffness``, ``damping``, ``exponent`` of the estimate.
+        covariance : array_like
+            Their covariance, (3, 3).
+        penetration_range : tuple of float
+            Penetrations (m) the estimate covers ``(min, max)``.
+        velocity_range : tuple of float
+            Penetration rates (m/s) it covers ``(min, max)``.
+        """
         p1 = float(penetration_range[1])
         if not p1 > float(penetration_range[0]):
             from ..errors import PalpateInputError
@@ -117,6 +147,13 @@ class Matcher:
 
         ``query`` is an :class:`Entry`, an identification, or a tuple ``(model, parameters,
         covariance, penetration_range, velocity_range)``.
+
+        Parameters
+        ----------
+        query : Entry, Identification or tuple
+            What to match (see above).
+        top : int, optional
+            Only the ``top`` nearest entries.
         """
         out = self.distances(*query_of(query))
         d = out[:, K.MO_DISTANCE]
@@ -133,7 +170,23 @@ class Matcher:
 
     def update(self, parameters, covariance, penetration_range, velocity_range,
                model: str = "hunt-crossley", top: int | None = None) -> list[dict]:
-        """Re-rank for a new estimate (e.g. each block of an online estimator)."""
+        """Re-rank for a new estimate (e.g. each block of an online estimator).
+
+        Parameters
+        ----------
+        parameters : dict
+            ``stiffness``, ``damping``, ``exponent`` of the estimate.
+        covariance : array_like
+            Their covariance, (3, 3).
+        penetration_range : tuple of float
+            Penetrations (m) the estimate covers ``(min, max)``.
+        velocity_range : tuple of float
+            Penetration rates (m/s) it covers ``(min, max)``.
+        model : str
+            ``"kelvin-voigt"`` or ``"hunt-crossley"``.
+        top : int, optional
+            Only the ``top`` nearest entries.
+        """
         return self.rank((model, parameters, covariance, penetration_range, velocity_range),
                          top=top)
 
@@ -144,7 +197,19 @@ def _clean(x):
 
 
 def distance(a, b, grid: int = GRID, eps: float = EPS) -> float:
-    """The distance of entry (or identification) ``b`` to query ``a``."""
+    """The distance of entry (or identification) ``b`` to query ``a``.
+
+    Parameters
+    ----------
+    a : Entry or Identification
+        The query.
+    b : Entry or Identification
+        The entry compared with it.
+    grid : int
+        Penetration cells of the quadrature.
+    eps : float
+        Relative force floor of the weights.
+    """
     m = Matcher([b] if isinstance(b, Entry) else [], grid, eps)
     if not isinstance(b, Entry):
         from .entries import entry_from_identification
@@ -153,7 +218,13 @@ def distance(a, b, grid: int = GRID, eps: float = EPS) -> float:
 
 
 def gap(ranking: list[dict]) -> float | None:
-    """Distance of the second entry minus that of the first (how clearly the first wins)."""
+    """Distance of the second entry minus that of the first (how clearly the first wins).
+
+    Parameters
+    ----------
+    ranking : list of dict
+        The result of :meth:`Matcher.rank`.
+    """
     if len(ranking) < 2 or ranking[0]["distance"] is None or ranking[1]["distance"] is None:
         return None
     return ranking[1]["distance"] - ranking[0]["distance"]

@@ -72,6 +72,19 @@ def frequency_response(mass, frequency, stiffness=None, damping=0.0, contact=Tru
 
     Evaluated with python-control (``TransferFunction`` called at ``s = j 2 pi f``).
 
+    Parameters
+    ----------
+    mass : float
+        M = M_master + M_slave (kg).
+    frequency : float or array_like
+        Frequency (Hz).
+    stiffness : float, optional
+        Environment stiffness K (N/m), for ``contact=True``.
+    damping : float
+        Environment damping D (N s/m).
+    contact : bool
+        The contact transfer function G_c; ``False``: free motion G_nc.
+
     Returns
     -------
     magnitude : ndarray   ``|G(j omega)|``, (m/s^2)/N
@@ -92,6 +105,17 @@ def attenuation(mass, frequency, stiffness, damping=0.0):
     (Hz).
 
     The expected Goertzel magnitude ratio (1 - reduction) for a rigidly held contact.
+
+    Parameters
+    ----------
+    mass : float
+        M = M_master + M_slave (kg).
+    frequency : float or array_like
+        Dither frequency (Hz).
+    stiffness : float
+        Environment stiffness K (N/m).
+    damping : float
+        Environment damping D (N s/m).
     """
     m1, _ = frequency_response(mass, frequency, stiffness, damping, contact=True)
     m0, _ = frequency_response(mass, frequency, contact=False)
@@ -112,7 +136,9 @@ def choose_dither_frequency(mass, stiffness, damping=0.0, analysis_rate=200.0, w
     ----------
     mass : float, kg (use M_master + M_slave for the coupled bilateral pair)
     stiffness, damping : float   the softest environment to be detected, N/m, N s/m
-    analysis_rate : float, Hz;  window : int
+    analysis_rate : float, Hz
+    window : int
+        Goertzel window (samples at ``analysis_rate``).
     min_frequency : float or None, Hz
     max_attenuation : float      required ``|G_c/G_nc|`` (0.05: >= 95% reduction)
 

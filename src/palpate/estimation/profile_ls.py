@@ -38,6 +38,11 @@ class HuntCrossleyProfileLS:
     (reported until two independent samples arrive); ``sample_time`` [1e-4 s] (unused, for
     interface compatibility).
 
+    Parameters
+    ----------
+    **options
+        The options above, by keyword.
+
     Attributes
     ----------
     theta : ndarray (3,)   [k, λ, n]
@@ -107,11 +112,31 @@ class HuntCrossleyProfileLS:
         return th, tr
 
     def update(self, x, v, f):
-        """One sample; returns theta = [k, λ, n]."""
+        """One sample; returns theta = [k, λ, n].
+
+        Parameters
+        ----------
+        x : float or array_like
+            Penetration δ (m).
+        v : float or array_like
+            Penetration rate δ̇ (m/s).
+        f : float or array_like
+            Contact force (N).
+        """
         return self._block([x], [v], [f], False)[0][-1].copy()
 
     def update_many(self, x, v, f):
-        """A block of samples (one kernel call); theta after each, shape (N, 3)."""
+        """A block of samples (one kernel call); theta after each, shape (N, 3).
+
+        Parameters
+        ----------
+        x : float or array_like
+            Penetration δ (m).
+        v : float or array_like
+            Penetration rate δ̇ (m/s).
+        f : float or array_like
+            Contact force (N).
+        """
         return self._block(x, v, f, False)[0]
 
     def update_block(self, x, v, f):
@@ -121,13 +146,32 @@ class HuntCrossleyProfileLS:
         passes the gate are bit-identical to :meth:`update_many` on the same samples; only the
         estimates after the earlier samples of the block are not computed.  Returns theta
         = [k, λ, n] after the block.
+
+        Parameters
+        ----------
+        x : float or array_like
+            Penetration δ (m).
+        v : float or array_like
+            Penetration rate δ̇ (m/s).
+        f : float or array_like
+            Contact force (N).
         """
         x, v, f = self._arrays(x, v, f)
         _k.update_block_final(self._prm, self._stats, self._state, x, v, f)
         return self.theta
 
     def trace(self, x, v, f):
-        """A block of samples with the per-sample record (:class:`EstimatorTrace`)."""
+        """A block of samples with the per-sample record (:class:`EstimatorTrace`).
+
+        Parameters
+        ----------
+        x : float or array_like
+            Penetration δ (m).
+        v : float or array_like
+            Penetration rate δ̇ (m/s).
+        f : float or array_like
+            Contact force (N).
+        """
         th, tr = self._block(x, v, f, True)
         c = tr.T.copy()
         z = np.zeros(th.shape[0])

@@ -82,7 +82,14 @@ KINDS = {
 
 
 def applicable_kinds(run) -> list[str]:
-    """The figure kinds that apply to a run (e.g. no Goertzel figure without a dither)."""
+    """The figure kinds that apply to a run (e.g. no Goertzel figure without a dither).
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    """
     v = as_view(run)
     kinds = ["forces", "positions"]
     contact = v.contact_time is not None or v.true_contact_time is not None
@@ -107,7 +114,18 @@ def applicable_kinds(run) -> list[str]:
 
 
 def plot_run(run, kind="overview", ax=None):
-    """One figure of a run by name (:data:`KINDS`), or "overview" (positions and forces)."""
+    """One figure of a run by name (:data:`KINDS`), or "overview" (positions and forces).
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    kind : str
+        A name of :data:`KINDS`, or ``"overview"``.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    """
     if kind in KINDS:
         return KINDS[kind](run, ax=ax)
     if kind != "overview":
@@ -123,7 +141,20 @@ def plot_run(run, kind="overview", ax=None):
 def write_run_figures(run, directory, kinds=None, formats=("png",)) -> list[Path]:
     """Write the figures of a run into ``directory`` (created): ``KIND.png`` (and the other
     ``formats``, e.g. ``("png", "svg")``) for each of ``kinds`` (default: the applicable
-    ones, :func:`applicable_kinds`).  Returns the written paths."""
+    ones, :func:`applicable_kinds`).  Returns the written paths.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    directory : str or Path
+        Output folder (created).
+    kinds : sequence of str, optional
+        Figure kinds (:data:`KINDS`).
+    formats : sequence of str
+        File formats to write, e.g. ``("png", "svg")``.
+    """
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     paths = []

@@ -18,6 +18,17 @@ class RunView:
     Built by :func:`as_view` from a :class:`palpate.simulation.Run`, or from the
     ``(signals, metadata)`` pair of :func:`palpate.recordings.io.read_signals` (metadata
     ``scenario``: the nested dict of ``Scenario.to_dict()``, ``summary``: the run summary).
+
+    Attributes
+    ----------
+    signals : dict
+        Signal name -> 1-D array.
+    config : dict
+        The scenario's values.
+    summary : dict
+        The run's summary.
+    name : str
+        Name shown in titles.
     """
 
     signals: dict
@@ -26,11 +37,27 @@ class RunView:
     name: str = "run"
 
     def get(self, dotted, default=None):
+        """A scenario value by dotted key (``"contact.method"``), else ``default``.
+
+        Parameters
+        ----------
+        dotted : str
+            Dotted scenario key.
+        default : object, optional
+            Value when the key is absent.
+        """
         section, key = dotted.split(".", 1)
         v = self.config.get(section, {}).get(key, default)
         return default if v is None else v
 
     def has(self, *cols):
+        """Whether every one of ``cols`` is a signal of the run.
+
+        Parameters
+        ----------
+        *cols : str
+            Signal names.
+        """
         return all(c in self.signals for c in cols)
 
     @property
@@ -88,7 +115,14 @@ class RunView:
 
 
 def as_view(run) -> RunView:
-    """A :class:`RunView` of a Run, a RunView, or a ``(signals, metadata)`` pair."""
+    """A :class:`RunView` of a Run, a RunView, or a ``(signals, metadata)`` pair.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    """
     if isinstance(run, RunView):
         return run
     if isinstance(run, tuple) and len(run) == 2:
@@ -130,7 +164,21 @@ def figure_function(fn):
 # ---------------------------------------------------------------------------- robust limits
 def robust_limits(values, lo=1.0, hi=99.0, pad=0.12, include=()):
     """Y limits from the ``lo``-``hi`` percentiles of the finite values, padded, widened to
-    contain ``include``; ``None`` when nothing is finite."""
+    contain ``include``; ``None`` when nothing is finite.
+
+    Parameters
+    ----------
+    values : sequence of array_like
+        The plotted values.
+    lo : float
+        Lower percentile.
+    hi : float
+        Upper percentile.
+    pad : float
+        Padding, as a fraction of the span.
+    include : sequence of float
+        Values the limits must contain.
+    """
     parts = [np.asarray(v, dtype=float).ravel() for v in values]
     x = np.concatenate(parts) if parts else np.empty(0)
     x = x[np.isfinite(x)]
@@ -278,7 +326,17 @@ def finish_time_axes(axes, view: RunView, window, loc="best", which=None):
 
 
 def save_figure(fig, path, formats=("png", "svg")) -> list[Path]:
-    """Write ``fig`` as ``path.FMT`` for each of ``formats`` (``path`` without the suffix)."""
+    """Write ``fig`` as ``path.FMT`` for each of ``formats`` (``path`` without the suffix).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or Path
+        Output path without the suffix.
+    formats : sequence of str
+        File formats to write, e.g. ``("png", "svg")``.
+    """
     path = Path(path)
     out = []
     with style():

@@ -17,6 +17,16 @@ def plot_forces(run, ax=None, window=None):
     Top: the operator force F_M and the contact force F_S (solid), the master and slave RFOB
     estimates (dashed).  Bottom: the error F_M − F_S (grey; thesis: "the error between the
     master force and the slave force").  Two axes.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
     """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.35)
@@ -53,6 +63,16 @@ def plot_initial_transient(run, ax=None, window=None):
     master motor's force, which opposes the operator's); it is drawn here negated so that
     F_M^DOB = F_M + F_M^dist as in (7.1).  The slave's forces are compressive-positive
     (design.md §2), so its DOB is F_S + F_S^dist with F_S^dist = −FSDIS.  Two axes.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
     """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.35)
@@ -90,7 +110,18 @@ def plot_initial_transient(run, ax=None, window=None):
 @figure_function
 def plot_positions(run, ax=None, window=None):
     """Master and slave positions, the surface and the detected contact (figs 7.6, 7.9), and
-    the tracking error x_M − x_S below.  Two axes."""
+    the tracking error x_M − x_S below.  Two axes.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.35)
     s, t = v.signals, v.t

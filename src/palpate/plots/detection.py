@@ -24,7 +24,18 @@ def _approach_window(v, before=0.4, after=0.3):
 
 @figure_function
 def plot_contact_force(run, ax=None, window=None):
-    """Slave force (RFOB), the detection threshold and the contact flag (fig. 5.1)."""
+    """Slave force (RFOB), the detection threshold and the contact flag (fig. 5.1).
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, (a,) = new_axes(ax, nrows=1, height=1.6)
     s, t = v.signals, v.t
@@ -50,7 +61,18 @@ def plot_contact_force(run, ax=None, window=None):
 @figure_function
 def plot_contact_position(run, ax=None, window=None):
     """Slave position, the true surface and the detected one (fig. 5.2), in mm; the offset
-    x̂_ENV − x_ENV is written in µm."""
+    x̂_ENV − x_ENV is written in µm.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, (a,) = new_axes(ax, nrows=1, height=1.6)
     s, t = v.signals, v.t
@@ -73,7 +95,18 @@ def plot_contact_position(run, ax=None, window=None):
 
 @figure_function
 def plot_dither_acceleration(run, ax=None, window=None):
-    """Slave acceleration (pseudo-derivative) and the dither force (fig. 5.8).  Two axes."""
+    """Slave acceleration (pseudo-derivative) and the dither force (fig. 5.8).  Two axes.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.3)
     s, t = v.signals, v.t
@@ -101,6 +134,13 @@ def goertzel_track(view, signal="a_slave_pd"):
     Returns ``(t_end, magnitude, phase)``: window end times [s], raw ``|X|`` (Table 5.2
     convention) [m/s²], phase [rad].  The in-loop detector decimates the full-rate signal;
     from the logged rows (every ``log_every`` steps) the values agree only approximately.
+
+    Parameters
+    ----------
+    view : RunView
+        The run (:func:`as_view`).
+    signal : str
+        The logged acceleration signal to analyse.
     """
     from ..detection.detectors import goertzel
     v = as_view(view)
@@ -126,7 +166,18 @@ def goertzel_track(view, signal="a_slave_pd"):
 def plot_goertzel(run, ax=None, window=None):
     """Magnitude of the dither-frequency component of the slave acceleration (fig. 5.9), with
     the free-motion and in-contact levels of the in-loop detector (Table 5.2) and the contact
-    threshold; the phase below (fig. 5.7's second cue).  Two axes."""
+    threshold; the phase below (fig. 5.7's second cue).  Two axes.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.3)
     te, mag, ph = goertzel_track(v)
@@ -161,6 +212,16 @@ def plot_deformation(run, ax=None, window=None):
     The thesis draws the penetration × 10⁶ on the stiffness axis; here it has its own axis
     (mm, right).  The deformation events and the countermeasure are marked; the stiffness
     before and after the event is written.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
     """
     v = as_view(run)
     fig, (a,) = new_axes(ax, nrows=1, height=1.9)
@@ -200,7 +261,13 @@ def plot_deformation(run, ax=None, window=None):
 
 def material_regimes(view):
     """``[(t0, t1, name)]``: the elastic, plastic and broken stretches of an elasto-plastic run,
-    from the slave's penetration against the model's yield and rupture depths."""
+    from the slave's penetration against the model's yield and rupture depths.
+
+    Parameters
+    ----------
+    view : RunView
+        The run (:func:`as_view`).
+    """
     from ..models import ElastoPlastic
     v = as_view(view)
     if v.model != "elasto-plastic":
@@ -237,7 +304,18 @@ def material_regimes(view):
 @figure_function
 def plot_rupture(run, ax=None, window=None):
     """Force, penetration and stiffness estimate of a press through yield to rupture, the
-    elastic, plastic and broken regimes shaded (§1.3.2, figs 1.7, 1.8).  Three axes."""
+    elastic, plastic and broken regimes shaded (§1.3.2, figs 1.7, 1.8).  Three axes.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, axes = new_axes(ax, nrows=3, height=1.1)
     s, t = v.signals, v.t

@@ -47,6 +47,20 @@ def plot_estimates(run, ax=None, window=None, exponent=None, compare=()):
     the converged part; the transients outside them are marked at the edges.  ``compare``:
     more runs of the same scenario from other initial values, drawn thinner on the same axes
     (figs 7.15, 7.25: "from any start").
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    exponent : bool, optional
+        Draw the exponent n̂; default: when the run estimates it.
+    compare : sequence of Run
+        More runs of the same scenario, drawn thinner.
     """
     v = as_view(run)
     if exponent is None:
@@ -94,7 +108,18 @@ def plot_estimates(run, ax=None, window=None, exponent=None, compare=()):
 def plot_beta(run, ax=None, window=None):
     """The forgetting factor β of (4.23) during the estimation (fig. 7.11); its minimum is
     marked and written.  Default window: 0.1 s before to 1 s after contact, where β dips and
-    settles (pass ``window`` for the whole run)."""
+    settles (pass ``window`` for the whole run).
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, (a,) = new_axes(ax, nrows=1, height=1.4)
     t, beta = v.t, v.signals["beta"]
@@ -123,7 +148,18 @@ def plot_beta(run, ax=None, window=None):
 @figure_function
 def plot_exponent_beta(run, ax=None, window=None):
     """Estimated exponent n̂ against the truth and the forgetting factor β (figs 7.17, 7.26).
-    Two axes."""
+    Two axes.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.2)
     t = v.t
@@ -138,7 +174,18 @@ def plot_exponent_beta(run, ax=None, window=None):
 @figure_function
 def plot_estimated_force(run, ax=None, window=None):
     """The force the estimator sees (slave RFOB) against the estimated force f̂, and the
-    estimation error f − f̂ (figs 7.12, 7.18).  Two axes."""
+    estimation error f − f̂ (figs 7.12, 7.18).  Two axes.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.3)
     s, t = v.signals, v.t
@@ -168,6 +215,16 @@ def plot_conditions(run, ax=None, window=None):
     holds while the first is far below the second).  Bottom: x^δn [-], which must stay
     close to 1 for the approximation (4.29).  Computed from the logged signals with the true
     parameters (:func:`palpate.estimation.conditions.conditions`).  Two axes.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
     """
     v = as_view(run)
     fig, (a, b) = new_axes(ax, nrows=2, height=1.3)
@@ -196,7 +253,18 @@ def plot_conditions(run, ax=None, window=None):
 @figure_function
 def plot_condition_4_33(run, ax=None, window=None):
     """Condition (4.33) of the logarithmic method, ``|λ̂ ẋ / k̂|`` against its bound 0.1
-    (fig. 7.28); the samples above the bound are shaded."""
+    (fig. 7.28); the samples above the bound are shaded.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    """
     v = as_view(run)
     fig, (a,) = new_axes(ax, nrows=1, height=1.5)
     t = v.t
@@ -222,7 +290,20 @@ def plot_condition_4_33(run, ax=None, window=None):
 @figure_function
 def plot_penetration(run, ax=None, window=None, min_penetration=None):
     """Penetration δ during the estimation with the minimum kept for the logarithmic method
-    (fig. 7.27); lift-offs (δ ≤ 0 after contact) are marked."""
+    (fig. 7.27); lift-offs (δ ≤ 0 after contact) are marked.
+
+    Parameters
+    ----------
+    run : Run or RunView or tuple
+        A :class:`palpate.simulation.Run`, a :class:`RunView`, or the ``(signals, metadata)`` pair
+        of :func:`palpate.recordings.read_signals`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    window : tuple of float, optional
+        Time window ``(t0, t1)`` in s; default: around the contact.
+    min_penetration : float, optional
+        Minimum penetration kept (m); default: the scenario's ``estimator.min_penetration``.
+    """
     v = as_view(run)
     fig, (a,) = new_axes(ax, nrows=1, height=1.5)
     s, t = v.signals, v.t

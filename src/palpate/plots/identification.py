@@ -23,7 +23,15 @@ def _model_force(model, parameters, d, v):
 @figure_function
 def plot_identification(ident, ax=None):
     """Force (N) against penetration (mm) on the contact samples, with the online and the
-    offline least-squares models evaluated on the same samples."""
+    offline least-squares models evaluated on the same samples.
+
+    Parameters
+    ----------
+    ident : palpate.identification.Identification
+        The result of :func:`palpate.identify`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    """
     fig, (a,) = new_axes(ax, nrows=1, height=2.4)
     s = ident.signals
     m = s["in_contact"].astype(bool)
@@ -45,7 +53,15 @@ def plot_identification(ident, ax=None):
 
 @figure_function
 def plot_identification_estimates(ident, ax=None):
-    """Online stiffness, damping and exponent against time (s)."""
+    """Online stiffness, damping and exponent against time (s).
+
+    Parameters
+    ----------
+    ident : palpate.identification.Identification
+        The result of :func:`palpate.identify`.
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    """
     kv = ident.summary["model"] == "kelvin-voigt"
     rows = (("stiffness", "N/m"), ("damping", "N s/m")) if kv else \
         (("stiffness", "N/m^n"), ("damping", "N s/m^(n+1)"), ("exponent", "1"))
@@ -59,7 +75,17 @@ def plot_identification_estimates(ident, ax=None):
 
 
 def write_identification_figures(ident, directory, formats=("png",)) -> list[Path]:
-    """Write ``force_penetration`` and ``estimates`` figures into ``directory`` (created)."""
+    """Write ``force_penetration`` and ``estimates`` figures into ``directory`` (created).
+
+    Parameters
+    ----------
+    ident : palpate.identification.Identification
+        The result of :func:`palpate.identify`.
+    directory : str or Path
+        Output folder (created).
+    formats : sequence of str
+        File formats to write, e.g. ``("png", "svg")``.
+    """
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     paths = []

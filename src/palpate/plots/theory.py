@@ -24,6 +24,8 @@ def plot_hysteresis(model, mass=1.0, impact_speed=0.1, ax=None, separation="posi
     mass : float, kg
     impact_speed : float, m/s
     separation : {"position", "force"}   see :func:`~palpate.models.simulate_impact`
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
     """
     from ..models import energy_analysis, simulate_impact
     imp = simulate_impact(model, mass, impact_speed, separation=separation)
@@ -71,7 +73,23 @@ def plot_dither_bode(mass=1.0, stiffness=1e5, damping=1e3, ax=None, dither_frequ
     """Bode diagram of the dither-to-acceleration transfer functions (5.2, fig. 5.7): free
     motion G_nc = 1/M and contact G_c = s²/(M s² + D s + K), via python-control
     (:func:`palpate.detection.transfer.frequency_response`); the dither frequency and the
-    attenuation there are marked.  Two axes (magnitude [dB re 1 (m/s²)/N], phase [deg])."""
+    attenuation there are marked.  Two axes (magnitude [dB re 1 (m/s²)/N], phase [deg]).
+
+    Parameters
+    ----------
+    mass : float
+        Mass (kg).
+    stiffness : float
+        Environment stiffness K (N/m).
+    damping : float
+        Environment damping D (N s/m).
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    dither_frequency : float
+        Dither frequency marked (Hz).
+    frequency : array_like, optional
+        Frequencies (Hz); default 0.1 to 1000 Hz.
+    """
     from ..detection.transfer import attenuation, frequency_response
     fig, (a, b) = new_axes(ax, nrows=2, height=1.3)
     f = np.logspace(-1, 3, 600) if frequency is None else np.asarray(frequency, dtype=float)
@@ -100,7 +118,19 @@ def plot_dither_bode(mass=1.0, stiffness=1e5, damping=1e3, ax=None, dither_frequ
 
 def forgetting_law(error, alpha1=0.05, alpha2=500.0, alpha3=2.0):
     """The error-dependent forgetting factor (4.23):
-    ``β = 1 − α1 (atan(α2 (|ε| − α3))/π + 1/2)``; ``error`` in N, α2 in 1/N, α3 in N."""
+    ``β = 1 − α1 (atan(α2 (|ε| − α3))/π + 1/2)``; ``error`` in N, α2 in 1/N, α3 in N.
+
+    Parameters
+    ----------
+    error : float or array_like
+        Estimation error ε (N).
+    alpha1 : float
+        α1 (dimensionless).
+    alpha2 : float
+        α2 (1/N).
+    alpha3 : float
+        α3 (N).
+    """
     e = np.abs(np.asarray(error, dtype=float))
     return 1.0 - alpha1 * (np.arctan(alpha2 * (e - alpha3)) / np.pi + 0.5)
 
@@ -109,7 +139,23 @@ def forgetting_law(error, alpha1=0.05, alpha2=500.0, alpha3=2.0):
 def plot_forgetting_law(ax=None, alpha1=0.05, alpha2=500.0, alpha3=2.0, variations=True,
                         error=None):
     """The forgetting law β(ε) of (4.23) (fig. 4.1) with the listing's α1, α2, α3 and, with
-    ``variations``, the effect of each parameter (half and double)."""
+    ``variations``, the effect of each parameter (half and double).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes or sequence of Axes, optional
+        Axes to draw into; default: a new figure in the house style.
+    alpha1 : float
+        α1 (dimensionless).
+    alpha2 : float
+        α2 (1/N).
+    alpha3 : float
+        α3 (N).
+    variations : bool
+        Also draw each parameter halved or doubled.
+    error : array_like, optional
+        Errors ε (N) on the x axis.
+    """
     fig, (a,) = new_axes(ax, nrows=1, height=1.8)
     e = np.linspace(0, 2.5 * alpha3, 800) if error is None else np.asarray(error, dtype=float)
     a.plot(e, forgetting_law(e, alpha1, alpha2, alpha3), color=COLORS["master"], lw=1.3,

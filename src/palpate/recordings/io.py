@@ -30,7 +30,19 @@ CHUNK_ROWS = 16384
 def read_text(path: str | Path, what: str, error=PalpateInputError,
               limit: int = MAX_TEXT_BYTES) -> str:
     """Read a UTF-8 text file of at most ``limit`` bytes (``/dev/zero`` and other endless or
-    huge files are refused after ``limit + 1`` bytes); ``error`` names the file otherwise."""
+    huge files are refused after ``limit + 1`` bytes); ``error`` names the file otherwise.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+    what : str
+        What the file is, for the error message.
+    error : type
+        Exception class raised on failure.
+    limit : int
+        Largest size read (bytes).
+    """
     path = Path(path)
     try:
         with open(path, "rb") as fh:
@@ -66,7 +78,15 @@ def _real_target(path: Path) -> Path:
 def check_output_path(path: str | Path, option: str = "-o") -> Path:
     """Check before any work that ``path`` can be written (PalpateInputError otherwise):
     known format, not empty, not a directory, its directory exists and is writable, and the
-    name is acceptable to the file system (a temporary file is created and removed)."""
+    name is acceptable to the file system (a temporary file is created and removed).
+
+    Parameters
+    ----------
+    path : str or Path
+        The output file.
+    option : str
+        The option named in the error.
+    """
     if str(path) == "":
         raise PalpateInputError(f"{option}: empty path (give a file name, e.g. run.parquet)")
     path = Path(path)
@@ -96,7 +116,15 @@ def check_output_path(path: str | Path, option: str = "-o") -> Path:
 
 def check_output_dir(path: str | Path, option: str = "--figures") -> Path:
     """Check before any work that ``path`` is (or can be made) a writable directory; nothing
-    is created."""
+    is created.
+
+    Parameters
+    ----------
+    path : str or Path
+        The folder.
+    option : str
+        The option named in the error.
+    """
     if str(path) == "":
         raise PalpateInputError(f"{option}: empty path (give a directory)")
     path = Path(path)
@@ -126,6 +154,11 @@ def atomic_path(path: str | Path):
     (the command line turns SIGTERM into one).  The result gets the mode a plain ``open``
     would give (0666 minus the umask), and a symlink at ``path`` is written through (its
     target is replaced, the link kept).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to write.
     """
     path = Path(path)
     target = _real_target(path)
@@ -190,6 +223,13 @@ class SignalWriter(_AtomicOutput):
     ``close(metadata)`` writes the rest and ``metadata`` (Parquet: JSON under the schema key
     ``palpate``), then renames the temporary file onto the target.  Used as a context
     manager, an exception removes the temporary file and leaves no output behind.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file (.parquet, .csv or .tsv).
+    names : sequence of str
+        Signal names, in column order.
     """
 
     def __init__(self, path: str | Path, names):
@@ -213,6 +253,13 @@ class SignalWriter(_AtomicOutput):
         return False
 
     def write(self, chunk: dict) -> None:
+        """Append a chunk of rows.
+
+        Parameters
+        ----------
+        chunk : dict
+            ``{name: 1-D array}`` with the writer's names and equal lengths.
+        """
         n = len(chunk[self.names[0]]) if self.names else 0
         if n == 0:
             return
@@ -253,6 +300,13 @@ class SignalWriter(_AtomicOutput):
         self.rows_written += len(cols[self.names[0]]) if self.names else 0
 
     def close(self, metadata: dict | None = None) -> Path:
+        """Write what is buffered, complete the file with ``metadata`` and move it into place; return its path.
+
+        Parameters
+        ----------
+        metadata : dict, optional
+            Stored as JSON under ``palpate`` (Parquet).
+        """
         try:
             self._flush()
             if self.fmt == "parquet":
@@ -276,7 +330,17 @@ class SignalWriter(_AtomicOutput):
         return self._commit()
 
     def abort(self, kind=None, exc=None, tb=None) -> None:
-        """Drop the temporary file (nothing is left behind)."""
+        """Drop the temporary file (nothing is left behind).
+
+        Parameters
+        ----------
+        kind : type, optional
+            Exception type, as ``__exit__`` receives it (unused).
+        exc : BaseException, optional
+            The exception (unused).
+        tb : traceback, optional
+            Its traceback (unused).
+        """
         self._discard((self._writer, self._fh), kind, exc, tb)
         self._writer = self._fh = None
 
@@ -287,6 +351,15 @@ def write_signals(path: str | Path, signals: dict, metadata: dict | None = None)
     Parquet keeps float64 exactly and stores ``metadata`` (e.g. the scenario and summary) as
     JSON in the schema metadata under ``palpate``; CSV/TSV write ``%.17g`` so that values
     round-trip exactly.
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file (.parquet, .csv or .tsv).
+    signals : dict
+        Signal name -> 1-D array.
+    metadata : dict, optional
+        Stored as JSON under ``palpate`` (Parquet).
     """
     path = Path(path)
     fmt = _format_of(path)
@@ -363,7 +436,13 @@ class BackgroundWrite(_AtomicOutput):
 
     def finish(self, metadata: dict | None = None) -> Path:
         """Complete the file with ``metadata`` (JSON under ``palpate``) and move it into
-        place."""
+        place.
+
+        Parameters
+        ----------
+        metadata : dict, optional
+            Stored as JSON under ``palpate``.
+        """
         try:
             if self._thread is None:
                 fmt = _format_of(self.path)
@@ -381,7 +460,17 @@ class BackgroundWrite(_AtomicOutput):
         return self._commit()
 
     def abort(self, kind=None, exc=None, tb=None) -> None:
-        """Stop and remove the temporary file."""
+        """Stop and remove the temporary file.
+
+        Parameters
+        ----------
+        kind : type, optional
+            Exception type, as ``__exit__`` receives it (unused).
+        exc : BaseException, optional
+            The exception (unused).
+        tb : traceback, optional
+            Its traceback (unused).
+        """
         if self._thread is not None:
             self._thread.join()
         self._discard((self._writer,), kind, exc, tb)
@@ -405,7 +494,13 @@ def _arrow_array(v):
 
 
 def read_signals(path: str | Path) -> tuple[dict, dict]:
-    """Read a run written by :func:`write_signals`: ``(signals, metadata)``."""
+    """Read a run written by :func:`write_signals`: ``(signals, metadata)``.
+
+    Parameters
+    ----------
+    path : str or Path
+        A .parquet, .csv or .tsv file.
+    """
     path = Path(path)
     fmt = _format_of(path)
     if fmt == "parquet":
@@ -435,6 +530,11 @@ def read_force_profile(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Read an operator force profile: a CSV of time [s] and force [N].
 
     The first row may be a header.  Times must be finite and strictly increasing.
+
+    Parameters
+    ----------
+    path : str or Path
+        The CSV file.
 
     Raises
     ------

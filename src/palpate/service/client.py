@@ -74,7 +74,13 @@ class Reply(NamedTuple):
 
 
 def decode_reply(data) -> Reply:
-    """Reply from its 104 bytes (13 little-endian float64)."""
+    """Reply from its 104 bytes (13 little-endian float64).
+
+    Parameters
+    ----------
+    data : bytes
+        The 104-byte reply.
+    """
     a = np.frombuffer(data, dtype="<f8", count=13)
     v = a.tolist()
     return Reply(int(v[0]), int(v[1]), int(v[2]), v[3], bool(v[4]), *v[5:])
@@ -82,7 +88,21 @@ def decode_reply(data) -> Reply:
 
 def encode_request(sequence: int, t, x, v, f) -> bytes:
     """Request datagram for samples ``t, x, v, f`` (scalars or equal-length arrays; ``v`` NaN
-    lets the server derive the velocity)."""
+    lets the server derive the velocity).
+
+    Parameters
+    ----------
+    sequence : int
+        Sequence number of the datagram.
+    t : float or array_like
+        Sample time (s).
+    x : float or array_like
+        Position (m).
+    v : float or array_like
+        Velocity (m/s); NaN lets the server derive it.
+    f : float or array_like
+        Contact force (N).
+    """
     t, x, v, f = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64).reshape(-1)
                                        for a in (t, x, v, f)))
     m = t.shape[0]
@@ -153,6 +173,17 @@ class EstimatorClient:
         Blocking mode: returns the reply to the last datagram (raises :class:`TimeoutError`
         after ``timeout`` s).  Non-blocking mode: returns :attr:`latest`, the newest reply
         received so far (None before the first), without waiting.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Sample time (s).
+        x : float or array_like
+            Position (m).
+        v : float or array_like
+            Velocity (m/s); NaN lets the server derive it.
+        f : float or array_like
+            Contact force (N).
         """
         t, x, v, f = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64).reshape(-1)
                                            for a in (t, x, v, f)))
@@ -171,7 +202,13 @@ class EstimatorClient:
         return self.wait(last, self.timeout)
 
     def send_datagram(self, data: bytes) -> None:
-        """Send one raw datagram (no sequence bookkeeping)."""
+        """Send one raw datagram (no sequence bookkeeping).
+
+        Parameters
+        ----------
+        data : bytes
+            The datagram.
+        """
         self._sock.send(data)
         self.sent += 1
 
@@ -195,7 +232,15 @@ class EstimatorClient:
 
     def wait(self, sequence: int, timeout: float) -> Reply:
         """Wait up to ``timeout`` s for the reply to datagram ``sequence`` (returns at once if
-        it is already :attr:`latest`)."""
+        it is already :attr:`latest`).
+
+        Parameters
+        ----------
+        sequence : int
+            Sequence number of the datagram.
+        timeout : float
+            Seconds to wait.
+        """
         if self.latest is not None and self.latest.sequence == sequence:
             return self.latest
         deadline = time.monotonic() + timeout

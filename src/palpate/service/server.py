@@ -43,6 +43,15 @@ def estimator_for(model: str | None, method: str | None, options: dict | None = 
     ``palpate identify`` (:func:`palpate.identification.streaming.make_estimator`); option names
     may carry the ``estimator.`` prefix of the scenario keys.  ``model`` is "kv" or "hc".
 
+    Parameters
+    ----------
+    model : str, optional
+        ``kv`` or ``hc`` (default).
+    method : str, optional
+        Online estimator; default as ``palpate identify``.
+    options : dict, optional
+        Estimator options.
+
     Raises
     ------
     PalpateInputError
@@ -180,7 +189,13 @@ class StreamPipeline:
                 "derivative_cutoff": self.derivative_cutoff, "min_updates": self.min_updates}
 
     def new_stream(self, stream_id: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """Fresh ``(state, buffer)`` arrays of one stream."""
+        """Fresh ``(state, buffer)`` arrays of one stream.
+
+        Parameters
+        ----------
+        stream_id : int
+            Id of the stream.
+        """
         st = self._template.copy()
         st[K.SV_ID] = stream_id
         return st, np.zeros(self._buf_shape)
@@ -188,7 +203,21 @@ class StreamPipeline:
     def run(self, t, x, v, f, *, log: bool = False):
         """Process all samples as one episode in one kernel call (the in-process twin of a
         stream); returns the final :class:`~palpate.service.client.Reply`, and with ``log=True``
-        also the per-sample log columns (:data:`palpate.core.service.server.LOG_NAMES`)."""
+        also the per-sample log columns (:data:`palpate.core.service.server.LOG_NAMES`).
+
+        Parameters
+        ----------
+        t : float or array_like
+            Sample time (s).
+        x : float or array_like
+            Position (m).
+        v : float or array_like
+            Velocity (m/s); NaN lets the server derive it.
+        f : float or array_like
+            Contact force (N).
+        log : bool
+            Also return the per-sample log columns.
+        """
         from .client import decode_reply
         t, x, v, f = np.broadcast_arrays(*(np.asarray(a, dtype=np.float64).reshape(-1)
                                            for a in (t, x, v, f)))
@@ -418,7 +447,13 @@ class Server:
                                self.address[0], self.address[1]))
 
     def serve(self, handle_signals: bool = False) -> dict:
-        """Run the receive loop until stopped; finish the log; return the statistics."""
+        """Run the receive loop until stopped; finish the log; return the statistics.
+
+        Parameters
+        ----------
+        handle_signals : bool
+            Stop on SIGINT and SIGTERM (main thread only).
+        """
         old = {}
         if handle_signals:
             def handler(signum, frame):

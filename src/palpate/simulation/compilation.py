@@ -60,6 +60,13 @@ def compile_notice(stream=None, enabled: bool | None = None):
     numba compiles a kernel (a cache miss), once per process.
 
     ``enabled`` defaults to "``stream`` is a terminal".
+
+    Parameters
+    ----------
+    stream : file, optional
+        Where to print; default stderr.
+    enabled : bool, optional
+        Print at all; default: ``stream`` is a terminal.
     """
     stream = sys.stderr if stream is None else stream
     if enabled is None:

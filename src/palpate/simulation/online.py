@@ -31,7 +31,15 @@ HISTORY_SECONDS = 2.0
 
 
 class OnlinePipeline:
-    """Estimator and detectors fed from the kernel's full-rate trace, block by block."""
+    """Estimator and detectors fed from the kernel's full-rate trace, block by block.
+
+    Parameters
+    ----------
+    sc : palpate.scenario.Scenario
+        The scenario.
+    p : ndarray
+        The kernel's packed parameters (:func:`kernel_parameters`).
+    """
 
     def __init__(self, sc, p: np.ndarray):
         self.sc = sc
@@ -150,7 +158,13 @@ class OnlinePipeline:
         """Steps of the next block, from the loop's state ``s``: :data:`BLOCK_STEPS` while a
         decision may still reach the loop (the contact not yet declared, a countermeasure not
         yet started), :data:`OPEN_BLOCK_STEPS` once none can.  Every kernel beside the loop is
-        streaming, so the block sizes change when a decision arrives, never the results."""
+        streaming, so the block sizes change when a decision arrives, never the results.
+
+        Parameters
+        ----------
+        s : ndarray
+            The loop's state.
+        """
         if self.contact is not None and s[L.S_TRIGGER] == 0.0:
             return BLOCK_STEPS
         if (self.deformation is not None and self.p[L.P_COUNTERMEASURE] != 0
@@ -178,7 +192,13 @@ class OnlinePipeline:
         """Compile (or load) the kernels of the estimator and detectors by running a throwaway
         copy of this pipeline on a synthetic block of ``n`` samples at rest, and the contact
         refinement's shape fit (:func:`palpate.detection.force_onset`), which only a real
-        contact reaches (best effort: the real run compiles what is still missing)."""
+        contact reaches (best effort: the real run compiles what is still missing).
+
+        Parameters
+        ----------
+        n : int
+            Samples of the synthetic block.
+        """
         twin = OnlinePipeline(self.sc, self.p.copy())
         trace = np.zeros((n, L.N_TRACE))
         trace[:, L.TR_TIME] = np.arange(n) * self.T
@@ -204,7 +224,23 @@ class OnlinePipeline:
     def process(self, i0: int, n: int, trace: np.ndarray, log: np.ndarray, s: np.ndarray,
                 row_base: int = 0):
         """Run the estimator and detectors on one block and update ``log`` rows and ``s``;
-        ``log[0]`` is global row ``row_base`` (the driver may stream the log block by block)."""
+        ``log[0]`` is global row ``row_base`` (the driver may stream the log block by block).
+
+        Parameters
+        ----------
+        i0 : int
+            First step of the block.
+        n : int
+            Steps in the block.
+        trace : ndarray
+            The kernel's full-rate trace of the block.
+        log : ndarray
+            Log rows of the block, updated.
+        s : ndarray
+            The loop's state, updated.
+        row_base : int
+            Global row of ``log[0]``.
+        """
         t = trace[:, L.TR_TIME]
         x_meas = trace[:, L.TR_X_SLAVE_MEASURED]
         v = trace[:, L.TR_V_SLAVE_PD]
@@ -263,7 +299,15 @@ class OnlinePipeline:
                 self.countermeasure_time = min(when)
 
     def summarize(self, summary: dict, state: np.ndarray) -> None:
-        """Complete a run's summary with the estimator's final values and the detectors."""
+        """Complete a run's summary with the estimator's final values and the detectors.
+
+        Parameters
+        ----------
+        summary : dict
+            The run's summary, completed in place.
+        state : ndarray
+            The loop's final state.
+        """
         if self.estimator is not None and self.final is not None:
             tr = self.final
             summary["estimate"] = {"stiffness": _f(tr.stiffness[-1]),

@@ -90,7 +90,19 @@ def find_reference_source() -> Path | None:
 
 def compile_reference(defines: dict, workdir: Path, source: Path | None = None,
                       write: bool = True) -> Path:
-    """Compile the listing with ``gcc -O2 -DNAME=value ... -lm`` into ``workdir``."""
+    """Compile the listing with ``gcc -O2 -DNAME=value ... -lm`` into ``workdir``.
+
+    Parameters
+    ----------
+    defines : dict
+        ``NAME -> value`` passed as ``-DNAME=value``.
+    workdir : Path
+        Folder of the executable.
+    source : Path, optional
+        The listing; default :func:`find_reference_source`.
+    write : bool
+        ``False`` compiles with ``-DWRITE=0`` (no output file).
+    """
     source = source or find_reference_source()
     if source is None:
         raise FileNotFoundError("thesis_appendix_a.c not found (set PALPATE_SHARED)")
@@ -108,7 +120,15 @@ def compile_reference(defines: dict, workdir: Path, source: Path | None = None,
 
 
 def run_reference(exe: Path, workdir: Path) -> dict[str, np.ndarray]:
-    """Run a compiled reference and return its TSV as palpate signal names and signs."""
+    """Run a compiled reference and return its TSV as palpate signal names and signs.
+
+    Parameters
+    ----------
+    exe : Path
+        The executable of :func:`compile_reference`.
+    workdir : Path
+        Its folder, where it writes its TSV.
+    """
     out = Path(workdir) / (exe.name + ".tsv")
     subprocess.run([str(exe), str(out)], check=True, capture_output=True)
     data = np.genfromtxt(out, delimiter="\t", names=True)

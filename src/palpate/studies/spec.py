@@ -116,7 +116,13 @@ def _run_scenario(base: Scenario, combo: dict) -> tuple[Scenario | None, dict]:
 
 
 def run_id(scenario: Scenario | dict) -> str:
-    """The hash of a scenario's values: 16 hex digits of SHA-256 over its canonical JSON."""
+    """The hash of a scenario's values: 16 hex digits of SHA-256 over its canonical JSON.
+
+    Parameters
+    ----------
+    scenario : Scenario or dict
+        The scenario or its values.
+    """
     d = scenario.to_dict() if isinstance(scenario, Scenario) else scenario
     text = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -141,6 +147,10 @@ class SweepSpec:
         The ``[[figure]]`` tables (what ``--figures`` draws; automatic when empty).
     source : dict
         The TOML document, as read.
+    origin : str
+        Where the spec came from (a path or a preset name).
+    seed_keys : list of str
+        Keys drawn per seed.
     """
 
     name: str

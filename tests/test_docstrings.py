@@ -1,0 +1,235 @@
+"""Every public function documents its parameters (numpydoc).
+
+The public API is what each capability package exports (its ``__all__``; ``palpate.errors`` and
+``palpate.models`` by their public names) and the public methods of the classes among it. For
+each public function, method and class constructor, the docstring parsed by
+:mod:`numpydoc.docscrape` must have a Parameters section that names every parameter of the
+signature:
+
+* ``self`` and ``cls`` are not parameters to document;
+* ``*args`` / ``**kwargs`` are parameters like the others: they are documented under their name,
+  with or without the stars (``**options : ...``);
+* a class's constructor parameters are documented in the class docstring (numpydoc's style) or
+  in ``__init__``'s; for a dataclass or a NamedTuple, whose ``__init__`` is generated from its
+  fields, an Attributes section naming the fields counts too;
+* a function without parameters needs a docstring, no Parameters section;
+* what a class inherits from outside palpate (``dict.get``, ``Exception.__init__``, a
+  NamedTuple's ``_replace``) is not palpate's to document.
+
+``PENDING`` lists the functions, in modules that are being split on other branches, that do not
+pass yet: they are expected failures until the split lands and their docstrings are completed.
+"""
+import dataclasses
+import importlib
+import inspect
+
+import pytest
+
+NumpyDocString = pytest.importorskip(
+    "numpydoc.docscrape", reason="numpydoc is not installed (pip install -e '.[test]')"
+).NumpyDocString
+
+PACKAGES = ("scenario", "simulation", "estimation", "detection", "models", "recordings",
+            "identification", "service", "database", "thesis", "plots", "studies", "cli",
+            "errors")
+
+#: Public names whose docstrings miss parameters, defined in modules being split (see the
+#: module docstring): xfail(strict=False) until the split has landed. Clear it after the merge.
+PENDING = {
+    # palpate.database.store
+    "palpate.database.Database.add",  # entry, signals, source_signals
+    "palpate.database.Database.close",  # <no docstring>
+    "palpate.database.Database.delete",  # ref
+    "palpate.database.Database.entries",  # tag, model
+    "palpate.database.Database.export",  # refs, path
+    "palpate.database.Database.get",  # ref
+    "palpate.database.Database.import_file",  # path
+    "palpate.database.Database.matcher",  # tag, options
+    "palpate.database.Database.signals",  # ref
+    "palpate.database.Database.source_signals",  # ref
+    "palpate.database.Database.store",  # obj, name, tags
+    "palpate.database.SignalStore",  # root
+    "palpate.database.SignalStore.commit",  # tmp, sha
+    "palpate.database.SignalStore.exists",  # <no docstring>
+    "palpate.database.SignalStore.files",  # <no docstring>
+    "palpate.database.SignalStore.path",  # <no docstring>
+    "palpate.database.SignalStore.read",  # <no docstring>
+    "palpate.database.SignalStore.read_bytes",  # <no docstring>
+    "palpate.database.SignalStore.stage",  # signals
+    "palpate.database.SignalStore.stage_bytes",  # data, sha
+    "palpate.database.open_database",  # url, signals_dir, options
+    # palpate.detection.detectors
+    "palpate.detection.DeformationDetector.process",  # x, f
+    "palpate.detection.DitherContactDetector.dither",  # t
+    "palpate.detection.DitherContactDetector.process",  # x, a
+    "palpate.detection.DitherContactDetector.summary",  # true_position
+    "palpate.detection.ThresholdContactDetector.process",  # t, x, f
+    "palpate.detection.ThresholdContactDetector.summary",  # true_position
+    "palpate.detection.force_onset",  # k_sigma, min_rise, fit_span
+    "palpate.detection.sliding_goertzel",  # x, fs, f, N, normalise
+    # palpate.estimation.recursive
+    "palpate.estimation.Estimator",  # options
+    "palpate.estimation.Estimator.trace",  # x, v, f
+    "palpate.estimation.Estimator.update_many",  # x, v, f
+    "palpate.estimation.EstimatorState",  # method, prm, state, buf, p
+    "palpate.estimation.HuntCrossleyDoubleStage",  # options
+    "palpate.estimation.HuntCrossleyGaussNewton",  # options
+    "palpate.estimation.HuntCrossleyLog",  # options
+    "palpate.estimation.KalmanRLS",  # options
+    "palpate.estimation.KelvinVoigtRLS",  # options
+    "palpate.estimation.NormalizedGradient",  # options
+    "palpate.estimation.SlidingWindowLS",  # options
+    "palpate.estimation.initial_state",  # method, options
+    "palpate.estimation.run",  # method, x, v, f, options
+    "palpate.estimation.step",  # s, x, v, f
+    # palpate.identification.pipeline
+    "palpate.identification.Identification.plot",  # ax
+    "palpate.identification.Identification.write",  # path, metadata
+    "palpate.identification.identify",  # time, position, force, velocity, savgol_window
+    # palpate.recordings.reader
+    "palpate.recordings.Recording.from_arrays",  # t, x, f, v, name
+    "palpate.recordings.RecordingTable",  # path
+    "palpate.recordings.RecordingTable.column",  # <no docstring>
+    "palpate.recordings.RecordingTable.describe",  # <no docstring>
+    "palpate.recordings.inspect_file",  # path
+    "palpate.recordings.open_table",  # path
+    "palpate.recordings.parse_unit",  # name
+    # palpate.scenario.schema
+    "palpate.scenario.Scenario",  # name, values, description, base_dir, explicit, layers
+    "palpate.scenario.Scenario.given",  # section, since
+    "palpate.scenario.Scenario.with_overrides",  # overrides
+    # palpate.simulation.closed_loop
+    "palpate.simulation.Run.plot",  # kind, ax
+    "palpate.simulation.initial_state",  # sc
+    "palpate.simulation.kernel_parameters",  # sc
+    "palpate.simulation.log_bytes",  # sc
+    # palpate.thesis.items
+    # missing: id, title, preset, thesis, palpate, match, criterion, explanation, figures, files
+    "palpate.thesis.Item",
+    "palpate.thesis.Item.to_json",  # <no docstring>
+    "palpate.thesis.normalise_id",  # text
+    "palpate.thesis.run_items",  # only, directory, formats
+    "palpate.thesis.write_html",  # items, path
+}
+
+
+def _own(obj):
+    """The function under ``obj`` (a staticmethod, classmethod, or numba dispatcher's
+    ``py_func``), or None when it is not a function of palpate."""
+    if isinstance(obj, (staticmethod, classmethod)):
+        obj = obj.__func__
+    obj = getattr(obj, "py_func", obj)  # a numba dispatcher documents its Python function
+    if not inspect.isfunction(obj):
+        return None
+    return obj if (obj.__module__ or "").startswith("palpate") else None
+
+
+def _is_record(cls):
+    return dataclasses.is_dataclass(cls) or (issubclass(cls, tuple) and hasattr(cls, "_fields"))
+
+
+def _public_api():
+    """``{public name: (kind, object)}`` with kind "function", "class" or "method"."""
+    api, seen = {}, set()
+    for pkg_name in PACKAGES:
+        pkg = importlib.import_module(f"palpate.{pkg_name}")
+        names = getattr(pkg, "__all__", None)
+        if names is None:
+            names = [n for n, v in vars(pkg).items() if not n.startswith("_")
+                     and getattr(v, "__module__", None) == pkg.__name__]
+        for name in names:
+            obj = getattr(pkg, name)
+            public = f"palpate.{pkg_name}.{name}"
+            if inspect.isclass(obj):
+                if not obj.__module__.startswith("palpate") or obj in seen:
+                    continue
+                seen.add(obj)
+                api[public] = ("class", obj)
+                for attr, member in vars(obj).items():
+                    if attr.startswith("_"):
+                        continue
+                    func = _own(member)
+                    if func is not None and func not in seen:
+                        seen.add(func)
+                        api[f"{public}.{attr}"] = ("method", func)
+            else:
+                func = _own(obj)
+                if func is not None and func not in seen:
+                    seen.add(func)
+                    api[public] = ("function", func)
+    return api
+
+
+API = _public_api()
+
+
+def _documented(doc, sections=("Parameters",)):
+    names = set()
+    for section in sections:
+        for param in doc[section]:
+            for name in param.name.split(","):
+                names.add(name.strip().lstrip("*"))
+    return names
+
+
+def _parameters(func):
+    sig = inspect.signature(func)
+    return [p.name for p in sig.parameters.values() if p.name not in ("self", "cls")]
+
+
+def missing_parameters(kind, obj):
+    """The parameters that ``obj``'s docstring does not name (``["<no docstring>"]`` when it
+    has none); an empty list when it documents them all."""
+    if kind == "class":
+        init = obj.__dict__.get("__init__") or next(
+            (c.__dict__["__init__"] for c in obj.__mro__[1:] if "__init__" in c.__dict__), None)
+        own_init = _own(init) if init is not None else None
+        record = _is_record(obj)
+        if own_init is None and not record:
+            return [] if inspect.getdoc(obj) else ["<no docstring>"]
+        params = _parameters(obj)
+        if not params:
+            return [] if inspect.getdoc(obj) else ["<no docstring>"]
+        sections = ("Parameters", "Attributes") if record else ("Parameters",)
+        documented = set()
+        for source in (obj, own_init):
+            text = inspect.getdoc(source) if source is not None else None
+            if source is own_init and text == inspect.getdoc(object.__init__):
+                text = None
+            if text:
+                documented |= _documented(NumpyDocString(text), sections)
+        if not documented and not inspect.getdoc(obj):
+            return ["<no docstring>"]
+        return [p for p in params if p not in documented]
+    text = obj.__doc__
+    if not text or not text.strip():
+        return ["<no docstring>"]
+    params = _parameters(obj)
+    if not params:
+        return []
+    documented = _documented(NumpyDocString(inspect.cleandoc(text)))
+    return [p for p in params if p not in documented]
+
+
+def _cases():
+    for name, (kind, obj) in sorted(API.items()):
+        marks = [pytest.mark.xfail(strict=False, reason="pending: module being split")] \
+            if name in PENDING else []
+        yield pytest.param(name, kind, obj, id=name, marks=marks)
+
+
+def test_the_public_api_is_found():
+    assert "palpate.identification.identify" in API
+    assert "palpate.estimation.Estimator.update" in API
+    assert "palpate.recordings.read_recording" in API
+    assert len(API) > 150
+
+
+def test_pending_names_exist():
+    assert PENDING <= set(API), sorted(PENDING - set(API))
+
+
+@pytest.mark.parametrize("name, kind, obj", list(_cases()))
+def test_documents_every_parameter(name, kind, obj):
+    missing = missing_parameters(kind, obj)
+    assert not missing, f"{name}: the docstring's Parameters section does not name {missing}"
