@@ -13,7 +13,7 @@ moves from 0 (free) towards +180° (contact, low frequency), the second cue of f
 
 Bilateral loop: with ideal position coupling and force servoing (acceleration-based bilateral
 control with ideal DOBs) master and slave move as one body, so pass
-``mass = M_master + M_slave`` (1 kg for Appendix A: 0.1 N -> 0.1 m/s^2, raw Goertzel |X| ~ 1
+``mass = M_master + M_slave`` (1 kg for Appendix A: 0.1 N -> 0.1 m/s^2, raw Goertzel ``|X|`` ~ 1
 for N = 20, matching Table 5.2).  The finite-gain loop is left to the simulator.
 
 python-control (``control.tf``) or ``scipy.signal`` are imported lazily.
@@ -72,9 +72,22 @@ def frequency_response(mass, frequency, stiffness=None, damping=0.0, contact=Tru
 
     Evaluated with python-control (``TransferFunction`` called at ``s = j 2 pi f``).
 
+    Parameters
+    ----------
+    mass : float
+        M = M_master + M_slave (kg).
+    frequency : float or array_like
+        Frequency (Hz).
+    stiffness : float, optional
+        Environment stiffness K (N/m), for ``contact=True``.
+    damping : float
+        Environment damping D (N s/m).
+    contact : bool
+        The contact transfer function G_c; ``False``: free motion G_nc.
+
     Returns
     -------
-    magnitude : ndarray   |G(j omega)|, (m/s^2)/N
+    magnitude : ndarray   ``|G(j omega)|``, (m/s^2)/N
     phase : ndarray       arg G(j omega), rad in (-pi, pi]
     """
     f = np.atleast_1d(np.asarray(frequency, dtype=float))
@@ -92,6 +105,17 @@ def attenuation(mass, frequency, stiffness, damping=0.0):
     (Hz).
 
     The expected Goertzel magnitude ratio (1 - reduction) for a rigidly held contact.
+
+    Parameters
+    ----------
+    mass : float
+        M = M_master + M_slave (kg).
+    frequency : float or array_like
+        Dither frequency (Hz).
+    stiffness : float
+        Environment stiffness K (N/m).
+    damping : float
+        Environment damping D (N s/m).
     """
     m1, _ = frequency_response(mass, frequency, stiffness, damping, contact=True)
     m0, _ = frequency_response(mass, frequency, contact=False)
@@ -112,7 +136,9 @@ def choose_dither_frequency(mass, stiffness, damping=0.0, analysis_rate=200.0, w
     ----------
     mass : float, kg (use M_master + M_slave for the coupled bilateral pair)
     stiffness, damping : float   the softest environment to be detected, N/m, N s/m
-    analysis_rate : float, Hz;  window : int
+    analysis_rate : float, Hz
+    window : int
+        Goertzel window (samples at ``analysis_rate``).
     min_frequency : float or None, Hz
     max_attenuation : float      required ``|G_c/G_nc|`` (0.05: >= 95% reduction)
 
