@@ -25,9 +25,9 @@ import inspect
 
 import pytest
 
-NumpyDocString = pytest.importorskip(
-    "numpydoc.docscrape", reason="numpydoc is not installed (pip install -e '.[test]')"
-).NumpyDocString
+from conftest import import_extra
+
+NumpyDocString = import_extra("numpydoc", "docscrape").NumpyDocString
 
 PACKAGES = ("scenario", "simulation", "estimation", "detection", "models", "recordings",
             "identification", "service", "database", "thesis", "plots", "studies", "cli",

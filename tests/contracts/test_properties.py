@@ -16,7 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-hypothesis = pytest.importorskip("hypothesis")
+from conftest import import_extra
+
+hypothesis = import_extra("hypothesis")
 from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
 
 from palpate.estimation import recursive as E  # noqa: E402

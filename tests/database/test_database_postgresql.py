@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import import_extra
 
 from palpate import simulate
 from palpate.database import DatabaseError, open_database
@@ -31,7 +32,7 @@ def _binaries():
 
 @pytest.fixture(scope="module")
 def pg_url():
-    psycopg = pytest.importorskip("psycopg", reason="psycopg is not installed")
+    psycopg = import_extra("psycopg")
     bindir = _binaries()
     if bindir is None:
         pytest.skip("PostgreSQL server binaries (initdb, postgres) not found: install the "

@@ -93,9 +93,10 @@ def test_log_rls_equals_lstsq():
     np.testing.assert_allclose(th[-1], ls, rtol=1e-6)
 
 
+@pytest.mark.extra("padasip")
 @pytest.mark.parametrize("beta", [1.0, 0.995])
 def test_agrees_with_padasip_filter_rls(beta):
-    pa = pytest.importorskip("padasip")
+    import padasip as pa
     rng = np.random.default_rng(9)
     x, v = motion(3000)
     f = hc(x, v) * np.exp(0.01 * rng.standard_normal(x.size))
@@ -435,16 +436,25 @@ def test_trace_fields_gate_and_monitors():
     assert tr.updated.dtype == bool
     gate = (x > 1e-4) & (f > 0.1)
     np.testing.assert_array_equal(tr.updated, gate)
-    assert np.all(tr.cond_4_33[~gate] == 0) and np.all(tr.cond_4_33[gate] >= 0)
+    assert np.all(tr.cond_4_33[~gate] == 0)
     assert tr.monitors == ("cond_4_33", "cond_4_34")
-    # 4.33 is |lambda v / k| with the current estimates
+    # 4.33 is |lambda v / k| with the estimates after each update, on every updated sample
+    np.testing.assert_allclose(tr.cond_4_33[gate],
+                               np.abs(tr.damping * v / tr.stiffness)[gate], rtol=1e-12)
     i = np.flatnonzero(gate)[-1]
-    assert tr.cond_4_33[i] == pytest.approx(abs(tr.damping[i] * v[i] / tr.stiffness[i]))
     # once converged, 4.34 is small
     assert tr.cond_4_34[i] < 1e-2
     ds = HuntCrossleyDoubleStage().trace(x, v, f)
     assert set(ds.monitors) == {"cond_4_28", "cond_4_29", "cond_4_33", "cond_4_34"}
-    assert np.all(np.isfinite(ds.cond_4_28)) and np.all(ds.cond_4_29 >= 0)
+    assert np.all(np.isfinite(ds.cond_4_28))
+    # 4.29's monitor is the stage-2 a-priori error |ln(F / ((k + lambda v) x^n))|: k and
+    # lambda of this sample's stage 1, n of the previous sample
+    up = np.flatnonzero(ds.updated)[1:]
+    n_prev = np.r_[np.nan, ds.exponent[:-1]]
+    a_priori = np.abs(np.log(f[up] / ((ds.stiffness[up] + ds.damping[up] * v[up])
+                                     * x[up] ** n_prev[up])))
+    np.testing.assert_allclose(ds.cond_4_29[up], a_priori, rtol=1e-9)
+    assert np.all(ds.cond_4_29[~ds.updated] == 0)
 
 
 def test_exponential_forgetting_law():

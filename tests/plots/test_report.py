@@ -83,6 +83,7 @@ def test_report_bad_input(tmp_path):
     assert not list(tmp_path.glob(".r.html*"))
 
 
+@pytest.mark.extra("selenium")
 @pytest.mark.skipif(CHROMIUM is None or DRIVER is None,
                     reason="no chromium/chromedriver installed (Debian: apt-get install "
                            "chromium chromium-driver)")

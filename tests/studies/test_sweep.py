@@ -398,7 +398,6 @@ def _free_port():
 @pytest.fixture
 def dask_cluster(tmp_path):
     """A real scheduler and two worker processes on 127.0.0.1 (no nanny: a kill is a kill)."""
-    pytest.importorskip("distributed")
     dask = Path(sys.executable).with_name("dask")
     cmd = [str(dask)] if dask.exists() else [sys.executable, "-m", "dask"]
     port = _free_port()
@@ -456,6 +455,7 @@ def _kill_mid_sweep(address, victim, proc, parts, timeout=120.0):
     raise AssertionError(f"the sweep never had a batch done while the victim held one: {st}")
 
 
+@pytest.mark.extra("dask")
 def test_dask_cluster_gives_the_same_table_and_survives_a_killed_worker(twelve, tmp_path,
                                                                         dask_cluster):
     spec, baseline = twelve
