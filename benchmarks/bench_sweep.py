@@ -25,8 +25,17 @@ jobs); and CPU time per run (less sensitive to other load than wall time). Targe
 speed-up >= 1.85, overhead <= 5 %, dask2/pool2 <= 1.15. The speed-up needs two idle cores: on
 a loaded machine it measures the load (read it against raw1/raw2).
 
+With ``--whole`` it times instead what a user runs, whole ``palpate sweep SPEC --workers W``
+processes (issue 23: a 320-run sweep of ``kv-7.4.1`` at 10^5 steps; ``--preset``, ``--runs``,
+``--steps``), W = 1 and 2, with the workers forked from the warmed client (the default) and
+spawned (``PALPATE_SWEEP_START=spawn``, as before), interleaved in a shuffled order per round;
+it prints the medians, the speed-up 1 -> 2 workers of each (target >= 1.8) and, separately, the
+pool's start-up (``LocalPool(W).start()`` in this process, warm-up included).
+
 Usage: python benchmarks/bench_sweep.py [--runs 40] [--rounds 15] [--steps 100000]
                                         [--kernel exact|fast] [--no-dask] [--seed 0]
+       python benchmarks/bench_sweep.py --whole [--preset kv-7.4.1] [--runs 320]
+                                        [--rounds 3]
 """
 from __future__ import annotations
 
@@ -103,6 +112,70 @@ def _quartiles(xs):
     return q[0], statistics.median(xs), q[2]
 
 
+def whole(args) -> None:
+    """Whole ``palpate sweep`` processes, 1 and 2 workers, forked and spawned workers."""
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
+    runs = args.runs if args.runs != 40 else 320
+    rounds = args.rounds if args.rounds != 15 else 3
+    tmp = tempfile.mkdtemp(prefix="palpate-bench-sweep-")
+    spec = os.path.join(tmp, "spec.toml")
+    with open(spec, "w") as fh:
+        fh.write(f'base = "{args.preset}"\n[set]\n"simulation.steps" = {args.steps}\n'
+                 f'[vary."environment.stiffness"]\nlog_uniform = [3e3, 3e4]\n'
+                 f'num = {runs}\nseed = 0\n[metrics]\nk = "estimate.stiffness"\n')
+    exe = shutil.which("palpate") or [sys.executable, "-m", "palpate"]
+    exe = [exe] if isinstance(exe, str) else exe
+    cases = {f"{start}-w{w}": (start, w) for start in ("fork", "spawn") for w in (1, 2)}
+
+    def run(start, w):
+        env = dict(os.environ, PALPATE_SWEEP_START=start)
+        out = os.path.join(tmp, "results.parquet")
+        if os.path.exists(out):
+            os.remove(out)  # a sweep resumes from its table: start afresh
+        t0 = time.perf_counter()
+        subprocess.run(exe + ["sweep", spec, "--workers", str(w), "--no-progress", "-o", out],
+                       env=env, check=True, stdout=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+    run("fork", 2)  # the numba cache filled, the bytecode compiled
+    times = {k: [] for k in cases}
+    rng = random.Random(args.seed)
+    for _ in range(rounds):
+        order = list(cases)
+        rng.shuffle(order)
+        for k in order:
+            times[k].append(run(*cases[k]))
+    print(f"{runs} runs of {args.preset} at {args.steps} steps, whole `palpate sweep` processes, "
+          f"{rounds} rounds, load average before {os.getloadavg()[0]:.2f}")
+    for k, v in times.items():
+        each = ", ".join(f"{x:.2f}" for x in v)
+        print(f"  {k:10s} median {statistics.median(v):7.2f} s  ({each})")
+    for start in ("fork", "spawn"):
+        r = [a / b for a, b in zip(times[f"{start}-w1"], times[f"{start}-w2"])]
+        print(f"  speed-up 1 -> 2 workers, {start:5s}: median {statistics.median(r):.3f} "
+              f"(min {min(r):.3f}, max {max(r):.3f})   (target >= 1.8)")
+    # the pool's own start-up, apart
+    from palpate.studies import executors
+    for start in ("fork", "spawn"):
+        os.environ["PALPATE_SWEEP_START"] = start
+        for w in (1, 2):
+            t = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                pool = LocalPool(w, None)
+                pool.start()
+                t.append(time.perf_counter() - t0)
+                pool.close()
+            print(f"  pool start-up ({start}, {w} worker{'s' * (w > 1)}): median "
+                  f"{statistics.median(t):.2f} s (method used: {executors.start_method()})")
+    os.environ.pop("PALPATE_SWEEP_START", None)
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=40)
@@ -111,7 +184,12 @@ def main():
     ap.add_argument("--kernel", choices=("exact", "fast"), default=None)
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask LocalCluster")
     ap.add_argument("--seed", type=int, default=0, help="of the order shuffled in each round")
+    ap.add_argument("--whole", action="store_true",
+                    help="time whole `palpate sweep` processes, fork vs spawn (issue 23)")
+    ap.add_argument("--preset", default="kv-7.4.1", help="base preset of --whole")
     args = ap.parse_args()
+    if args.whole:
+        return whole(args)
     load0 = os.getloadavg()
 
     doc = make_spec(args.runs, args.steps, args.kernel)

@@ -22,7 +22,8 @@ from concurrent.futures.process import BrokenProcessPool
 from . import DASK_MIN_BATCH_STEPS
 from .runner import execute_batch, execute_pickled, warm_up
 
-__all__ = ["LocalPool", "DaskExecutor", "default_workers", "make_executor", "ALONE_DEATHS"]
+__all__ = ["LocalPool", "DaskExecutor", "default_workers", "make_executor", "start_method",
+           "ALONE_DEATHS"]
 
 #: A run whose worker died this many times while it ran alone is recorded as failed.
 ALONE_DEATHS = 2
@@ -79,8 +80,23 @@ def _died(batch, attempts):
              "metrics": {}} for t in batch]
 
 
+def start_method() -> str:
+    """How :class:`LocalPool` starts its workers: ``"fork"`` where the platform has it and
+    this process runs no other thread (a forked copy of a multi-threaded process may hold a
+    lock that no thread will release), else ``"spawn"``.  ``PALPATE_SWEEP_START=spawn``
+    forces new interpreters."""
+    import threading
+    forced = os.environ.get("PALPATE_SWEEP_START", "").strip().lower()
+    if forced == "spawn":
+        return "spawn"
+    if "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1:
+        return "fork"
+    return "spawn"
+
+
 class LocalPool:
-    """A pool of worker processes on this machine (``spawn``; one numba warm-up each).
+    """A pool of worker processes on this machine, warmed up once (:func:`start_method`:
+    forked from this process after it loaded the kernels, or spawned, one warm-up each).
 
     Parameters
     ----------
@@ -99,11 +115,20 @@ class LocalPool:
         self.warm = warm
         self._pool = None
         self.restarts = 0
+        self.start_method = None
 
     def _start(self):
-        ctx = multiprocessing.get_context("spawn")
-        self._pool = ProcessPoolExecutor(self.workers, mp_context=ctx,
-                                         initializer=_init_worker, initargs=(self.warm,))
+        method = start_method()
+        if method == "fork":
+            # the workers are copies of this process: warmed here once, they start with numba,
+            # the kernels' modules and their machine code loaded (a spawned worker imports
+            # and loads them itself, ~1.4 s of a sweep's wall time on 2 CPUs)
+            warm_up(self.warm)
+        self.start_method = method
+        self._pool = ProcessPoolExecutor(self.workers,
+                                         mp_context=multiprocessing.get_context(method),
+                                         initializer=_init_worker,
+                                         initargs=(self.warm if method == "spawn" else False,))
 
     def __enter__(self):
         self.start()
