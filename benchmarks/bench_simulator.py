@@ -65,6 +65,26 @@ def time_command(cmd, env=None) -> float:
     return time.perf_counter() - t0
 
 
+def host_line() -> str:
+    """The host as the by-host table of docs/performance.md names it: CPU model, the CPU that
+    LLVM compiles for, glibc, numba and llvmlite."""
+    import platform
+
+    import llvmlite
+    import llvmlite.binding as llvm
+    import numba
+    model = "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            model = next(line.split(":", 1)[1].strip() for line in fh
+                         if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    libc = "".join(platform.libc_ver())
+    return (f"host: {model}; LLVM target {llvm.get_host_cpu_name()}; {libc}; "
+            f"numba {numba.__version__}, llvmlite {llvmlite.__version__}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2_000_000)
@@ -94,6 +114,7 @@ def main():
             p_times[kern].append(tp)
             ratios[kern].append(tp / tc)
     mc = statistics.median(c_times)
+    print(host_line())
     print(f"closed loop, {args.steps} steps, log every {args.count}, {args.rounds} rounds, "
           f"kernel {args.kernel}; load average {load0:.2f} -> {os.getloadavg()[0]:.2f} "
           f"on {os.cpu_count()} CPUs, affinity {sorted(os.sched_getaffinity(0))}")
