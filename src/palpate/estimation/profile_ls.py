@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from ..core.estimation import profile_ls as pls
-from .recursive import EstimatorTrace
+from .estimator import EstimatorTrace
 
 __all__ = ["HuntCrossleyProfileLS"]
 

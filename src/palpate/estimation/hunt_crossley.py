@@ -1,0 +1,121 @@
+"""The Hunt-Crossley estimators of F = (k + λ δ̇) δⁿ: the double stage of Appendix A (4.27-4.29),
+the single-stage logarithmic RLS (4.30-4.34) and the unbiased recursive Gauss-Newton.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..core import codes
+from ..core.estimation import recursive as rls
+from .estimator import Estimator
+from .options import (COMMON_OPTIONS, HC_OPTIONS, RECORDING_DEFAULTS, RLS_OPTIONS,
+                      STAGE_CODES, WEIGHTING_CODES, choice, log_theta0, set_exponent_bounds)
+
+__all__ = ["HuntCrossleyDoubleStage", "HuntCrossleyLog", "HuntCrossleyGaussNewton"]
+
+
+class HuntCrossleyDoubleStage(Estimator):
+    """Double-stage Hunt-Crossley estimator (4.27, Diolaiti et al.), as Appendix A.
+
+    Stage 1: RLS on ψ1 = [δ^n̂, δ^n̂ δ̇] for θ1 = [k, λ], y1 = f.  Stage 2: scalar RLS on
+    ψ2 = ln δ for n, y2 = ln(f / (k̂ + λ̂ δ̇)), with n̂ clamped at ``min_exponent`` (1).  The
+    error-dependent β (4.23) is computed from stage 1's error and used by both stages at the
+    next sample.  θ = [k, λ, n]; P = blockdiag(P1, r).
+
+    Options: as :class:`KelvinVoigtRLS` (but ``anti_windup`` defaults to "none", the listing)
+    plus ``initial_exponent`` [1.5], ``exponent_initial_covariance`` [0.001] (the listing's r),
+    ``stage1``, ``stage2`` ["standard"] | "appendix-basic" | "fixed" (KL_EST/N_EST = 1, 0, 2),
+    ``min_exponent`` [1.0], ``max_exponent`` [inf].  With ``observer_cutoff`` set, ψ1 is passed
+    through the observer's low-pass and stage 2 becomes the matching scalar Gauss-Newton step
+    on ln(f / (k̂ LP(δ^n̂) + λ̂ LP(δ^n̂ δ̇))).
+    """
+
+    method = "double-stage"
+    _code = rls.DS
+    _defaults = {**RLS_OPTIONS, **COMMON_OPTIONS, **HC_OPTIONS, "anti_windup": "none",
+                 "exponent_initial_covariance": 0.001, "stage1": "standard", "stage2": "standard",
+                 "min_exponent": 1.0, "max_exponent": np.inf}
+    _monitors = ("cond_4_28", "cond_4_29", "cond_4_33", "cond_4_34")
+
+    def _configure(self, opts, prm):
+        prm[rls.M_STAGE1] = choice("stage1", opts["stage1"], STAGE_CODES)
+        prm[rls.M_STAGE2] = choice("stage2", opts["stage2"], STAGE_CODES)
+        set_exponent_bounds(opts, prm)
+        return 3, [float(opts["initial_stiffness"]), float(opts["initial_damping"]),
+                   float(opts["initial_exponent"])]
+
+    def _configure_covariance(self, opts, prm):
+        c = np.broadcast_to(np.asarray(opts["initial_covariance"], dtype=float), (3,))
+        prm[rls.M_P0], prm[rls.M_P0 + 1] = c[0], c[1]
+        r = float(opts["exponent_initial_covariance"])
+        if not r > 0:
+            raise ValueError("option exponent_initial_covariance must be positive")
+        prm[rls.M_P0 + 2] = r
+
+    def _theta_cov(self):
+        C = self._state[rls.S_S2] * self.P
+        C[2, 2] = self._state[rls.S_S2N] * self._state[rls.S_P + 8]
+        return C
+
+
+class HuntCrossleyLog(Estimator):
+    """Single-stage logarithmic Hunt-Crossley RLS (4.30-4.32, Haddadi & Hashtrudi-Zaad).
+
+    θ = [ln k, λ/k, n], ψ = [1, δ̇, ln δ], y = ln f; k = e^θ1, λ = e^θ1 θ2, n = θ3 (4.32).
+    Updates are gated to δ > ``min_penetration`` [1e-4 m] and f > ``min_force`` [0.1 N] (4.34).
+    ``f_hat = exp(θᵀψ)``.  With ``observer_cutoff`` the log regressors are low-passed (first-order
+    accurate since ln LP(F) ≈ LP(ln F) for slowly varying F).
+
+    Options: as :class:`KelvinVoigtRLS` plus ``initial_exponent`` [1.5], ``min_exponent`` [0],
+    ``max_exponent`` [10], ``max_damping_ratio`` [10 s] (clamp of |θ2| = |λ/k|).
+    """
+
+    method = "log"
+    _code = rls.LOG
+    _defaults = {**RLS_OPTIONS, **COMMON_OPTIONS, **HC_OPTIONS, **RECORDING_DEFAULTS,
+                 "initial_covariance": 1e6, "min_penetration": 1e-4, "min_force": 0.1}
+    _monitors = ("cond_4_33", "cond_4_34")
+
+    def _configure(self, opts, prm):
+        prm[rls.M_MODEL] = codes.REG_LOG
+        set_exponent_bounds(opts, prm)
+        return 3, log_theta0(opts)
+
+class HuntCrossleyGaussNewton(Estimator):
+    """Unbiased nonlinear online Hunt-Crossley estimator (recursive Gauss-Newton / PEM).
+
+    Works on F = (k + λδ̇)δⁿ itself.  θ = [ln k, c = λ/k, n] (same coordinates as the log
+    method, so the same P0 suits both); prediction F̂ = k (LP(δ^n̂) + c LP(δ^n̂ δ̇)) where LP is
+    the observer-matched low-pass (identity when ``observer_cutoff`` is None); residual
+    e = ln f − ln F̂ of the *exact* model and Jacobian ψ = ∂ln F̂/∂θ =
+    [1, k LP(δⁿδ̇)/F̂, k LP((1 + cδ̇)δⁿ ln δ)/F̂]; RLS with forgetting and anti-windup on (wψ, we).
+    With ``weighting="force"`` (default) w = F̂ / F_scale (F_scale a slow average of f, w
+    clipped to [0.1, 10], and w = 1 while |e| > 0.05 so transients are not over-weighted) so that
+    near convergence the cost is Σ(f − F̂)², the maximum-likelihood cost for additive force noise;
+    "none" minimises the relative error.  Cost per sample: one RLS update of size 3, one ``pow``,
+    two ``log`` and one ``exp``.
+
+    A trust region scales each step so that |Δ ln k| ≤ ``max_log_stiffness_step`` [1] and
+    |Δn| ≤ ``max_exponent_step`` [0.2]: a wrong start or an inconsistent transient cannot throw
+    the estimate far along the ln k + n ln δ = const valley.
+
+    Options: as :class:`HuntCrossleyLog` plus ``weighting`` ["force"] | "none",
+    ``max_log_stiffness_step``, ``max_exponent_step``.
+    """
+
+    method = "gauss-newton"
+    _code = rls.GN
+    _defaults = {**RLS_OPTIONS, **COMMON_OPTIONS, **HC_OPTIONS, "forgetting": "exponential",
+                 "min_penetration": 1e-4, "min_force": 0.1, "weighting": "force",
+                 "max_log_stiffness_step": 1.0, "max_exponent_step": 0.2}
+    _monitors = ("cond_4_33", "cond_4_34")
+
+    def _configure(self, opts, prm):
+        prm[rls.M_WEIGHT] = choice("weighting", opts["weighting"], WEIGHTING_CODES)
+        prm[rls.M_STEPK] = float(opts["max_log_stiffness_step"])
+        prm[rls.M_STEPN] = float(opts["max_exponent_step"])
+        if not (prm[rls.M_STEPK] > 0 and prm[rls.M_STEPN] > 0):
+            raise ValueError("options max_log_stiffness_step and max_exponent_step must be "
+                             "positive")
+        set_exponent_bounds(opts, prm)
+        return 3, log_theta0(opts)
