@@ -15,15 +15,13 @@ from __future__ import annotations
 from .._lazy import lazy_exports
 
 #: Public name -> the module that defines it (the names of :mod:`.recursive` before its split).
-_ESTIMATORS = {
-    **dict.fromkeys(["EstimatorTrace", "Estimator"], "estimator"),
-    "KelvinVoigtRLS": "kelvin_voigt",
-    **dict.fromkeys(["HuntCrossleyDoubleStage", "HuntCrossleyLog", "HuntCrossleyGaussNewton"],
-                    "hunt_crossley"),
-    **dict.fromkeys(["KalmanRLS", "NormalizedGradient", "SlidingWindowLS"], "regressions"),
-    **dict.fromkeys(["ESTIMATORS", "make_estimator", "EstimatorState", "initial_state", "step",
-                     "run"], "recursive"),
-}
+_ESTIMATORS = {"EstimatorTrace": "estimator", "Estimator": "estimator",
+               "KelvinVoigtRLS": "kelvin_voigt", "HuntCrossleyDoubleStage": "hunt_crossley",
+               "HuntCrossleyLog": "hunt_crossley", "KalmanRLS": "regressions",
+               "NormalizedGradient": "regressions", "SlidingWindowLS": "regressions",
+               "HuntCrossleyGaussNewton": "hunt_crossley",
+               **dict.fromkeys(["ESTIMATORS", "make_estimator", "EstimatorState",
+                                "initial_state", "step", "run"], "recursive")}
 __all__ = [*_ESTIMATORS, "HuntCrossleyProfileLS", "FitResult", "fit_kelvin_voigt",
            "fit_hunt_crossley", "THRESHOLD_4_33"]
 
