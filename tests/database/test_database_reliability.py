@@ -38,7 +38,7 @@ def make_entry(name, tags, seed=0):
 # A child that stores one entry and SIGKILLs itself at a chosen point of the store.
 _CHILD = _ENTRY + textwrap.dedent("""
     import os, signal, sys
-    from palpate.database import store as S, open_database
+    from palpate.database import backends, store as S, open_database
 
     db_path, point = sys.argv[1], sys.argv[2]
     entry, signals = make_entry("victim", %r, seed=1)
@@ -68,15 +68,15 @@ _CHILD = _ENTRY + textwrap.dedent("""
     elif point == "renamed":
         after(S.SignalStore, "commit", lambda a: True)
     elif point == "source-row":
-        after(S._Cursor, "one", lambda a: a[0].startswith("INSERT INTO sources"))
+        after(backends.Cursor, "one", lambda a: a[0].startswith("INSERT INTO sources"))
     elif point == "entry-row":
-        after(S._Cursor, "one", lambda a: a[0].startswith("INSERT INTO entries"))
+        after(backends.Cursor, "one", lambda a: a[0].startswith("INSERT INTO entries"))
     elif point == "tag-row":
-        after(S._Cursor, "execute", lambda a: a[0].startswith("INSERT INTO tags"))
+        after(backends.Cursor, "execute", lambda a: a[0].startswith("INSERT INTO tags"))
     elif point == "before-commit":
-        before(S._SQLite, "commit")
+        before(backends.SQLiteBackend, "commit")
     elif point == "after-commit":
-        after(S._SQLite, "commit", lambda a: True)
+        after(backends.SQLiteBackend, "commit", lambda a: True)
     db.add(entry, signals, source_signals=signals)
     sys.exit(0)
 """)

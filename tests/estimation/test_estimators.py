@@ -318,7 +318,7 @@ def _check_bounded(e, th):
     assert np.all(np.isfinite(P))
     np.testing.assert_array_equal(P, P.T)
     if e.options.get("anti_windup", "none") != "none":
-        mt = e._prm[est._k.M_MAXTR]
+        mt = e._prm[est.rls.M_MAXTR]
         assert np.trace(P) <= mt * (1 + 1e-12)
     assert all(math.isfinite(p) for p in e.parameters.values())
 

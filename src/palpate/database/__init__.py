@@ -15,9 +15,11 @@ docs/database.md describes the schema, the crash-safety ordering and the distanc
 from __future__ import annotations
 
 from .entries import Entry, entry_from_identification, entry_from_run
+from .errors import DatabaseError
 from .matching import Matcher, distance, gap
 from .schema import SCHEMA_VERSION
-from .store import Database, DatabaseError, SignalStore, open_database
+from .signals import SignalStore
+from .store import Database, open_database
 
 __all__ = ["open_database", "Database", "DatabaseError", "Entry", "Matcher", "distance", "gap",
            "SCHEMA_VERSION", "SignalStore", "entry_from_identification", "entry_from_run"]
