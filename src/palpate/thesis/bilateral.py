@@ -16,7 +16,6 @@ def _plots():
     return plots
 
 
-# ------------------------------------------------------------------------------ chapter 7
 def _segments_times(r):
     """(end of the constant segment, end of the run) of the piecewise profile [s]."""
     op = r.scenario.operator

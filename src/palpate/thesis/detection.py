@@ -114,6 +114,7 @@ def table_6_1(runs):
                  ("plasticine", plots.plot_deformation(p))])
 
 
+# ---------------------------------------------------------------------------- section 1.3.2
 def rupture_1_3_2(runs):
     from .. import plots
     r = runs("rupture-1.3.2")

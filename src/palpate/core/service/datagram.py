@@ -33,7 +33,7 @@ _JIT = dict(cache=True, fastmath=False)
 def parameter_std(state, prm, mode, log_par, out):
     """Standard deviations of (stiffness, damping, exponent) into ``out[0:3]``.
 
-    The compiled twin of ``palpate.estimation.recursive.Estimator.std``: σ²·P, where ``mode`` says
+    The compiled twin of ``palpate.estimation.estimator.Estimator.std``: σ²·P, where ``mode`` says
     how the covariance is read (:data:`STD_KALMAN`: the Kalman filter's P is the covariance
     itself; :data:`STD_DOUBLE_STAGE`: the stage-2 residual variance scales the exponent's;
     :data:`STD_NONE`: the normalised gradient has no covariance, NaN) and ``log_par`` that
