@@ -14,6 +14,7 @@ from numba import njit
 from .. import detection as K
 from ..estimation import profile_ls as pls
 from ..estimation import recursive as rls
+from ..filters import pseudo_derivative_step
 from .layout import (ACCEPTED, CF_DET, CF_ENV, CF_EST, CF_EST0, CF_GPD, CF_KIND, CF_LOG,
                      CF_MINUPD, CF_MODE, CF_STDMODE, CF_LOGPAR, CONTACT_KNOWN,
                      CONTACT_THRESHOLD, EST_PROFILE, FIELDS, G_ACCEPTED, G_LOGPOS, G_LOST,
@@ -273,9 +274,7 @@ def process_datagram(conf, st, buf, req, m, reply, log, stats):
             dt = t - st[SV_TLAST]
             if st[SV_G] != st[SV_G]:
                 st[SV_G] = 2.0 * math.pi / (20.0 * dt)
-            vn = st[SV_G] * (x - xint)
-            xint += dt * (vpd + vn) * 0.5
-            vpd = vn
+            vpd, xint = pseudo_derivative_step(st[SV_G], dt, x, xint, vpd)
         r = ST_RING + 3 * (int(st[SV_RPOS]) % RING)
         st[r] = t
         st[r + 1] = x
