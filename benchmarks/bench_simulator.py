@@ -37,7 +37,7 @@ from palpate.core.simulation import layout as L
 from palpate.core.simulation.closed_loop import run_block
 from palpate.simulation.reference import compile_reference, find_reference_source
 from palpate.scenario.schema import load_scenario
-from palpate.simulation.closed_loop import _environment_arrays, initial_state, kernel_parameters
+from palpate.simulation.parameters import environment_arrays, initial_state, kernel_parameters
 
 
 def time_palpate(steps: int, count: int, kernel: str = "exact", preset: str = "appendix-a"
@@ -46,7 +46,7 @@ def time_palpate(steps: int, count: int, kernel: str = "exact", preset: str = "a
     sc = load_scenario(preset, {"simulation.steps": steps, "simulation.log_every": count})
     p, s = kernel_parameters(sc), initial_state(sc)
     log = np.empty(((steps - 1) // count + 1, L.N_LOG))
-    env_p, env_s = _environment_arrays(sc)
+    env_p, env_s = environment_arrays(sc)
     args = (np.empty((0, 3)), np.zeros(1), np.zeros(1), np.empty((0, L.N_TRACE)), env_p, env_s)
     t0 = time.perf_counter()
     run_block(p, s, 0, steps, log, 0, *args, kernel=kernel)

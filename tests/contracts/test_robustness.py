@@ -21,7 +21,7 @@ from palpate.cli.entry import main
 from palpate.errors import DivergenceError, RecordingError, ScenarioError
 from palpate.recordings.io import read_signals
 from palpate.scenario.schema import load_scenario
-from palpate.simulation.closed_loop import _converge_time
+from palpate.simulation.summary import converge_time
 
 CLI = [sys.executable, "-m", "palpate"]
 
@@ -147,13 +147,13 @@ def test_initial_covariance_1e300_refused_with_key():
 
 def test_convergence_of_an_all_null_estimate_is_null():
     t = np.arange(100) * 1e-3
-    assert _converge_time(t, np.full(100, np.nan), 1e5) is None
+    assert converge_time(t, np.full(100, np.nan), 1e5) is None
     est = np.full(100, 1e5)
     est[-1] = np.nan  # not finite at the end: never converged
-    assert _converge_time(t, est, 1e5) is None
+    assert converge_time(t, est, 1e5) is None
     est[-1] = 1e5
     est[10] = np.nan
-    assert _converge_time(t, est, 1e5) == pytest.approx(t[11])
+    assert converge_time(t, est, 1e5) == pytest.approx(t[11])
 
 
 # ------------------------------------------------------------------ 2. text output

@@ -72,14 +72,14 @@ def test_blocks_lengthen_once_no_decision_can_reach_the_loop():
 
 
 def test_the_summary_sums_in_fixed_segments():
-    """_Stats gives the same RMS however the values are cut into chunks."""
-    from palpate.simulation.closed_loop import _Stats
+    """Stats gives the same RMS however the values are cut into chunks."""
+    from palpate.simulation.summary import Stats
 
-    x = np.random.default_rng(11).standard_normal(3 * _Stats.SEGMENT + 123) * 1e-3
-    whole = _Stats()
+    x = np.random.default_rng(11).standard_normal(3 * Stats.SEGMENT + 123) * 1e-3
+    whole = Stats()
     whole.feed(x)
     cuts = np.sort(np.random.default_rng(12).choice(len(x), 40, replace=False))
-    pieces = _Stats()
+    pieces = Stats()
     for part in np.split(x, cuts):
         pieces.feed(part)
     assert whole.result() == pieces.result()

@@ -20,7 +20,7 @@ from palpate.core.simulation.arithmetic_fast import FASTMATH
 from palpate.core.simulation.closed_loop import kernel_for, switches_of
 from palpate.errors import ScenarioError
 from palpate.scenario.schema import load_scenario, presets
-from palpate.simulation.closed_loop import _environment_arrays, initial_state, kernel_parameters
+from palpate.simulation.parameters import environment_arrays, initial_state, kernel_parameters
 
 RTOL = 1e-7
 #: Logged 0/1 flags (discrete decisions).
@@ -193,7 +193,7 @@ def test_fast_kernel_keeps_nan():
     p, s = kernel_parameters(sc), initial_state(sc)
     s[L.S_XS_RES] = math.nan
     log = np.zeros((20, L.N_LOG))
-    env_p, env_s = _environment_arrays(sc)
+    env_p, env_s = environment_arrays(sc)
     kern = kernel_for(switches_of(p), kernel="fast")
     rows = kern(p, s, 0, 200, log, 0, np.empty((0, 3)), np.zeros(1), np.zeros(1),
                 np.empty((0, L.N_TRACE)), env_p, env_s)

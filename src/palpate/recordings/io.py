@@ -480,7 +480,9 @@ def _is_float(s: str) -> bool:
 
 
 # Recordings of real rigs (readers live in palpate.recordings.reader; re-exported here).
-from .reader import Recording, RecordingTable, inspect_file, open_table, parse_unit, read_recording
+from .reader import Recording, inspect_file, open_table, read_recording
+from .table import RecordingTable
+from .units import parse_unit
 
 __all__ += ["Recording", "RecordingTable", "read_recording", "inspect_file", "open_table",
             "parse_unit"]

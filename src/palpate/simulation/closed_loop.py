@@ -1,14 +1,19 @@
 """``simulate(scenario) -> Run``: the closed loop of chapter 2 driven from a scenario.
 
-The numba kernel :func:`palpate.core.simulation.closed_loop.run_block` advances the loop by blocks;
-this module packs the scenario into the kernel's parameter array, runs the blocks (with a progress
-bar on a terminal), and turns the logged rows into signals and a summary.
+The numba kernel :func:`palpate.core.simulation.closed_loop.run_block` advances the loop by
+blocks.  :func:`simulate` runs in named steps:
+
+1. :func:`_checked_memory` -- refuse a run whose log would not fit the memory budget;
+2. :func:`_prepare` -- the kernel's inputs (:mod:`.parameters`), the pipeline beside the loop
+   (:mod:`.online`), the block schedule and the log buffers (:class:`_Loop`);
+3. :func:`_run_blocks` -- the blocks, with the progress bar on a terminal, the divergence
+   located (:func:`_divergence`) and the rows fed to the summary and the sink;
+4. :func:`_assemble` -- the :class:`Run`: signals, summary (:mod:`.summary`) and divergence.
 """
 from __future__ import annotations
 
 import contextlib
 import dataclasses
-import math
 import os
 import sys
 import time as _time
@@ -16,14 +21,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import codes
+from .._numbers import finite_or_none
 from ..core.simulation import layout as L
-from ..core.slots import pack
-from ..errors import DivergenceError, PalpateInputError, ScenarioError
+from ..errors import DivergenceError, PalpateInputError
+from ..scenario.build import Scenario
+from ..scenario.loading import load_scenario
 from .online import OPEN_BLOCK_STEPS as ONLINE_OPEN_BLOCK_STEPS
 from .online import OnlinePipeline
-from ..scenario.options import IN_KERNEL_METHOD
-from ..scenario.schema import Scenario, load_scenario
+from .parameters import environment_arrays, initial_state, kernel_parameters, operator_table
+from .summary import SummaryAccumulator
+
+# names this module defined or imported before its split, still importable from here
+from ..errors import ScenarioError  # noqa: F401
+from ..scenario.options import IN_KERNEL_METHOD  # noqa: F401
+from .parameters import DRIVER_PARAMS, PARAM_CODES, PARAM_KEYS, piecewise_table  # noqa: F401
+from .summary import summarize  # noqa: F401
 
 __all__ = ["simulate", "Run", "kernel_parameters", "initial_state", "memory_budget", "log_bytes"]
 
@@ -31,138 +43,6 @@ __all__ = ["simulate", "Run", "kernel_parameters", "initial_state", "memory_budg
 BLOCK_STEPS = 1_000_000
 #: Steps per kernel call when the log is streamed: one block of rows is all that is held.
 STREAM_BLOCK_STEPS = 100_000
-
-
-#: Kernel parameters copied from a scenario key (layout ``layout.PARAM_NAMES``).
-PARAM_KEYS = {
-    "sample_time": "simulation.sample_time", "log_every": "simulation.log_every",
-    "mass": "plant.mass", "master_disturbance": "plant.master_disturbance",
-    "slave_disturbance": "plant.slave_disturbance", "force_gain": "controller.force_gain",
-    "position_gain": "controller.position_gain", "velocity_gain": "controller.velocity_gain",
-    "acceleration_gain": "controller.acceleration_gain", "dob_cutoff": "controller.dob_cutoff",
-    "rfob_cutoff": "controller.rfob_cutoff", "pseudo_derivative": "controller.pseudo_derivative",
-    "derivative_cutoff": "controller.derivative_cutoff",
-    "identification_time": "controller.disturbance_identification_time",
-    "identification_from": "controller.disturbance_average_from",
-    "operator_force": "operator.force", "operator_frequency": "operator.frequency",
-    "operator_start_time": "operator.start_time", "operator_ramp_time": "operator.ramp_time",
-    "approach_force_ratio": "operator.approach_force_ratio",
-    "dither_amplitude": "operator.dither_amplitude",
-    "dither_frequency": "operator.dither_frequency", "hand_damping": "operator.hand_damping",
-    "environment_position": "environment.position", "stiffness": "environment.stiffness",
-    "damping": "environment.damping", "exponent": "environment.exponent",
-    "alpha1": "estimator.alpha1", "alpha2": "estimator.alpha2", "alpha3": "estimator.alpha3",
-    "force_threshold": "contact.force_threshold", "arm_time": "contact.arm_time",
-    "coulomb_friction": "plant.coulomb_friction", "viscous_friction": "plant.viscous_friction",
-    "ripple_amplitude": "plant.ripple_amplitude", "ripple_frequency": "plant.ripple_frequency",
-    "encoder_resolution": "plant.encoder_resolution",
-}
-#: Kernel parameters holding the code (:mod:`palpate.core.codes`) of a scenario choice.
-PARAM_CODES = {
-    "identification_mode": ("controller.disturbance_identification", codes.IDENTIFICATION_MODES),
-    "environment_model": ("environment.model", codes.ENVIRONMENT_MODELS),
-    "forgetting_law": ("estimator.forgetting", codes.FORGETTING_LAWS),
-    "stage1": ("estimator.stage1", codes.STAGES), "stage2": ("estimator.stage2", codes.STAGES),
-    "penetration_reference": ("estimator.penetration_reference", codes.PENETRATION_REFERENCES),
-}
-#: Kernel parameters the driver sets while it runs (zero at the start).
-DRIVER_PARAMS = ("slave_dither_amplitude", "slave_dither_frequency", "slave_dither_start",
-                 "external_contact", "countermeasure", "countermeasure_force",
-                 "countermeasure_active")
-
-
-def kernel_parameters(sc: Scenario) -> np.ndarray:
-    """Pack a scenario into the kernel's ``params`` array (``layout.PARAM_NAMES``)."""
-    values = {name: sc[key] for name, key in PARAM_KEYS.items()}
-    values.update({name: codes.code(table, sc[key]) for name, (key, table) in PARAM_CODES.items()})
-    values.update(dict.fromkeys(DRIVER_PARAMS, 0.0))
-    pl = sc.plant
-    kt = pl.actual_force_constant if pl.actual_force_constant is not None else pl.force_constant
-    values.update(
-        actual_mass=pl.actual_mass if pl.actual_mass is not None else pl.mass,
-        # exactly 1.0 for an ideal plant, so the listing's arithmetic is untouched
-        force_constant_ratio=1.0 if kt == pl.force_constant else kt / pl.force_constant,
-        actual_force_constant=kt,
-        noise_enabled=pl.current_noise > 0 or pl.force_noise > 0,
-        nonideal_plant=pl.coulomb_friction > 0 or pl.viscous_friction > 0
-        or pl.ripple_amplitude > 0,
-        # "piecewise" runs as the kernel's table profile (see operator_table)
-        operator_profile=codes.PROFILE_FROM_FILE if sc.operator.profile == "piecewise"
-        else codes.code(codes.OPERATOR_PROFILES, sc.operator.profile),
-        # library methods take the force in palpate.simulation.online
-        force_signal=codes.code(codes.FORCE_SIGNALS, sc.estimator.force_signal)
-        if sc.estimator.method == IN_KERNEL_METHOD else 0,
-        identification_hold=sc.controller.hold_during_identification,
-        library_estimator=sc.estimator.method != IN_KERNEL_METHOD)
-    if sc.estimator.method != IN_KERNEL_METHOD:
-        # a library estimator (palpate.simulation.online) replaces the in-loop one, whose outputs
-        # never feed back: the kernel skips it (library_estimator), so its slots stay at their
-        # start and cannot show a divergence of an estimator nobody uses; its switches are frozen
-        # at the smallest code (fixed stages, constant law), one compiled kernel serving every
-        # library configuration
-        values.update(forgetting_law=codes.FF_CONSTANT, stage1=codes.STAGE_FIXED,
-                      stage2=codes.STAGE_FIXED)
-    return pack(L.PARAM_NAMES, **values)
-
-
-def initial_state(sc: Scenario) -> np.ndarray:
-    """The kernel's loop-carried state at step 0 (the listing's initialisers)."""
-    from ..core.simulation.closed_loop.divergence import STATE_SIZE
-    s = np.zeros(STATE_SIZE)  # the loop state and the divergence flag past it
-    est = sc.estimator
-    s[L.S_EN] = est.initial_exponent
-    s[L.S_BETA] = est.forgetting_factor
-    s[L.S_EK] = est.initial_stiffness
-    s[L.S_ELAMBDA] = est.initial_damping
-    s[L.S_R11] = est.initial_covariance
-    s[L.S_R22] = est.initial_covariance
-    s[L.S_R] = est.exponent_initial_covariance
-    s[L.S_COUNTER] = sc.simulation.log_every
-    return s
-
-
-def piecewise_table(segments, sample_time, end_time):
-    """The interpolation table ``(t, F)`` of a piecewise operator profile, time from the
-    profile's start [s], sampled at ``sample_time`` so that the kernel's linear interpolation
-    is exact on the loop's sample instants.
-
-    Segments (``operator.segments``): "constant" holds ``force``; "sine" is
-    ``force + amplitude sin(2 pi frequency (t - t_start))``; "ramp" goes linearly from the
-    previous segment's last value to ``force``.  The last segment without a duration runs to
-    ``end_time``.
-    """
-    ts, fs = [], []
-    t0, last = 0.0, 0.0
-    for i, seg in enumerate(segments):
-        dur = seg["duration"] if seg["duration"] is not None else max(end_time - t0, sample_time)
-        n = max(int(round(dur / sample_time)), 1)
-        u = np.arange(n + (1 if i == len(segments) - 1 else 0)) * sample_time
-        if seg["shape"] == "constant":
-            f = np.full(u.shape, seg["force"])
-        elif seg["shape"] == "sine":
-            f = seg["force"] + seg["amplitude"] * np.sin(2.0 * np.pi * seg["frequency"] * u)
-        else:
-            f = last + (seg["force"] - last) * np.minimum(u / dur, 1.0)
-        ts.append(t0 + u)
-        fs.append(f)
-        last = seg["force"] if seg["shape"] != "sine" else \
-            seg["force"] + seg["amplitude"] * np.sin(2.0 * np.pi * seg["frequency"] * dur)
-        t0 += n * sample_time
-    return np.concatenate(ts), np.concatenate(fs)
-
-
-def operator_table(sc: Scenario):
-    op = sc.operator
-    if op.profile == "piecewise":
-        T = sc.simulation.sample_time
-        return piecewise_table(op.segments, T, sc.simulation.steps * T - op.start_time)
-    if op.profile != "from-file":
-        return np.zeros(1), np.zeros(1)
-    from ..recordings.io import read_force_profile
-    path = Path(op.file)
-    if not path.is_absolute() and sc.base_dir is not None:
-        path = sc.base_dir / path
-    return read_force_profile(path)
 
 
 @dataclasses.dataclass
@@ -252,6 +132,7 @@ def log_bytes(sc: Scenario) -> int:
     return rows * L.N_LOG * 8
 
 
+
 def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool | None = None,
              strict: bool = False, sink=None, keep_signals: bool | None = None,
              max_memory: int | None = None, **overrides) -> Run:
@@ -283,31 +164,66 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     -------
     Run
     """
-    from ..core.simulation.closed_loop import run_block
-    from ..core.simulation.closed_loop.divergence import STATE_LIMIT, diverged_slot
-
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, **overrides)
     elif overrides:
         scenario = scenario.with_overrides(**overrides)
     sc = scenario
     keep = sink is None if keep_signals is None else bool(keep_signals)
+    if keep:
+        _checked_memory(sc, max_memory)
+    loop = _prepare(sc, keep, sink)
+    signals, acc, diverged, elapsed = _run_blocks(loop, sink, progress)
+    return _assemble(loop, signals, acc, diverged, elapsed, strict)
+
+
+def _checked_memory(sc: Scenario, max_memory: int | None) -> None:
+    """Refuse a run whose log, held in memory, needs more than ``max_memory`` bytes (default:
+    :func:`memory_budget`), before anything is allocated."""
+    steps = sc.simulation.steps
+    rows = (steps - 1) // sc.simulation.log_every + 1
+    budget = memory_budget() if max_memory is None else int(max_memory)
+    need = log_bytes(sc)
+    if need > budget:
+        raise PalpateInputError(
+            f"simulation.steps={steps}: the log of {rows} rows needs {_size(need)} of memory, "
+            f"more than the budget of {_size(budget)}"
+            + (" (half the available RAM)" if max_memory is None else "")
+            + "; stream it to a file (palpate simulate -o RUN.parquet, or sink=), raise "
+            "simulation.log_every, or raise the budget (--max-memory / max_memory=)")
+
+
+@dataclasses.dataclass
+class _Loop:
+    """What the blocks of one run share: the kernel's arrays, the pipeline beside the loop and
+    the block schedule (made by :func:`_prepare`)."""
+
+    sc: Scenario
+    p: np.ndarray          # kernel parameters (layout.PARAM_NAMES)
+    s: np.ndarray          # loop-carried state (and the divergence flag past it)
+    env_p: np.ndarray      # elasto-plastic parameters and state
+    env_s: np.ndarray
+    table_t: np.ndarray    # operator force table (s, N)
+    table_f: np.ndarray
+    rng: np.random.Generator
+    noisy: bool            # draw current and force noise
+    online: OnlinePipeline
+    capacity: int          # largest block [steps]
+    whole: bool            # the whole log in memory (else one block of rows, reused)
+    keep: bool             # keep the signals in the run
+    trace: np.ndarray      # per-step trace for the pipeline beside the loop
+    log: np.ndarray        # logged rows
+
+
+def _prepare(sc: Scenario, keep: bool, sink) -> _Loop:
+    """The kernel's inputs, the pipeline beside the loop, the block schedule and the log
+    buffers of a run (and, on a first run, the kernels compiled in parallel)."""
     steps = sc.simulation.steps
     count = sc.simulation.log_every
     rows = (steps - 1) // count + 1
-    if keep:
-        budget = memory_budget() if max_memory is None else int(max_memory)
-        need = log_bytes(sc)
-        if need > budget:
-            raise PalpateInputError(
-                f"simulation.steps={steps}: the log of {rows} rows needs {_size(need)} of memory, "
-                f"more than the budget of {_size(budget)}"
-                + (" (half the available RAM)" if max_memory is None else "")
-                + "; stream it to a file (palpate simulate -o RUN.parquet, or sink=), raise "
-                "simulation.log_every, or raise the budget (--max-memory / max_memory=)")
     p = kernel_parameters(sc)
     s = initial_state(sc)
-    env_p, env_s = _environment_arrays(sc)
+    env_p, env_s = environment_arrays(sc)
     table_t, table_f = operator_table(sc)
     rng = np.random.default_rng(sc.simulation.seed)
     noisy = p[L.P_NOISE_ENABLED] != 0.0
@@ -328,7 +244,32 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     log = np.empty((rows if whole else (capacity - 1) // count + 2, L.N_LOG))
     if online.active:
         _compile_in_parallel(sc, p, s, log, trace, env_p, env_s, table_t, table_f, online)
-    acc = _SummaryAccumulator(sc)
+    return _Loop(sc, p, s, env_p, env_s, table_t, table_f, rng, noisy, online, capacity, whole,
+                 keep, trace, log)
+
+
+def _run_blocks(loop: _Loop, sink, progress):
+    """Run the blocks until the last step or a divergence.
+
+    Returns
+    -------
+    signals : dict
+        The logged columns (empty when neither kept nor held whole).
+    acc : SummaryAccumulator
+        Fed every logged row.
+    diverged : dict or None
+        Where the loop diverged (:func:`_divergence`).
+    elapsed : float
+        Wall time of the blocks [s].
+    """
+    from ..core.simulation.closed_loop import run_block
+    from ..core.simulation.closed_loop.divergence import diverged_slot
+
+    sc, p, s, online, log, trace = loop.sc, loop.p, loop.s, loop.online, loop.log, loop.trace
+    steps = sc.simulation.steps
+    count = sc.simulation.log_every
+    capacity, whole, keep = loop.capacity, loop.whole, loop.keep
+    acc = SummaryAccumulator(sc)
     kept: list[np.ndarray] = []
     bar = _Progress(steps, progress)
     row = 0            # next free row of ``log``
@@ -338,8 +279,8 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     i0 = 0
     while i0 < steps:
         n = min(online.block_steps(s) if online.active else capacity, capacity, steps - i0)
-        if noisy:
-            noise = rng.standard_normal((n, 3))
+        if loop.noisy:
+            noise = loop.rng.standard_normal((n, 3))
             noise[:, 0:2] *= sc.plant.current_noise
             noise[:, 2] *= sc.plant.force_noise
         else:
@@ -348,31 +289,14 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         first = row
         # (both kernels divide as IEEE does, like the listing: a division by zero gives inf or
         # NaN, which the per-block check reports as a divergence)
-        row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s,
-                        kernel=sc.simulation.kernel)
+        row = run_block(p, s, i0, n, log, row, noise, loop.table_t, loop.table_f, tr,
+                        loop.env_p, loop.env_s, kernel=sc.simulation.kernel)
         slot = diverged_slot(s)
         if slot is None and online.active:
             online.process(i0, n, tr, log, s, row_base=base)
         bar.update(n)
         if slot is not None:
-            rows_blk = log[first:row]
-            bad = ~(np.abs(rows_blk) < STATE_LIMIT)
-            bad_rows = np.flatnonzero(bad.any(axis=1))
-            if bad_rows.size:
-                r = int(bad_rows[0])
-                col = int(np.flatnonzero(bad[r])[0])
-                step = (base + first + r) * count
-                diverged = {"time": step * sc.simulation.sample_time, "step": step,
-                            "signal": L.LOG_NAMES[col]}
-                row = first + r
-            elif slot < 0:  # a division by zero after the last logged row
-                step = (base + row) * count
-                diverged = {"time": step * sc.simulation.sample_time, "step": step,
-                            "signal": "division by zero"}
-            else:  # only the state shows it, at the end of the block
-                step = i0 + n - 1
-                diverged = {"time": step * sc.simulation.sample_time, "step": step,
-                            "signal": L.STATE_NAMES[slot]}
+            diverged, row = _divergence(loop, slot, i0, n, first, row, base)
             if online.active and row > first:
                 # the estimator and detectors beside the loop see the samples up to the last
                 # kept row, so that row holds their outputs, not the kernel's placeholders
@@ -400,12 +324,50 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         signals = {name: full[:, j] for j, name in enumerate(L.LOG_NAMES)}
     else:
         signals = {}
+    return signals, acc, diverged, elapsed
+
+
+def _divergence(loop: _Loop, slot: int, i0: int, n: int, first: int, row: int, base: int):
+    """Where a block that set the divergence flag diverged: ``({"time", "step", "signal"},
+    rows kept)``.  The first logged row of the block holding a non-finite or absurd value
+    ends the log; else a division by zero after the last logged row (``slot < 0``), or the
+    state slot that shows it at the end of the block."""
+    from ..core.simulation.closed_loop.divergence import STATE_LIMIT
+
+    sc, count = loop.sc, loop.sc.simulation.log_every
+    rows_blk = loop.log[first:row]
+    bad = ~(np.abs(rows_blk) < STATE_LIMIT)
+    bad_rows = np.flatnonzero(bad.any(axis=1))
+    if bad_rows.size:
+        r = int(bad_rows[0])
+        col = int(np.flatnonzero(bad[r])[0])
+        step = (base + first + r) * count
+        diverged = {"time": step * sc.simulation.sample_time, "step": step,
+                    "signal": L.LOG_NAMES[col]}
+        row = first + r
+    elif slot < 0:  # a division by zero after the last logged row
+        step = (base + row) * count
+        diverged = {"time": step * sc.simulation.sample_time, "step": step,
+                    "signal": "division by zero"}
+    else:  # only the state shows it, at the end of the block
+        step = i0 + n - 1
+        diverged = {"time": step * sc.simulation.sample_time, "step": step,
+                    "signal": L.STATE_NAMES[slot]}
+    return diverged, row
+
+
+def _assemble(loop: _Loop, signals: dict, acc: SummaryAccumulator, diverged, elapsed: float,
+              strict: bool) -> Run:
+    """The :class:`Run`: the summary with what the pipeline beside the loop adds, the
+    elasto-plastic environment's end state and the divergence (then no convergence time);
+    :class:`~palpate.errors.DivergenceError` with the run when ``strict``."""
+    sc, s, env_s = loop.sc, loop.s, loop.env_s
     summary = acc.result(s, diverged)
-    online.summarize(summary, s)
+    loop.online.summarize(summary, s)
     if sc.environment.model == "elasto-plastic":
         from ..core.models import elastoplastic as E
-        summary["environment"] = {"permanent_set": _clean(env_s[E.EP_S_SET]),
-                                  "max_penetration": _clean(env_s[E.EP_S_DMAX]),
+        summary["environment"] = {"permanent_set": finite_or_none(env_s[E.EP_S_SET]),
+                                  "max_penetration": finite_or_none(env_s[E.EP_S_DMAX]),
                                   "yielded": bool(env_s[E.EP_S_YIELDED]),
                                   "ruptured": bool(env_s[E.EP_S_RUPTURED])}
     if diverged is not None:
@@ -442,171 +404,3 @@ def _compile_in_parallel(sc, p, s, log, trace, env_p, env_s, table_t, table_f, o
             with contextlib.suppress(ImportError):
                 import pyarrow.parquet  # noqa: F401
         ahead.wait()
-
-
-def _environment_arrays(sc: Scenario):
-    """Parameters and state of the elasto-plastic law (zeros for KV and HC)."""
-    from ..core.models import elastoplastic as E
-    from ..scenario.options import environment_from_scenario
-    model = environment_from_scenario(sc)
-    if model is None:
-        return np.zeros(E.EP_NPARAMS), np.zeros(E.EP_NSTATE)
-    return model.params(), np.zeros(E.EP_NSTATE)
-
-
-class _Convergence:
-    """First time after which an estimate stays within ``tol`` (relative) of the truth, fed
-    chunk by chunk; a non-finite estimate is never within it."""
-
-    def __init__(self, truth, tol=0.02):
-        self.truth, self.tol = truth, tol
-        self.value = None
-        self.seen = False
-
-    def feed(self, t, est):
-        if self.truth == 0 or len(t) == 0:
-            return
-        bad = ~(np.abs(est - self.truth) <= self.tol * abs(self.truth))
-        if bad.any():
-            last = np.flatnonzero(bad)[-1]
-            self.value = None if last == len(t) - 1 else float(t[last + 1])
-        elif not self.seen or self.value is None:
-            self.value = float(t[0])
-        self.seen = True
-
-
-def _converge_time(t, est, truth, tol=0.02):
-    """First time after which ``est`` stays within ``tol`` (relative) of ``truth`` (None if it
-    never settles there, or is not finite at the end)."""
-    c = _Convergence(truth, tol)
-    c.feed(t, est)
-    return c.value
-
-
-def _clean(x):
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-class _Stats:
-    """RMS and maximum absolute value, fed chunk by chunk.
-
-    The squares are summed in fixed segments of :attr:`SEGMENT` values, whatever the chunks,
-    so that the result does not depend on how the run was cut into blocks (in memory or
-    streamed, short blocks while a decision may reach the loop, long ones after).
-    """
-
-    SEGMENT = 1 << 16
-
-    def __init__(self):
-        self.sum2, self.max, self.n = 0.0, 0.0, 0
-        self._pending, self._count = [], 0  # values not yet in a complete segment
-
-    def feed(self, x):
-        if len(x):
-            x = np.array(x, dtype=float)  # (a copy: the caller's buffer is reused)
-            self.max = max(self.max, float(np.max(np.abs(x))))
-            self.n += len(x)
-            self._pending.append(x)
-            self._count += len(x)
-            if self._count >= self.SEGMENT:
-                values = np.concatenate(self._pending)
-                full = len(values) - len(values) % self.SEGMENT
-                for i in range(0, full, self.SEGMENT):
-                    seg = values[i:i + self.SEGMENT]
-                    self.sum2 += float(np.sum(seg * seg))
-                self._pending = [values[full:]]
-                self._count = len(values) - full
-
-    def result(self):
-        if self.n == 0:
-            return {"rms": None, "max_abs": None}
-        sum2 = self.sum2
-        if self._count:
-            rest = np.concatenate(self._pending)
-            sum2 += float(np.sum(rest * rest))
-        return {"rms": _clean(math.sqrt(sum2 / self.n)), "max_abs": _clean(self.max)}
-
-
-class _SummaryAccumulator:
-    """The JSON summary of a run, from its logged rows fed block by block."""
-
-    _COLUMNS = (("stiffness", "k_hat"), ("damping", "lambda_hat"), ("exponent", "n_hat"))
-
-    def __init__(self, sc: Scenario):
-        self.sc = sc
-        env = sc.environment
-        self.truth = {"stiffness": env.stiffness, "damping": env.damping,
-                      "exponent": env.exponent if env.model == "hunt-crossley" else 1.0}
-        # The exponent has a convergence time only where it is estimated (not for
-        # Kelvin-Voigt nor a fixed stage 2).
-        est = sc.estimator
-        self.columns = self._COLUMNS[:2]
-        if env.model == "hunt-crossley" and est.method != "kelvin-voigt" and not (
-                est.stage2 == "fixed" and est.method in ("double-stage", "double-stage-rls")):
-            self.columns = self._COLUMNS
-        self.conv = {key: _Convergence(self.truth[key]) for key, _ in self.columns}
-        self.tracking, self.transparency, self.estimator_error = _Stats(), _Stats(), _Stats()
-        self.final_err = float("nan")
-        # the true contact: first logged row with a positive contact force (known in
-        # simulation), so that a false or late trigger cannot shift the convergence times
-        self.true_contact = None
-
-    def feed(self, sig: dict, state: np.ndarray) -> None:
-        t = sig["time"]
-        if len(t) == 0:
-            return
-        if self.true_contact is None:
-            touching = np.flatnonzero(sig["f_contact"] > 0.0)
-            if touching.size:
-                self.true_contact = float(t[touching[0]])
-        if self.true_contact is not None:
-            after = t >= self.true_contact
-            for key, col in self.columns:
-                self.conv[key].feed(t[after], sig[col][after])
-            # the estimator's own error F - F_hat, in contact only (held at 0 before)
-            self.estimator_error.feed(sig["f_error"][after])
-        settled = t >= self.sc.simulation.transient_time
-        self.tracking.feed(sig["x_master"][settled] - sig["x_slave"][settled])
-        self.transparency.feed(sig["f_operator"][settled] - sig["f_contact"][settled])
-        self.final_err = sig["f_error"][-1]
-
-    def result(self, state: np.ndarray, diverged=None) -> dict:
-        sc, env = self.sc, self.sc.environment
-        triggered = state[L.S_TRIGGER] != 0.0
-        estimate = {"stiffness": _clean(state[L.S_EK]), "damping": _clean(state[L.S_ELAMBDA]),
-                    "exponent": _clean(state[L.S_EN])}
-        conv = {}
-        if self.true_contact is not None:
-            conv = {key: (None if diverged else self.conv[key].value) for key, _ in self.columns}
-        contact_time = _clean(state[L.S_TIME_C]) if triggered else None
-        position = _clean(state[L.S_EX_ENV]) if triggered else None
-        contact = {"method": sc.contact.method, "time": contact_time, "position": position}
-        if position is not None:
-            contact["position_error"] = position - env.position
-        return {
-            "scenario": sc.name,
-            "steps": sc.simulation.steps,
-            "sample_time": sc.simulation.sample_time,
-            "contact": contact,
-            "estimate": estimate,
-            "estimator": {"method": sc.estimator.method, "truth": self.truth,
-                          "true_contact_time": self.true_contact,
-                          "converge_time_2pct": conv, "final_force_error": _clean(self.final_err),
-                          "force_error": self.estimator_error.result(),
-                          "final_beta": _clean(state[L.S_BETA])},
-            "events": [],
-            "disturbance": {"master": _clean(state[L.S_EFM_DIS]),
-                            "slave": _clean(state[L.S_EFS_DIS])},
-            "tracking_error": self.tracking.result(),
-            # the bilateral force error F_M - F_S (operator against environment, after
-            # simulation.transient_time): transparency, not the estimator's error
-            "force_error": self.transparency.result(),
-        }
-
-
-def summarize(sc: Scenario, sig: dict, state: np.ndarray) -> dict:
-    """The JSON summary of a run (docs/contracts.md, command line)."""
-    acc = _SummaryAccumulator(sc)
-    acc.feed(sig, state)
-    return acc.result(state)
