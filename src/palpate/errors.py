@@ -9,7 +9,30 @@ class PalpateInputError(ValueError):
     """Bad input from a user: a scenario, a recording or a command-line argument.
 
     The message names the file, key, row or column at fault and says what is allowed.
+
+    Parameters
+    ----------
+    *args
+        The message (one line), as for any exception.
+    parameters : sequence of str, optional
+        The Python parameters at fault, when the error is about a function's arguments.
+
+    Attributes
+    ----------
+    parameters : tuple of str
+        Those parameters, e.g. ``("model",)`` for ``palpate.identify(..., model="maxwell")``
+        (empty for an error about a file or a key).  Convention: the message names each of
+        them as ``name=`` -- ``"unknown model='maxwell'; allowed: kv, hc"``, ``"env_position=
+        and contact= exclude each other"`` -- and the command line rewrites exactly those
+        names as its flags (``--model 'maxwell'``, ``--env-position``):
+        :func:`palpate.cli.commands.common.flag_wording`.
     """
+
+    parameters: tuple = ()
+
+    def __init__(self, *args, parameters=()):
+        super().__init__(*args)
+        self.parameters = tuple(parameters)
 
 
 class ScenarioError(PalpateInputError):

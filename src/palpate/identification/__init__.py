@@ -1,7 +1,11 @@
 """Identification of an environment from a recording: ``palpate.identify(recording, ...)``.
 
-* :mod:`.pipeline` -- :func:`identify`: units, sign and offset, velocity, episodes, the online
-  estimate and the offline fit beside it;
+* :mod:`.pipeline` -- :func:`identify`, in named steps: read, prepare, online pass,
+  identifiability, summary;
+* :mod:`.arguments` -- its arguments checked (errors name the parameter, ``model=``) and the
+  recording read or built from arrays;
+* :mod:`.preprocessing` -- force sign and tare, velocity, contact threshold;
+* :mod:`.offline` -- the least-squares fits of the used samples, overall and per episode;
 * :mod:`.streaming` -- the causal, chunking-invariant identifier of a sample stream
   (kernel: :mod:`palpate.core.identification.streaming`).
 """

@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ...errors import PalpateInputError
-from .common import parse_overrides, print_json
+from .common import flag_wording, parse_overrides, print_json
 from .db import (add_match_options, add_store_options, match_result, open_match, open_store,
     store_result)
 
@@ -95,6 +95,17 @@ def check_output(path) -> Path | None:
     return out
 
 
+#: Parameter of :func:`palpate.identify` -> its flag (errors naming ``model=`` say ``--model``).
+FLAGS = {"time": "--time", "position": "--position", "force": "--force",
+         "velocity": "--velocity", "position_scale": "--position-scale",
+         "force_scale": "--force-scale", "model": "--model", "method": "--method",
+         "env_position": "--env-position", "contact": "--contact",
+         "force_threshold": "--force-threshold", "force_sign": "--force-sign", "tare": "--tare",
+         "velocity_method": "--velocity-method", "derivative_cutoff": "--derivative-cutoff",
+         "savgol_window": "--savgol-window", "range": "--range", "options": "--option",
+         "output": "--output"}
+
+
 def identify_args(args) -> dict:
     """The keyword arguments of :func:`palpate.identify` from parsed arguments."""
     return dict(time=args.time, position=args.position, force=args.force,
@@ -112,7 +123,8 @@ def run(args) -> int:
     out = check_output(args.output)
     store, match = open_store(args), open_match(args)
     # the estimates are encoded into ``out`` while the offline fit runs
-    result = identify(args.recording, **identify_args(args), output=out)
+    with flag_wording(FLAGS):
+        result = identify(args.recording, **identify_args(args), output=out)
     try:
         match_result(match, args, result, result.summary)  # before storing into the same DB
         stored = store_result(store, args, result)
