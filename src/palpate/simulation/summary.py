@@ -26,6 +26,7 @@ class Convergence:
         self.seen = False
 
     def feed(self, t, est):
+        """The next chunk: times ``t`` (s) and estimates ``est`` (in the truth's unit)."""
         if self.truth == 0 or len(t) == 0:
             return
         bad = ~(np.abs(est - self.truth) <= self.tol * abs(self.truth))
@@ -60,6 +61,7 @@ class Stats:
         self._pending, self._count = [], 0  # values not yet in a complete segment
 
     def feed(self, x):
+        """The next chunk of values (copied: the caller's buffer may be reused)."""
         if len(x):
             x = np.array(x, dtype=float)  # (a copy: the caller's buffer is reused)
             self.max = max(self.max, float(np.max(np.abs(x))))
@@ -76,6 +78,7 @@ class Stats:
                 self._count = len(values) - full
 
     def result(self):
+        """``{"rms", "max_abs"}`` of every value fed (None before any, or when not finite)."""
         if self.n == 0:
             return {"rms": None, "max_abs": None}
         sum2 = self.sum2
@@ -111,6 +114,7 @@ class SummaryAccumulator:
         self.true_contact = None
 
     def feed(self, sig: dict, state: np.ndarray) -> None:
+        """The next logged rows, ``{name: column}`` of docs/contracts.md (SI units)."""
         t = sig["time"]
         if len(t) == 0:
             return
@@ -130,6 +134,8 @@ class SummaryAccumulator:
         self.final_err = sig["f_error"][-1]
 
     def result(self, state: np.ndarray, diverged=None) -> dict:
+        """The summary, with the loop's final ``state`` (no convergence times when the run
+        ``diverged``)."""
         sc, env = self.sc, self.sc.environment
         triggered = state[L.S_TRIGGER] != 0.0
         estimate = {"stiffness": finite_or_none(state[L.S_EK]),
