@@ -181,8 +181,8 @@ def missing_parameters(kind, obj):
     """The parameters that ``obj``'s docstring does not name (``["<no docstring>"]`` when it
     has none); an empty list when it documents them all."""
     if kind == "class":
-        init = obj.__dict__.get("__init__") or next(
-            (c.__dict__["__init__"] for c in obj.__mro__[1:] if "__init__" in c.__dict__), None)
+        owner = next((c for c in obj.__mro__ if "__init__" in c.__dict__), None)
+        init = owner.__dict__["__init__"] if owner is not None else None
         own_init = _own(init) if init is not None else None
         record = _is_record(obj)
         if own_init is None and not record:
@@ -192,7 +192,9 @@ def missing_parameters(kind, obj):
             return [] if inspect.getdoc(obj) else ["<no docstring>"]
         sections = ("Parameters", "Attributes") if record else ("Parameters",)
         documented = set()
-        for source in (obj, own_init):
+        # an __init__ inherited from a palpate class is documented where it is defined
+        inherited = owner if owner is not obj and own_init is not None else None
+        for source in (obj, own_init, inherited):
             text = inspect.getdoc(source) if source is not None else None
             if source is own_init and text == inspect.getdoc(object.__init__):
                 text = None
