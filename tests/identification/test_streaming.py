@@ -73,13 +73,13 @@ def test_make_estimator_strict():
     assert make_estimator("hc").method == "profile"
     assert make_estimator("hc", "unbiased").method == "gauss-newton"
     assert make_estimator("hc", "kalman").options["model"] == "log"
-    with pytest.raises(PalpateInputError, match="'stage1' is not an option of --method 'log'"):
+    with pytest.raises(PalpateInputError, match="'stage1' is not an option of method='log'"):
         make_estimator("hc", "log", {"stage1": "standard"})
-    with pytest.raises(PalpateInputError, match="unknown --method 'rls'"):
+    with pytest.raises(PalpateInputError, match="unknown method='rls'"):
         make_estimator("kv", "rls")
-    with pytest.raises(PalpateInputError, match="unknown --model 'maxwell'"):
+    with pytest.raises(PalpateInputError, match="unknown model='maxwell'"):
         make_estimator("maxwell")
-    with pytest.raises(PalpateInputError, match="does not fit --model kv"):
+    with pytest.raises(PalpateInputError, match="does not fit model=kv"):
         make_estimator("kv", "log")
     with pytest.raises(PalpateInputError, match="forgetting_factor"):
         make_estimator("kv", None, {"forgetting_factor": 2.0})

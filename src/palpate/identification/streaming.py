@@ -76,34 +76,40 @@ def make_estimator(model, method=None, options=None):
     Raises
     ------
     PalpateInputError
-        Naming the unknown model, method or option (and the allowed ones) or the bad value.
+        Naming the unknown model, method or option (and the allowed ones) or the bad value;
+        the parameters as ``model=`` and ``method=`` (``err.parameters``), which the command
+        line shows as its flags.
     """
     registry = methods()
     if model not in MODELS:
-        raise PalpateInputError(f"unknown --model {model!r}; allowed: kv, hc")
+        raise PalpateInputError(f"unknown model={model!r}; allowed: kv, hc",
+                                parameters=("model",))
     model = MODELS[model]
     method = DEFAULT_METHODS[model] if method is None else method
     if method not in registry:
-        raise PalpateInputError(f"unknown --method {method!r}; allowed: " + ", ".join(registry))
+        raise PalpateInputError(f"unknown method={method!r}; allowed: " + ", ".join(registry),
+                                parameters=("method",))
     if model not in _METHOD_MODELS[method]:
-        raise PalpateInputError(f"--method {method!r} does not fit --model "
+        raise PalpateInputError(f"method={method!r} does not fit model="
                                 f"{'kv' if model == 'kelvin-voigt' else 'hc'}; it fits "
-                                + " or ".join(_METHOD_MODELS[method]))
+                                + " or ".join(_METHOD_MODELS[method]),
+                                parameters=("method", "model"))
     cls = registry[method]
     opts = dict(options or {})
     if "model" in cls._defaults and "model" not in opts:
         opts["model"] = "kelvin-voigt" if model == "kelvin-voigt" else "log"
     if opts.get("model") == "kelvin-voigt" and model != "kelvin-voigt":
-        raise PalpateInputError(f"option model='kelvin-voigt' of --method {method!r} does not "
-                                "fit --model hc")
+        raise PalpateInputError(f"the option 'model': 'kelvin-voigt' of method={method!r} does "
+                                "not fit model=hc", parameters=("method", "model"))
     unknown = sorted(set(opts) - set(cls._defaults))
     if unknown:
-        raise PalpateInputError(f"option {unknown[0]!r} is not an option of --method {method!r}; "
-                                "allowed: " + ", ".join(sorted(cls._defaults)))
+        raise PalpateInputError(f"option {unknown[0]!r} is not an option of method={method!r}; "
+                                "allowed: " + ", ".join(sorted(cls._defaults)),
+                                parameters=("method",))
     try:
         return cls(**opts)
     except (ValueError, TypeError) as exc:
-        raise PalpateInputError(f"--method {method!r}: {exc}") from None
+        raise PalpateInputError(f"method={method!r}: {exc}", parameters=("method",)) from None
 
 
 def _check_positive(name, value, allow_none=False):

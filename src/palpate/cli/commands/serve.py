@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .common import parse_overrides, print_json
+from .common import flag_wording, parse_overrides, print_json
 
 
 def add_estimator_options(parser) -> None:
@@ -54,13 +54,20 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
+#: Parameter of :class:`palpate.service.StreamPipeline` -> its flag (for the errors).
+FLAGS = {"model": "--model", "method": "--method", "env_position": "--env-position",
+         "force_threshold": "--force-threshold", "derivative_cutoff": "--derivative-cutoff",
+         "min_updates": "--min-updates", "options": "--set"}
+
+
 def pipeline_from_args(args):
     from ...service.server import StreamPipeline
-    return StreamPipeline(args.model, args.method, env_position=args.env_position,
-                          force_threshold=args.force_threshold,
-                          derivative_cutoff=args.derivative_cutoff,
-                          min_updates=getattr(args, "min_updates", 20),
-                          options=parse_overrides(args.overrides))
+    with flag_wording(FLAGS):
+        return StreamPipeline(args.model, args.method, env_position=args.env_position,
+                              force_threshold=args.force_threshold,
+                              derivative_cutoff=args.derivative_cutoff,
+                              min_updates=getattr(args, "min_updates", 20),
+                              options=parse_overrides(args.overrides))
 
 
 def run(args) -> int:
