@@ -141,6 +141,7 @@ class Database:
             return int(cur.one("SELECT MAX(version) FROM palpate_schema")[0])
 
     def close(self):
+        """Close the connection to the database (the object is not usable after)."""
         self.backend.close()
 
     def __enter__(self):
@@ -152,7 +153,26 @@ class Database:
     # -- writing --------------------------------------------------------------------------------
     def store(self, obj, name: str | None = None, tags=()) -> Entry:
         """Store an identification (:func:`palpate.identify`) or a simulated
-        :class:`~palpate.simulation.Run` as a new entry; returns it with its id."""
+        :class:`~palpate.simulation.Run` as a new entry; returns it with its id.
+
+        A simulated run is identified from its own signals, which are stored once as both the
+        entry's and the source's; for an identification of a simulated run's file, that
+        file's signals are stored as the source's.
+
+        Parameters
+        ----------
+        obj : palpate.identification.Identification or palpate.simulation.Run
+            What to store.
+        name : str, optional
+            Entry name; default: the recording's or scenario's.
+        tags : sequence of str
+            Tags of the entry (default none).
+
+        Returns
+        -------
+        Entry
+            The stored entry, with its ``id`` and signal hash.
+        """
         from ..simulation.closed_loop import Run
         if isinstance(obj, Run):
             entry, signals = entry_from_run(obj, name=name, tags=tags)
@@ -167,8 +187,20 @@ class Database:
     def add(self, entry: Entry, signals: dict, source_signals=None) -> Entry:
         """Insert ``entry`` with its per-sample ``signals`` (one transaction).
 
-        ``source_signals``: the source run's own signals (a dict), or ``"same"`` when they are
-        ``signals`` (a simulated run stored directly), or None.
+        Parameters
+        ----------
+        entry : Entry
+            The entry to insert (its ``id``, ``signals_sha256`` and ``signals_rows`` are set).
+        signals : dict
+            Its per-sample signals and estimates (name -> 1-D array).
+        source_signals : dict or "same" or None
+            The source run's own signals (a dict), or ``"same"`` when they are ``signals`` (a
+            simulated run stored directly), or None (default: no source signals).
+
+        Returns
+        -------
+        Entry
+            ``entry``, with its id.
         """
         staged = [self.signals_store.stage(signals)]
         if isinstance(source_signals, dict):
@@ -198,7 +230,18 @@ class Database:
 
 
     def delete(self, ref) -> Entry:
-        """Delete an entry (by id or name); removes signal files nothing references any more."""
+        """Delete an entry (by id or name); removes signal files nothing references any more.
+
+        Parameters
+        ----------
+        ref : int or str
+            The entry's id (an int or its digits) or its name (which must be unique).
+
+        Returns
+        -------
+        Entry
+            The deleted entry.
+        """
         with self._transaction(write=True) as cur:
             e = self._get(cur, ref)
             cur.execute("DELETE FROM tags WHERE entry_id = ?", (e.id,))
@@ -225,7 +268,20 @@ class Database:
 
     # -- reading --------------------------------------------------------------------------------
     def entries(self, tag: str | None = None, model: str | None = None) -> list[Entry]:
-        """All entries (oldest first), optionally those with ``tag`` or of ``model``."""
+        """All entries (oldest first), optionally those with ``tag`` or of ``model``.
+
+        Parameters
+        ----------
+        tag : str, optional
+            Only the entries with this tag (default: all).
+        model : str, optional
+            Only the entries of this model, ``"kelvin-voigt"`` or ``"hunt-crossley"``
+            (default: all).
+
+        Returns
+        -------
+        list of Entry
+        """
         with self._transaction(write=False) as cur:
             rows = cur.all(select_entries() + " ORDER BY e.id")
             tags = tags_by_entry(cur)
@@ -237,7 +293,22 @@ class Database:
         return out
 
     def get(self, ref) -> Entry:
-        """The entry with id ``ref`` (int or digits) or name ``ref``."""
+        """The entry with id ``ref`` (int or digits) or name ``ref``.
+
+        Parameters
+        ----------
+        ref : int or str
+            The entry's id (an int or its digits) or its name.
+
+        Returns
+        -------
+        Entry
+
+        Raises
+        ------
+        DatabaseError
+            When no entry has that id or name, or several entries have that name.
+        """
         with self._transaction(write=False) as cur:
             return self._get(cur, ref)
 
@@ -259,12 +330,34 @@ class Database:
 
 
     def signals(self, ref) -> dict:
-        """The per-sample signals and estimates of an entry (name -> array)."""
+        """The per-sample signals and estimates of an entry (name -> array).
+
+        Parameters
+        ----------
+        ref : Entry or int or str
+            The entry, or its id or name (as for :meth:`get`).
+
+        Returns
+        -------
+        dict
+            Signal name -> 1-D array.
+        """
         e = ref if isinstance(ref, Entry) else self.get(ref)
         return self.signals_store.read(e.signals_sha256)
 
     def source_signals(self, ref) -> dict | None:
-        """The source run's own signals (simulated sources), or None."""
+        """The source run's own signals (simulated sources), or None.
+
+        Parameters
+        ----------
+        ref : Entry or int or str
+            The entry, or its id or name (as for :meth:`get`).
+
+        Returns
+        -------
+        dict or None
+            Signal name -> 1-D array; None when the source has no stored signals.
+        """
         e = ref if isinstance(ref, Entry) else self.get(ref)
         sha = e.source.get("signals_sha256")
         return None if not sha else self.signals_store.read(sha)
@@ -273,6 +366,19 @@ class Database:
         """A :class:`~palpate.database.matching.Matcher` over every entry (or those tagged).
 
         Reads only the columns the distance needs, straight into the packed arrays.
+
+        Parameters
+        ----------
+        tag : str, optional
+            Only the entries with this tag (default: every entry).
+        **options
+            Passed to :meth:`~palpate.database.matching.Matcher.from_arrays`: ``grid``
+            (penetration cells of the quadrature) and ``eps`` (relative force floor of the
+            weights).
+
+        Returns
+        -------
+        palpate.database.matching.Matcher
         """
         from ..core.database import matching as K
         from .matching import Matcher, CODES, pack_cov
@@ -296,7 +402,20 @@ class Database:
 
     # -- exchange -------------------------------------------------------------------------------
     def export(self, refs, path: str | Path) -> Path:
-        """Write entries and their signal files as one portable zip file (atomically)."""
+        """Write entries and their signal files as one portable zip file (atomically).
+
+        Parameters
+        ----------
+        refs : iterable of int or str
+            The entries, by id or name (as for :meth:`get`).
+        path : str or Path
+            The export file.
+
+        Returns
+        -------
+        Path
+            The export file written.
+        """
         entries = [self.get(r) for r in refs]
         return write_export(entries, self.signals_store, path)
 
@@ -305,6 +424,16 @@ class Database:
 
         All or nothing: every entry is parsed and every signal file checked against its
         sha256 before one transaction adds them all.
+
+        Parameters
+        ----------
+        path : str or Path
+            An export file (written by :meth:`export`).
+
+        Returns
+        -------
+        list of Entry
+            The added entries, with their new ids.
         """
         path = Path(path)
         z, doc = read_export(path)
@@ -326,5 +455,21 @@ class Database:
 
 
 def open_database(url, signals_dir=None, **options) -> Database:
-    """Open (or create) a haptic database; see :class:`Database`."""
+    """Open (or create) a haptic database; see :class:`Database`.
+
+    Parameters
+    ----------
+    url : str or Path
+        A SQLite file (created when missing, unless ``create=False``) or
+        ``postgresql://...``.
+    signals_dir : str or Path, optional
+        The content-addressed signal folder (default for SQLite: ``<file>-signals`` beside
+        the database; for PostgreSQL, ``$PALPATE_SIGNALS_DIR`` when not given).
+    **options
+        Keyword arguments of :class:`Database`: ``create``, ``busy_timeout`` (s), ``check``.
+
+    Returns
+    -------
+    Database
+    """
     return Database(url, signals_dir, **options)

@@ -23,8 +23,8 @@ class ContactResult:
     Attributes
     ----------
     flag : bool ndarray (n,)          contact state after each sample
-    magnitude : ndarray (n,)          raw Goertzel |X| of the last completed window (NaN for the
-                                      threshold detector / before the first window)
+    magnitude : ndarray (n,)          raw Goertzel ``|X|`` of the last completed window (NaN for
+                                      the threshold detector / before the first window)
     magnitude_amplitude : ndarray (n,) ``2|X|/N``: amplitude of the dither acceleration, m/s^2
     phase : ndarray (n,)              window phase referenced to the analysis start, rad
     phase_difference : ndarray (n,)   phase minus the learned free-motion phase, wrapped, rad
@@ -145,7 +145,23 @@ class ThresholdContactDetector(_ContactBase):
         return self.state[K.TS_FLAG]
 
     def process(self, t, x, f) -> ContactResult:
-        """Process one block: time ``t`` (s), slave position ``x`` (m), force ``f`` (N)."""
+        """Process one block of loop samples.
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Time [s].
+        x : array_like, shape (n,)
+            Slave position [m] (the detected environment position is ``x`` at the trigger).
+        f : array_like, shape (n,)
+            Contact force (estimate) [N], compressive-positive.
+
+        Returns
+        -------
+        ContactResult
+            The contact flag after each sample and the events of the block (no Goertzel
+            magnitudes or phases: NaN).
+        """
         from ..core import detection as K
         tt = as_series("t", t)
         n = tt.shape[0]
@@ -160,7 +176,20 @@ class ThresholdContactDetector(_ContactBase):
 
     def summary(self, true_position=None) -> dict:
         """Summary fields ``contact.*`` (time, position, and position_error if the truth is
-        given)."""
+        given).
+
+        Parameters
+        ----------
+        true_position : float, optional
+            The environment's true position [m]; when given (and a contact was detected),
+            ``position_error = position - true_position`` [m] is added.
+
+        Returns
+        -------
+        dict
+            ``method``, ``time`` [s] and ``position`` [m] of the first contact (None without
+            one), and ``position_error`` [m].
+        """
         s = {"method": self.method, "time": self.contact_time, "position": self.contact_position}
         if true_position is not None and s["position"] is not None:
             s["position_error"] = s["position"] - float(true_position)
@@ -328,7 +357,19 @@ class DitherContactDetector(_ContactBase):
         return [(K.dither_detector_process, sig)]
 
     def dither(self, t):
-        """Dither force (5.1) ``A_d sin(omega_d (t - start_time))`` for ``t >= start_time``, N."""
+        """Dither force (5.1) ``A_d sin(omega_d (t - start_time))`` for ``t >= start_time``, N.
+
+        Parameters
+        ----------
+        t : float or array_like
+            Time [s].
+
+        Returns
+        -------
+        float or ndarray
+            The dither force [N] (``A_d = dither_amplitude``, ``omega_d = 2 pi
+            dither_frequency``), 0 before ``start_time``; the shape of ``t``.
+        """
         tt = np.asarray(t, dtype=float)
         return np.where(tt >= self.start_time,
                         self.dither_amplitude * np.sin(2 * np.pi * self.dither_frequency
@@ -342,7 +383,7 @@ class DitherContactDetector(_ContactBase):
 
     @property
     def magnitude_free(self):
-        """Learned free-motion raw magnitude |X| (NaN until learned)."""
+        """Learned free-motion raw magnitude ``|X|`` (NaN until learned)."""
         from ..core import detection as K
         return float(self.state[K.DT_MAG_FREE])
 
@@ -358,8 +399,21 @@ class DitherContactDetector(_ContactBase):
 
         Parameters
         ----------
-        t : (n,) s;  x : (n,) slave position, m;  a : (n,) slave acceleration, m/s^2
-        f : (n,) contact force estimate, N (for the change-point refinement; zeros if None)
+        t : array_like, shape (n,)
+            Time [s], at ``loop_rate``.
+        x : array_like, shape (n,)
+            Slave position [m].
+        a : array_like, shape (n,)
+            Slave acceleration [m/s^2] (decimated and analysed at the dither frequency).
+        f : array_like, shape (n,), optional
+            Contact force estimate [N], for the change-point refinement of the onset; zeros
+            if None (default).
+
+        Returns
+        -------
+        ContactResult
+            Per-sample contact flag, Goertzel magnitude (raw and as an amplitude [m/s^2]),
+            phase and phase difference [rad], and the events of the block.
         """
         from ..core import detection as K
         tt = as_series("t", t)
@@ -399,8 +453,21 @@ class DitherContactDetector(_ContactBase):
     def summary(self, true_position=None) -> dict:
         """Summary fields ``contact.*`` of a run.
 
-        ``magnitude_free`` / ``magnitude_contact`` are raw |X| (thesis Table 5.2 convention),
-        ``*_amplitude`` the same as ``2|X|/N`` (m/s^2); ``reduction = 1 - contact/free``.
+        ``magnitude_free`` / ``magnitude_contact`` are raw ``|X|`` (thesis Table 5.2
+        convention), ``*_amplitude`` the same as ``2|X|/N`` (m/s^2);
+        ``reduction = 1 - contact/free``.
+
+        Parameters
+        ----------
+        true_position : float, optional
+            The environment's true position [m]; when given (and a contact was detected),
+            ``position_error = position - true_position`` [m] is added.
+
+        Returns
+        -------
+        dict
+            ``method``, ``time`` [s], ``position`` [m], the magnitudes above, ``reduction``
+            [-] and ``position_error`` [m].
         """
         free, cont = self.magnitude_free, self.magnitude_contact
         s = {"method": self.method, "time": self.contact_time, "position": self.contact_position,

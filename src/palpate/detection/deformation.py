@@ -123,9 +123,22 @@ class DeformationDetector:
 
         Parameters
         ----------
-        t : (n,) s;  x : (n,) slave position, m;  f : (n,) contact force, N
-        k : (n,) stiffness estimate, N/m (NaN: invalid sample)
-        valid : (n,) bool/0-1, contact flag; default all True
+        t : array_like, shape (n,)
+            Time [s], at ``sample_rate``.
+        x : array_like, shape (n,)
+            Slave position [m].
+        f : array_like, shape (n,)
+            Contact force [N], compressive-positive (for the rupture detection).
+        k : array_like, shape (n,)
+            Online stiffness estimate [N/m] (NaN: invalid sample).
+        valid : array_like of bool or 0/1, shape (n,), optional
+            Contact flag: the samples where ``k`` counts; default all True.
+
+        Returns
+        -------
+        DeformationResult
+            Per-sample learned reference stiffness [N/m], drop flag and trigger, and the
+            plastic-deformation and rupture events of the block.
         """
         from ..core import detection as K
         tt = as_series("t", t)

@@ -68,8 +68,15 @@ def force_onset(t, f, x, search_from, search_to, baseline_until, k_sigma=6.0,
         declaration).
     baseline_until : float
         End of the free-motion stretch used for the band [s].
-    lag : float
+    k_sigma : float, default 6.0
+        Height of the free-motion band in robust standard deviations of the force [-].
+    min_rise : float, default 0.02
+        Least height of the band [N] (a noise-free baseline still needs a rise).
+    lag : float, default 0.0
         Delay of the force measurement [s] (RFOB: 1/Gobs), removed from the onset.
+    fit_span : float, default 10.0
+        The shape fit covers the rise until the force reaches this multiple of the band
+        height above the median [-].
 
     Returns
     -------

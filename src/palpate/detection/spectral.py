@@ -43,6 +43,25 @@ def sliding_goertzel(x, fs, f, N, normalise=False):
     Equals :func:`goertzel` at every window end (``out[N-1::N]``); the first ``N-1`` outputs
     use a zero-padded window.  Stable formulation, see
     :func:`palpate.core.detection.goertzel.sliding_goertzel`.
+
+    Parameters
+    ----------
+    x : array_like, shape (M,)
+        The signal.
+    fs : float
+        Sample rate [Hz].
+    f : float
+        Analysed frequency [Hz] (bin ``k = N f / fs``, non-integer allowed).
+    N : int
+        Window length [samples].
+    normalise : bool, default False
+        Return ``2 X / N`` (amplitude of a sinusoid on an integer bin) instead of the raw
+        ``X``.
+
+    Returns
+    -------
+    complex ndarray, shape (M,)
+        The single-bin DFT of the ``N`` samples ending at each sample (window-local phase).
     """
     from ..core.detection.goertzel import SG_HEADER, sliding_goertzel as kernel
     fs = number("fs", fs, lo=0, lo_open=True)

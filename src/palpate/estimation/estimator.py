@@ -151,6 +151,21 @@ class Estimator:
 
     Subclasses define ``method`` (registry name), ``_code`` (kernel method code), ``_defaults``
     (option table) and :meth:`_configure` (fill the method-specific parameter entries).
+
+    Parameters
+    ----------
+    **options
+        Keyword options of the subclass (its ``_defaults``, documented in its docstring),
+        each overriding its default; numeric ones must be finite (``min_exponent``,
+        ``max_exponent`` and ``max_trace`` may be infinite).
+
+    Raises
+    ------
+    ValueError
+        Naming an option the class does not take (and the allowed ones), or a value out of
+        its range.
+    TypeError
+        For a numeric option that is not a number.
     """
 
     method = ""
@@ -291,11 +306,42 @@ class Estimator:
         return th, tr
 
     def update_many(self, x, v, f):
-        """Process a block of samples (one kernel call) and return theta after each, (N, p)."""
+        """Process a block of samples (one kernel call) and return theta after each, (N, p).
+
+        Parameters
+        ----------
+        x : array_like, shape (N,)
+            Penetration δ (m).
+        v : array_like, shape (N,)
+            Penetration rate δ̇ (m/s).
+        f : array_like, shape (N,)
+            Contact force (N).
+
+        Returns
+        -------
+        ndarray, shape (N, p)
+            The internal parameter vector θ after each sample.
+        """
         return self._block(x, v, f, False)[0]
 
     def trace(self, x, v, f):
-        """Process a block of samples and return an :class:`EstimatorTrace` (one kernel call)."""
+        """Process a block of samples and return an :class:`EstimatorTrace` (one kernel call).
+
+        Parameters
+        ----------
+        x : array_like, shape (N,)
+            Penetration δ (m).
+        v : array_like, shape (N,)
+            Penetration rate δ̇ (m/s).
+        f : array_like, shape (N,)
+            Contact force (N).
+
+        Returns
+        -------
+        EstimatorTrace
+            The estimates, predictions, forgetting factor, update flags and condition
+            monitors after each sample.
+        """
         th, tr = self._block(x, v, f, True)
         c = tr.T.copy()
         return EstimatorTrace(stiffness=c[rls.T_K], damping=c[rls.T_LAM], exponent=c[rls.T_N],

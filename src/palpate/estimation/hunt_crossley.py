@@ -22,12 +22,46 @@ class HuntCrossleyDoubleStage(Estimator):
     error-dependent β (4.23) is computed from stage 1's error and used by both stages at the
     next sample.  θ = [k, λ, n]; P = blockdiag(P1, r).
 
-    Options: as :class:`KelvinVoigtRLS` (but ``anti_windup`` defaults to "none", the listing)
-    plus ``initial_exponent`` [1.5], ``exponent_initial_covariance`` [0.001] (the listing's r),
-    ``stage1``, ``stage2`` ["standard"] | "appendix-basic" | "fixed" (KL_EST/N_EST = 1, 0, 2),
-    ``min_exponent`` [1.0], ``max_exponent`` [inf].  With ``observer_cutoff`` set, ψ1 is passed
-    through the observer's low-pass and stage 2 becomes the matching scalar Gauss-Newton step
-    on ln(f / (k̂ LP(δ^n̂) + λ̂ LP(δ^n̂ δ̇))).
+    With ``observer_cutoff`` set, ψ1 is passed through the observer's low-pass and stage 2
+    becomes the matching scalar Gauss-Newton step on ln(f / (k̂ LP(δ^n̂) + λ̂ LP(δ^n̂ δ̇))).
+
+    Parameters
+    ----------
+    **options
+        Keyword options: those of :class:`KelvinVoigtRLS` (``initial_stiffness`` k0 in N/m^n,
+        ``initial_damping`` λ0 in N s/m^(n+1)) with the listing's defaults, and those below;
+        any other keyword is a ValueError.
+
+    Other Parameters
+    ----------------
+    forgetting : {"constant", "exponential", "error-dependent"}, default "error-dependent"
+        As :class:`KelvinVoigtRLS`; the error-dependent β (4.23) comes from stage 1's force
+        error.
+    forgetting_factor : float, default 0.99
+        β of the constant law and β0 of the error-dependent one [-].
+    anti_windup : {"none", "trace", "directional"}, default "none"
+        As the listing: no anti-windup.
+    initial_stiffness : float, default 1e3
+        k0 [N/m^n].
+    initial_damping : float, default 1e2
+        λ0 [N s/m^(n+1)].
+    initial_covariance : float or sequence of float, default 100.0
+        P1 at the start (the listing's GAMMA), scalar or per parameter; only the k and λ
+        values are used.
+    initial_exponent : float, default 1.5
+        n0 [-].
+    exponent_initial_covariance : float, default 0.001
+        r, stage 2's initial covariance (the listing's r), positive.
+    stage1, stage2 : {"appendix-basic", "standard", "fixed"}, default "standard"
+        Variant of each stage in the listing's order of operations (KL_EST / N_EST = 0, 1,
+        2); "fixed" does not update that stage.
+    min_exponent : float, default 1.0
+        Lower clamp of n̂ [-].
+    max_exponent : float, default inf
+        Upper clamp of n̂ [-].
+    max_damping_ratio : float, default 10.0
+        Checked positive [s]; its clamp of λ/k acts in the logarithmic parameterisations
+        only.
     """
 
     method = "double-stage"
@@ -66,8 +100,32 @@ class HuntCrossleyLog(Estimator):
     ``f_hat = exp(θᵀψ)``.  With ``observer_cutoff`` the log regressors are low-passed (first-order
     accurate since ln LP(F) ≈ LP(ln F) for slowly varying F).
 
-    Options: as :class:`KelvinVoigtRLS` plus ``initial_exponent`` [1.5], ``min_exponent`` [0],
-    ``max_exponent`` [10], ``max_damping_ratio`` [10 s] (clamp of |θ2| = |λ/k|).
+    Parameters
+    ----------
+    **options
+        Keyword options: those of :class:`KelvinVoigtRLS` (``initial_stiffness`` k0 in N/m^n,
+        ``initial_damping`` λ0 in N s/m^(n+1), started as θ0 = [ln k0, λ0/k0, n0], 4.32) with
+        the defaults below where they differ, and the Hunt-Crossley ones; any other keyword
+        is a ValueError.
+
+    Other Parameters
+    ----------------
+    initial_stiffness : float, default 1e3
+        k0 [N/m^n], positive.
+    initial_damping : float, default 1e2
+        λ0 [N s/m^(n+1)].
+    initial_covariance : float or sequence of float, default 1e6
+        P0 of θ = [ln k, λ/k, n], scalar or per parameter.
+    min_penetration : float, default 1e-4
+        Gate: updates only where δ > ``min_penetration`` [m] (4.34).
+    min_force : float, default 0.1
+        Gate: updates only where f > ``min_force`` [N] (4.34).
+    initial_exponent : float, default 1.5
+        n0 [-].
+    min_exponent, max_exponent : float, default 0.0, 10.0
+        Clamps of n̂ [-] (min < max).
+    max_damping_ratio : float, default 10.0
+        Clamp of ``|θ2| = |λ/k|`` [s], positive.
     """
 
     method = "log"
@@ -90,17 +148,37 @@ class HuntCrossleyGaussNewton(Estimator):
     e = ln f − ln F̂ of the *exact* model and Jacobian ψ = ∂ln F̂/∂θ =
     [1, k LP(δⁿδ̇)/F̂, k LP((1 + cδ̇)δⁿ ln δ)/F̂]; RLS with forgetting and anti-windup on (wψ, we).
     With ``weighting="force"`` (default) w = F̂ / F_scale (F_scale a slow average of f, w
-    clipped to [0.1, 10], and w = 1 while |e| > 0.05 so transients are not over-weighted) so that
-    near convergence the cost is Σ(f − F̂)², the maximum-likelihood cost for additive force noise;
-    "none" minimises the relative error.  Cost per sample: one RLS update of size 3, one ``pow``,
-    two ``log`` and one ``exp``.
+    clipped to [0.1, 10], and w = 1 while ``|e| > 0.05`` so transients are not over-weighted)
+    so that near convergence the cost is Σ(f − F̂)², the maximum-likelihood cost for additive
+    force noise; "none" minimises the relative error.  Cost per sample: one RLS update of size
+    3, one ``pow``, two ``log`` and one ``exp``.
 
-    A trust region scales each step so that |Δ ln k| ≤ ``max_log_stiffness_step`` [1] and
-    |Δn| ≤ ``max_exponent_step`` [0.2]: a wrong start or an inconsistent transient cannot throw
+    A trust region scales each step so that ``|Δ ln k| ≤ max_log_stiffness_step`` [1] and
+    ``|Δn| ≤ max_exponent_step`` [0.2]: a wrong start or an inconsistent transient cannot throw
     the estimate far along the ln k + n ln δ = const valley.
 
-    Options: as :class:`HuntCrossleyLog` plus ``weighting`` ["force"] | "none",
-    ``max_log_stiffness_step``, ``max_exponent_step``.
+    Parameters
+    ----------
+    **options
+        Keyword options: those of :class:`HuntCrossleyLog` with the defaults below where
+        they differ, and those of the trust region and weighting; any other keyword is a
+        ValueError.
+
+    Other Parameters
+    ----------------
+    forgetting : {"constant", "exponential", "error-dependent"}, default "exponential"
+        As :class:`KelvinVoigtRLS` (exponential: ``β = 1 - α exp(-μ t)``, 4.22).
+    forgetting_factor : float, default 0.99
+        β of the constant law and β0 of the error-dependent one [-].
+    initial_covariance : float or sequence of float, default 100.0
+        P0 of θ = [ln k, λ/k, n], scalar or per parameter.
+    weighting : {"force", "none"}, default "force"
+        "force": weights w = F̂ / F_scale (maximum likelihood for additive force noise);
+        "none": the relative (log) error.
+    max_log_stiffness_step : float, default 1.0
+        Trust region: largest step of ln k per update [-], positive.
+    max_exponent_step : float, default 0.2
+        Trust region: largest step of n per update [-], positive.
     """
 
     method = "gauss-newton"

@@ -91,7 +91,21 @@ def make_estimator(method: str, **options) -> Estimator:
 
 # -- pure-function twin ------------------------------------------------------------------------
 class EstimatorState(NamedTuple):
-    """Immutable-by-convention state of the functional API (arrays are never mutated)."""
+    """Immutable-by-convention state of the functional API (arrays are never mutated).
+
+    Attributes
+    ----------
+    method : str
+        Registry name of the estimator (:data:`ESTIMATORS`).
+    prm : ndarray
+        Its kernel parameters (:mod:`palpate.core.estimation.recursive` layout ``M_*``).
+    state : ndarray
+        Its kernel state (layout ``S_*``): θ first, then P, β, the filters' states, ...
+    buf : ndarray, shape (window or 1, 4)
+        The sliding window's ring buffer (one unused row for the other methods).
+    p : int
+        Number of internal parameters (length of θ).
+    """
 
     method: str
     prm: np.ndarray
@@ -101,13 +115,44 @@ class EstimatorState(NamedTuple):
 
 
 def initial_state(method: str, **options) -> EstimatorState:
-    """Initial :class:`EstimatorState` of ``make_estimator(method, **options)``."""
+    """Initial :class:`EstimatorState` of ``make_estimator(method, **options)``.
+
+    Parameters
+    ----------
+    method : str
+        Registry name (:data:`ESTIMATORS`), as :func:`make_estimator`.
+    **options
+        Constructor options of that estimator class.
+
+    Returns
+    -------
+    EstimatorState
+    """
     e = make_estimator(method, **options)
     return EstimatorState(method, e._prm.copy(), e._state.copy(), e._buf.copy(), e._p)
 
 
 def step(s: EstimatorState, x: float, v: float, f: float) -> tuple[EstimatorState, np.ndarray]:
-    """Pure one-sample update: returns ``(new_state, theta)``; ``s`` is left untouched."""
+    """Pure one-sample update: returns ``(new_state, theta)``; ``s`` is left untouched.
+
+    Parameters
+    ----------
+    s : EstimatorState
+        The state before the sample (from :func:`initial_state` or a previous step).
+    x : float
+        Penetration δ (m).
+    v : float
+        Penetration rate δ̇ (m/s).
+    f : float
+        Contact force (N).
+
+    Returns
+    -------
+    new_state : EstimatorState
+        The state after the sample (new ``state`` and ``buf`` arrays).
+    theta : ndarray, shape (p,)
+        The internal parameter vector θ after the sample.
+    """
     st = s.state.copy()
     buf = s.buf.copy()
     rls.kernels(int(s.prm[rls.M_METHOD])).update_one(st, s.prm, buf, as_scalar("x", x),
@@ -117,7 +162,26 @@ def step(s: EstimatorState, x: float, v: float, f: float) -> tuple[EstimatorStat
 
 
 def run(method: str, x, v, f, **options) -> np.ndarray:
-    """Pure block run from the initial state: theta after each sample, shape (N, p)."""
+    """Pure block run from the initial state: theta after each sample, shape (N, p).
+
+    Parameters
+    ----------
+    method : str
+        Registry name (:data:`ESTIMATORS`), as :func:`make_estimator`.
+    x : array_like, shape (N,)
+        Penetration δ (m).
+    v : array_like, shape (N,)
+        Penetration rate δ̇ (m/s).
+    f : array_like, shape (N,)
+        Contact force (N).
+    **options
+        Constructor options of that estimator class.
+
+    Returns
+    -------
+    ndarray, shape (N, p)
+        The internal parameter vector θ after each sample.
+    """
     s = initial_state(method, **options)
     x, v, f = as_block(x, v, f)
     th = np.empty((x.size, s.p))

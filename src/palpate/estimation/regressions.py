@@ -44,9 +44,40 @@ class KalmanRLS(_RegressionMixin, Estimator):
 
     θ_k = θ_{k-1} + w, w ~ N(0, diag(``process_noise``)), v ~ N(0, ``measurement_noise``):
     L = Pψ / (R + ψᵀPψ), θ += L e, P ← P − Pψψᵀ P / (R + ψᵀPψ) + Q.  P is the parameter
-    covariance itself.  Options: ``model`` ["log"], ``process_noise`` [1e-9, scalar or per
-    parameter], ``measurement_noise`` [1e-4, units of y²], ``anti_windup`` ["trace"],
-    ``max_trace``, plus the common options (initial values, gate, observer, reset).
+    covariance itself.
+
+    Parameters
+    ----------
+    **options
+        Keyword options: those below and the common options of :class:`KelvinVoigtRLS`
+        (initial values, gate, sample time, observer, covariance reset; no forgetting law),
+        with the defaults of :class:`KalmanRLS` (``initial_covariance`` 100); any other
+        keyword is a ValueError.
+
+    Other Parameters
+    ----------------
+    model : {"log", "kelvin-voigt", "hunt-crossley"}, default "log"
+        The regression: "log" (4.31, θ = [ln k, λ/k, n]), "kelvin-voigt" (4.26, θ = [K, D])
+        or "hunt-crossley" (ψ = [δⁿ, δⁿ δ̇], θ = [k, λ], n = ``initial_exponent`` fixed).
+    process_noise : float or sequence of float, default 1e-9
+        Q, the random-walk variance of θ per sample (scalar or per parameter), >= 0 (units
+        of θ²).
+    measurement_noise : float, default 1e-4
+        R, the variance of v, > 0 (units of y²: ln² for "log", N² otherwise).
+    anti_windup : {"none", "trace", "directional"}, default "trace"
+        Bound of trace(P) (as :class:`KelvinVoigtRLS`).
+    max_trace : float, optional
+        That bound; default (None): the trace of the initial covariance.
+    min_penetration : float, optional
+        Gate [m]; default (None): 1e-4 for "log", 0 otherwise.
+    min_force : float, optional
+        Gate [N]; default (None): 0.1 for "log", 0 otherwise.
+    initial_stiffness, initial_damping : float, default 1e3, 1e2
+        k0 [N/m^n] (K0 [N/m]) and λ0 [N s/m^(n+1)] (D0 [N s/m]).
+    initial_exponent : float, default 1.5
+        n0 of "log", the fixed n of "hunt-crossley" [-].
+    min_exponent, max_exponent, max_damping_ratio : float, default 0.0, 10.0, 10.0
+        Clamps of n [-] and of ``|λ/k|`` [s] ("log" only), as :class:`HuntCrossleyLog`.
     """
 
     method = "kalman"
@@ -74,8 +105,22 @@ class NormalizedGradient(_RegressionMixin, Estimator):
     """Normalised least-mean-squares: θ += μ e ψ / (ε + ψᵀψ).
 
     Cheapest method; no covariance (``P`` stays at its initial value and ``std`` is NaN).
-    Options: ``model`` ["log"], ``step_size`` μ [0.5, in (0, 2)], ``regularization`` ε [1e-9],
-    plus the common options.
+
+    Parameters
+    ----------
+    **options
+        Keyword options: ``model``, the gate, initial values and exponent clamps as
+        :class:`KalmanRLS`, the other common options of :class:`KelvinVoigtRLS`, and those
+        below; any other keyword is a ValueError.
+
+    Other Parameters
+    ----------------
+    model : {"log", "kelvin-voigt", "hunt-crossley"}, default "log"
+        The regression (as :class:`KalmanRLS`).
+    step_size : float, default 0.5
+        μ, in (0, 2) [-].
+    regularization : float, default 1e-9
+        ε of the normalisation, > 0 (units of ψᵀψ).
     """
 
     method = "nlms"
@@ -106,8 +151,21 @@ class SlidingWindowLS(_RegressionMixin, Estimator):
     Exact (equals ``numpy.linalg.lstsq`` on the last ``window`` gated samples): the Gram matrix
     is updated by a rank-1 add and a rank-1 downdate, recomputed from the ring buffer every
     ``window`` rows, and solved by a Jacobi-scaled Cholesky factorisation; P = (ΨᵀΨ)⁻¹.
-    θ keeps its previous value until the window is full rank.  Options: ``model`` ["log"],
-    ``window`` [1000 samples], plus the common options (``initial_covariance`` unused).
+    θ keeps its previous value until the window is full rank.
+
+    Parameters
+    ----------
+    **options
+        Keyword options: ``model``, the gate, initial values and exponent clamps as
+        :class:`KalmanRLS`, the other common options of :class:`KelvinVoigtRLS`
+        (``initial_covariance`` unused), and ``window``; any other keyword is a ValueError.
+
+    Other Parameters
+    ----------------
+    model : {"log", "kelvin-voigt", "hunt-crossley"}, default "log"
+        The regression (as :class:`KalmanRLS`).
+    window : int, default 1000
+        N, the gated samples of the least squares [samples], an integer in [p, 1e7].
     """
 
     method = "sliding-window"

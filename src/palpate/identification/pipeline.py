@@ -93,7 +93,23 @@ class Identification:
     def write(self, path, metadata=None):
         """Write the per-sample estimates (and std) as CSV/TSV/Parquet, atomically (with the
         summary as it is now in the Parquet metadata).  Completes the write that
-        :func:`identify` started in the background when it was given ``output=path``."""
+        :func:`identify` started in the background when it was given ``output=path``.
+
+        Parameters
+        ----------
+        path : str or Path
+            Output file (``.parquet``, ``.csv`` or ``.tsv``).  When it is the ``output`` given
+            to :func:`identify`, the write started there is completed; any other path
+            abandons that write and writes anew.
+        metadata : dict, optional
+            More entries of the Parquet metadata (stored as JSON under ``palpate``, beside
+            ``summary``); default none.
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
         from ..recordings.io import write_signals
         meta = {"summary": self.summary, **(metadata or {})}
         pending = self.__dict__.pop("_pending", None)
@@ -110,7 +126,18 @@ class Identification:
             pending.abort()
 
     def plot(self, ax=None):
-        """Force against penetration with the fitted models (see :mod:`palpate.plots`)."""
+        """Force against penetration with the fitted models (see :mod:`palpate.plots`).
+
+        Parameters
+        ----------
+        ax : matplotlib Axes or sequence of Axes, optional
+            Axes to draw into; default: a new figure in the house style.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure (:func:`palpate.plots.plot_identification`).
+        """
         from ..plots import plot_identification
         return plot_identification(self, ax=ax)
 
@@ -130,7 +157,13 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
         columns, see :func:`palpate.recordings.read_recording`), a
         :class:`~palpate.recordings.Recording`, a dict with ``t``, ``x``, ``f`` (``v``) or a tuple
         ``(t, x, f[, v])`` of arrays in SI units (s, m, N, m/s).
-    position_scale, force_scale : float
+    time, position, force : str or int, optional
+        Column specifications of a file (name, 0-based index or MATLAB path, see
+        :func:`palpate.recordings.read_recording`): time (s), slave position (m) and contact
+        force (N) after unit conversion; needed for a file, ignored for arrays.
+    velocity : str or int, optional
+        Column of the penetration rate (m/s); default: derived (``velocity_method``).
+    position_scale, force_scale : float, default 1.0
         Multiply position (and velocity) and force (after unit conversion).
     model : "hc" or "kv"
         Hunt-Crossley (3.8) or Kelvin-Voigt (3.5).
@@ -149,6 +182,9 @@ def identify(recording, *, time=None, position=None, force=None, velocity=None,
         causal pseudo-derivative (streamable; default) or the non-causal Savitzky-Golay
         derivative (:func:`scipy.signal.savgol_filter`, cubic, ``savgol_window`` samples,
         default about 20 ms).
+    savgol_window : int, optional
+        Window of the Savitzky-Golay derivative (samples; odd, >= 5 and at most the number of
+        samples); default ``max(5, round(0.02 fs) | 1)``, about 20 ms.
     derivative_cutoff : float, optional
         Pseudo-derivative cutoff (rad/s); default 2π fs / 20.
     range : "DMIN:DMAX" or (float, float), optional
