@@ -34,83 +34,9 @@ PACKAGES = ("scenario", "simulation", "estimation", "detection", "models", "reco
             "errors")
 
 #: Public names whose docstrings miss parameters, defined in modules being split (see the
-#: module docstring): xfail(strict=False) until the split has landed. Clear it after the merge.
-PENDING = {
-    # palpate.database.store
-    "palpate.database.Database.add",  # entry, signals, source_signals
-    "palpate.database.Database.close",  # <no docstring>
-    "palpate.database.Database.delete",  # ref
-    "palpate.database.Database.entries",  # tag, model
-    "palpate.database.Database.export",  # refs, path
-    "palpate.database.Database.get",  # ref
-    "palpate.database.Database.import_file",  # path
-    "palpate.database.Database.matcher",  # tag, options
-    "palpate.database.Database.signals",  # ref
-    "palpate.database.Database.source_signals",  # ref
-    "palpate.database.Database.store",  # obj, name, tags
-    "palpate.database.SignalStore",  # root
-    "palpate.database.SignalStore.commit",  # tmp, sha
-    "palpate.database.SignalStore.exists",  # <no docstring>
-    "palpate.database.SignalStore.files",  # <no docstring>
-    "palpate.database.SignalStore.path",  # <no docstring>
-    "palpate.database.SignalStore.read",  # <no docstring>
-    "palpate.database.SignalStore.read_bytes",  # <no docstring>
-    "palpate.database.SignalStore.stage",  # signals
-    "palpate.database.SignalStore.stage_bytes",  # data, sha
-    "palpate.database.open_database",  # url, signals_dir, options
-    # palpate.detection.detectors
-    "palpate.detection.DeformationDetector.process",  # x, f
-    "palpate.detection.DitherContactDetector.dither",  # t
-    "palpate.detection.DitherContactDetector.process",  # x, a
-    "palpate.detection.DitherContactDetector.summary",  # true_position
-    "palpate.detection.ThresholdContactDetector.process",  # t, x, f
-    "palpate.detection.ThresholdContactDetector.summary",  # true_position
-    "palpate.detection.force_onset",  # k_sigma, min_rise, fit_span
-    "palpate.detection.sliding_goertzel",  # x, fs, f, N, normalise
-    # palpate.estimation.recursive
-    "palpate.estimation.Estimator",  # options
-    "palpate.estimation.Estimator.trace",  # x, v, f
-    "palpate.estimation.Estimator.update_many",  # x, v, f
-    "palpate.estimation.EstimatorState",  # method, prm, state, buf, p
-    "palpate.estimation.HuntCrossleyDoubleStage",  # options
-    "palpate.estimation.HuntCrossleyGaussNewton",  # options
-    "palpate.estimation.HuntCrossleyLog",  # options
-    "palpate.estimation.KalmanRLS",  # options
-    "palpate.estimation.KelvinVoigtRLS",  # options
-    "palpate.estimation.NormalizedGradient",  # options
-    "palpate.estimation.SlidingWindowLS",  # options
-    "palpate.estimation.initial_state",  # method, options
-    "palpate.estimation.run",  # method, x, v, f, options
-    "palpate.estimation.step",  # s, x, v, f
-    # palpate.identification.pipeline
-    "palpate.identification.Identification.plot",  # ax
-    "palpate.identification.Identification.write",  # path, metadata
-    "palpate.identification.identify",  # time, position, force, velocity, savgol_window
-    # palpate.recordings.reader
-    "palpate.recordings.Recording.from_arrays",  # t, x, f, v, name
-    "palpate.recordings.RecordingTable",  # path
-    "palpate.recordings.RecordingTable.column",  # <no docstring>
-    "palpate.recordings.RecordingTable.describe",  # <no docstring>
-    "palpate.recordings.inspect_file",  # path
-    "palpate.recordings.open_table",  # path
-    "palpate.recordings.parse_unit",  # name
-    # palpate.scenario.schema
-    "palpate.scenario.Scenario",  # name, values, description, base_dir, explicit, layers
-    "palpate.scenario.Scenario.given",  # section, since
-    "palpate.scenario.Scenario.with_overrides",  # overrides
-    # palpate.simulation.closed_loop
-    "palpate.simulation.Run.plot",  # kind, ax
-    "palpate.simulation.initial_state",  # sc
-    "palpate.simulation.kernel_parameters",  # sc
-    "palpate.simulation.log_bytes",  # sc
-    # palpate.thesis.items
-    # missing: id, title, preset, thesis, palpate, match, criterion, explanation, figures, files
-    "palpate.thesis.Item",
-    "palpate.thesis.Item.to_json",  # <no docstring>
-    "palpate.thesis.normalise_id",  # text
-    "palpate.thesis.run_items",  # only, directory, formats
-    "palpate.thesis.write_html",  # items, path
-}
+#: module docstring): xfail(strict=False) until the split has landed. Empty: every split so
+#: far has landed and its docstrings are complete.
+PENDING: set = set()
 
 
 def _own(obj):

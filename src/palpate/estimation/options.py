@@ -163,7 +163,7 @@ def set_exponent_bounds(opts, prm):
     Parameters
     ----------
     opts : dict
-        The options ``max_damping_ratio`` (s, > 0: clamp of |λ/k|), ``min_exponent`` and
+        The options ``max_damping_ratio`` (s, > 0: clamp of ``|λ/k|``), ``min_exponent`` and
         ``max_exponent`` (-, min < max).
     prm : ndarray
         The estimator's parameter array (:mod:`palpate.core.estimation.recursive` layout

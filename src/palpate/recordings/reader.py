@@ -85,7 +85,33 @@ class Recording:
 
     @classmethod
     def from_arrays(cls, t, x, f, v=None, *, name="arrays") -> "Recording":
-        """Build a validated recording from arrays (SI units)."""
+        """Build a validated recording from arrays (SI units).
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+            Time [s], finite and strictly increasing (at least 2 samples).
+        x : array_like, shape (N,)
+            Slave position [m].
+        f : array_like, shape (N,)
+            Contact force [N].
+        v : array_like, shape (N,), optional
+            Slave velocity [m/s]; default None (derived later).
+        name : str, default "arrays"
+            Names the recording in error messages.
+
+        Returns
+        -------
+        Recording
+            With ``source`` format ``"arrays"`` (no path), unit scales 1 and the median
+            sample rate [Hz].
+
+        Raises
+        ------
+        RecordingError
+            For arrays of different lengths, a non-finite value or a time that does not
+            increase.
+        """
         cols = {"time": np.asarray(t, dtype=np.float64).reshape(-1),
                 "position": np.asarray(x, dtype=np.float64).reshape(-1),
                 "force": np.asarray(f, dtype=np.float64).reshape(-1)}
@@ -147,7 +173,26 @@ def _open(path) -> tuple[RecordingTable, bytes | None]:
 
 
 def open_table(path) -> RecordingTable:
-    """Open a recording file as a :class:`RecordingTable` (columns by name, index or path)."""
+    """Open a recording file as a :class:`RecordingTable` (columns by name, index or path).
+
+    Parameters
+    ----------
+    path : str or Path
+        CSV/TSV/whitespace text, Parquet or MATLAB ``.mat`` (v5 or v7.3); the format is
+        detected from the content and suffix.
+
+    Returns
+    -------
+    RecordingTable
+        A :class:`~palpate.recordings.text.TextTable`,
+        :class:`~palpate.recordings.parquet.ParquetTable` or
+        :class:`~palpate.recordings.matlab.MatTable`.
+
+    Raises
+    ------
+    RecordingError
+        When the file does not exist, is a directory or cannot be read.
+    """
     return _open(path)[0]
 
 
@@ -263,6 +308,11 @@ def inspect_file(path) -> dict:
     """What a recording file holds: columns or variables, shapes, units, NaN counts, and the
     sampling rate (median, Hz), its jitter (std of the step over its median) and the
     duration of the time column it finds (a column or variable named like ``time``/``t``).
+
+    Parameters
+    ----------
+    path : str or Path
+        A recording file (any format :func:`read_recording` reads).
 
     Returns
     -------

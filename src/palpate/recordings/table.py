@@ -19,6 +19,11 @@ class RecordingTable:
 
     Subclasses implement :meth:`column` returning ``(values, label, unit, locate)`` where
     ``locate(i)`` names the i-th sample in error messages (line number, element).
+
+    Parameters
+    ----------
+    path : Path
+        The file (named in the error messages).
     """
 
     format = ""
@@ -27,9 +32,39 @@ class RecordingTable:
         self.path = path
 
     def column(self, spec, role: str):  # pragma: no cover - abstract
+        """One column of the file, as read (not yet converted to SI).
+
+        Parameters
+        ----------
+        spec : str or int
+            Column specification: a name (with or without its unit), a 0-based index, or a
+            MATLAB path such as ``scope.signals[1]:1``.
+        role : str
+            The column's role (``"time"``, ``"position"``, ``"force"``, ``"velocity"``),
+            named in the error messages.
+
+        Returns
+        -------
+        values : ndarray of float64
+            The column's values.
+        label : str
+            The column's name or path.
+        unit : str or None
+            Its unit as read (e.g. from a header ``Load (N)``), or None.
+        locate : callable
+            ``locate(i)`` names the i-th sample in error messages (line number, row,
+            element).
+
+        Raises
+        ------
+        RecordingError
+            For a specification that matches no column, or a column that is not numeric.
+        """
         raise NotImplementedError
 
     def describe(self) -> dict:  # pragma: no cover - abstract
+        """What the file holds, JSON-ready (``palpate inspect``): its ``format`` and its
+        ``columns`` (index, name, unit and statistics) or MATLAB ``variables``."""
         raise NotImplementedError
 
 

@@ -24,7 +24,21 @@ _UNIT_RE = re.compile(r"^(.*?)\s*[\(\[]\s*([^\(\)\[\]]+?)\s*[\)\]]\s*(.*)$")
 
 def parse_unit(name: str) -> tuple[str, str | None]:
     """Split ``"Load (N)"`` or ``"Position [mm]"`` into ``("Load", "N")``; ``(name, None)``
-    when the name carries no unit."""
+    when the name carries no unit.
+
+    Parameters
+    ----------
+    name : str
+        A column's header name; the unit is the text in its first parentheses or brackets
+        (text after them stays in the base name).
+
+    Returns
+    -------
+    base : str
+        The name without the unit (surrounding blanks removed).
+    unit : str or None
+        The unit as written (not checked against :data:`UNITS`), or None.
+    """
     m = _UNIT_RE.match(name.strip())
     if not m:
         return name.strip(), None

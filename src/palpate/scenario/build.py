@@ -39,6 +39,25 @@ class Scenario:
 
     Build one with :func:`load_scenario`.  ``values`` holds every key of :data:`SCHEMA` with
     model-dependent defaults already resolved.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name (a preset's, or a file's stem).
+    values : dict of dict
+        ``{section: {key: value}}`` for every key of :data:`SCHEMA`, validated and in SI
+        units (each section is also an attribute: ``scenario.plant.mass``).
+    description : str, default ""
+        One line.
+    base_dir : Path, optional
+        Directory against which relative paths (``operator.file``) are resolved; default
+        None.
+    explicit : dict, optional
+        ``{section: {key: value}}`` of the keys given (file, base preset and overrides), for
+        :meth:`given` and :meth:`with_overrides` (copied); default none.
+    layers : dict, optional
+        ``"section.key"`` -> where it was given (base presets < the file < each override),
+        for :meth:`given`; default none.
     """
 
     def __init__(self, name: str, values: dict[str, dict[str, Any]], description: str = "",
@@ -61,6 +80,19 @@ class Scenario:
         With ``since`` (a key of the section), only the keys given where that key was given or
         later: a base preset's dither settings are not "given" to the threshold method that an
         override selects instead.
+
+        Parameters
+        ----------
+        section : str
+            A section of :data:`SCHEMA` (``"contact"``, ``"estimator"`` ...).
+        since : str, optional
+            A key of that section; default None: every given key.  When that key was not
+            given, every given key too.
+
+        Returns
+        -------
+        set of str
+            The keys (without the section).
         """
         keys = set(self._explicit.get(section, {}))
         if since is None or since not in keys:
@@ -97,7 +129,26 @@ class Scenario:
         return "\n".join(lines) + "\n"
 
     def with_overrides(self, **overrides) -> "Scenario":
-        """A new scenario with ``section__key=value`` or ``{"section.key": value}`` overrides."""
+        """A new scenario with ``section__key=value`` or ``{"section.key": value}`` overrides.
+
+        The overrides are applied to the keys this scenario was given and the result is
+        validated again (as :func:`load_scenario`); this scenario is left unchanged.
+
+        Parameters
+        ----------
+        **overrides
+            ``section__key=value`` keywords (``plant__mass=0.5``), or ``"section.key"`` keys
+            passed as ``**{"plant.mass": 0.5}``; values in the key's SI unit.
+
+        Returns
+        -------
+        Scenario
+
+        Raises
+        ------
+        ScenarioError
+            For a key not written ``section.key``, an unknown key or an invalid value.
+        """
         raw = copy.deepcopy(self._explicit)
         ov = normalise_overrides(overrides)
         apply_overrides(raw, ov)

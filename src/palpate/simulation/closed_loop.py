@@ -71,7 +71,21 @@ class Run:
     diverged: dict | None = None
 
     def plot(self, kind: str = "overview", ax=None):
-        """Plot the run (see :mod:`palpate.plots`)."""
+        """Plot the run (see :mod:`palpate.plots`).
+
+        Parameters
+        ----------
+        kind : str, default "overview"
+            A figure name of :data:`palpate.plots.KINDS`, or ``"overview"`` (positions and
+            forces).
+        ax : matplotlib Axes or sequence of Axes, optional
+            Axes to draw into; default: a new figure in the house style.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The figure (:func:`palpate.plots.plot_run`).
+        """
         from .. import plots
         return plots.plot_run(self, kind=kind, ax=ax)
 
@@ -127,7 +141,19 @@ def _size(n: float) -> str:
 
 
 def log_bytes(sc: Scenario) -> int:
-    """Bytes of the logged signals of a run held in memory."""
+    """Bytes of the logged signals of a run held in memory.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario: ``simulation.steps`` and ``simulation.log_every`` (one logged row every
+        ``log_every`` steps).
+
+    Returns
+    -------
+    int
+        ``rows * N_LOG * 8``: float64 values of every logged signal [bytes].
+    """
     rows = (sc.simulation.steps - 1) // sc.simulation.log_every + 1
     return rows * L.N_LOG * 8
 

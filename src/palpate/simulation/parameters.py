@@ -56,7 +56,21 @@ DRIVER_PARAMS = ("slave_dither_amplitude", "slave_dither_frequency", "slave_dith
 
 
 def kernel_parameters(sc: Scenario) -> np.ndarray:
-    """Pack a scenario into the kernel's ``params`` array (``layout.PARAM_NAMES``)."""
+    """Pack a scenario into the kernel's ``params`` array (``layout.PARAM_NAMES``).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario (values in SI units; method names become the kernel's codes,
+        :mod:`palpate.core.codes`).
+
+    Returns
+    -------
+    ndarray of float64
+        One value per name of ``PARAM_NAMES``, in that order.  With a library estimator
+        (``estimator.method`` other than the in-kernel one) the in-loop estimator is skipped
+        and its switches are frozen (constant law, fixed stages).
+    """
     values = {name: sc[key] for name, key in PARAM_KEYS.items()}
     values.update({name: codes.code(table, sc[key]) for name, (key, table) in PARAM_CODES.items()})
     values.update(dict.fromkeys(DRIVER_PARAMS, 0.0))
@@ -90,7 +104,21 @@ def kernel_parameters(sc: Scenario) -> np.ndarray:
 
 
 def initial_state(sc: Scenario) -> np.ndarray:
-    """The kernel's loop-carried state at step 0 (the listing's initialisers)."""
+    """The kernel's loop-carried state at step 0 (the listing's initialisers).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The validated scenario: its ``estimator.*`` initial values (exponent, forgetting
+        factor, stiffness [N/m^n], damping [N s/m^(n+1)], covariances) and
+        ``simulation.log_every``.
+
+    Returns
+    -------
+    ndarray of float64, shape (STATE_SIZE,)
+        The loop state (zeros but the estimator's initial values and the log counter) and
+        the divergence flag past it.
+    """
     from ..core.simulation.closed_loop.divergence import STATE_SIZE
     s = np.zeros(STATE_SIZE)  # the loop state and the divergence flag past it
     est = sc.estimator

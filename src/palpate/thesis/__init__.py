@@ -2,8 +2,9 @@
 
 * :mod:`.items` -- the registry of the items, one function per figure or table, run on its
   preset and checked against the thesis' value (figures: :mod:`palpate.plots`); the functions
-  by chapter in :mod:`.contact_models` (chapters 3, 4), :mod:`.detection` (chapters 5, 6,
-  §1.3.2), :mod:`.bilateral` and :mod:`.estimation` (chapter 7);
+  by chapter in :mod:`.contact_models` (chapters 3, 4), :mod:`~palpate.thesis.detection`
+  (chapters 5, 6, §1.3.2), :mod:`.bilateral` and :mod:`~palpate.thesis.estimation`
+  (chapter 7);
 * :mod:`.item` -- the data class :class:`Item` and the rounding of the reported numbers;
 * :mod:`.page` -- the HTML page of the results.
 """

@@ -15,7 +15,32 @@ __all__ = ["Item", "rounded", "significant", "after_contact", "rms", "relative_e
 
 @dataclass
 class Item:
-    """One reproduced figure or table."""
+    """One reproduced figure or table.
+
+    Attributes
+    ----------
+    id : str
+        The item's id (``"fig-7.15"``, ``"table-5.2"``, ``"rupture-1.3.2"``).
+    title : str
+        What the item shows, with its thesis number.
+    preset : str
+        The preset (scenario) its runs use.
+    thesis : dict
+        The thesis' numbers or claims (JSON-ready; units in the key names where they are not
+        SI, e.g. ``_um``).
+    palpate : dict
+        palpate's numbers beside them (JSON-ready, same conventions).
+    match : bool
+        Whether palpate reproduces the thesis by ``criterion``.
+    criterion : str
+        The comparison that decides ``match``.
+    explanation : str, default ""
+        Why palpate differs, required when ``match`` is False.
+    figures : list of (str, matplotlib.figure.Figure), default []
+        The figures by name, before they are written.
+    files : list of str, default []
+        The paths written (:func:`~palpate.thesis.run_items` with a directory).
+    """
 
     id: str
     title: str
@@ -29,6 +54,8 @@ class Item:
     files: list = field(default_factory=list)     # written paths (str)
 
     def to_json(self) -> dict:
+        """The item as JSON-ready dict (``palpate thesis --json``): every field but the
+        figure objects, with ``figures`` the written paths (``files``)."""
         return {"id": self.id, "title": self.title, "preset": self.preset,
                 "thesis": self.thesis, "palpate": self.palpate, "match": bool(self.match),
                 "criterion": self.criterion, "explanation": self.explanation,

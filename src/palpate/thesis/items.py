@@ -69,7 +69,25 @@ ALIASES = {"fig-5.1": "fig-5.2", "fig-5.7": "table-5.2", "fig-5.8": "table-5.2",
 
 
 def normalise_id(text: str) -> str:
-    """``7.15`` / ``fig-7.15`` / ``Fig 7.15`` / ``table-5.2`` -> the item id."""
+    """``7.15`` / ``fig-7.15`` / ``Fig 7.15`` / ``table-5.2`` -> the item id.
+
+    Parameters
+    ----------
+    text : str
+        An item id or thesis number as written by a user (case, blanks and underscores
+        ignored; a bare number is a figure); an alias (:data:`ALIASES`) names the item that
+        covers it.
+
+    Returns
+    -------
+    str
+        A key of :data:`ITEMS`.
+
+    Raises
+    ------
+    PalpateInputError
+        For an unknown item (listing the known ones).
+    """
     from ..errors import PalpateInputError
     t = text.strip().lower().replace(" ", "-").replace("_", "-")
     if t and t[0].isdigit():
@@ -84,7 +102,29 @@ def normalise_id(text: str) -> str:
 
 
 def run_items(only=None, directory=None, formats=("png", "svg")) -> list[Item]:
-    """Run the items (all, or the ids in ``only``); write their figures into ``directory``."""
+    """Run the items (all, or the ids in ``only``); write their figures into ``directory``.
+
+    Parameters
+    ----------
+    only : iterable of str, optional
+        Item ids or thesis numbers (as :func:`normalise_id` reads them); default: every item,
+        in thesis order.
+    directory : str or Path, optional
+        Where to write the figures (created), as ``<id>-<name>.<format>``; default None:
+        nothing is written.
+    formats : sequence of str, default ("png", "svg")
+        The file formats of each figure.
+
+    Returns
+    -------
+    list of Item
+        The items run (their ``files`` filled in when written).
+
+    Raises
+    ------
+    AssertionError
+        When an item does not match and has no explanation.
+    """
     from ..plots import save_figure
     ids = list(ITEMS) if not only else list(dict.fromkeys(normalise_id(o) for o in only))
     runs = _Runs()

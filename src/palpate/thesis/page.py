@@ -8,7 +8,20 @@ __all__ = ["write_html"]
 
 def write_html(items, path) -> Path:
     """``thesis.html``: one section per item (thesis against palpate, match, explanation,
-    figures embedded as PNG), self-contained."""
+    figures embedded as PNG), self-contained.
+
+    Parameters
+    ----------
+    items : list of Item
+        The items (from :func:`~palpate.thesis.run_items`), with their figures.
+    path : str or Path
+        The HTML file, written atomically.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     import html as _h
     import json
     from ..recordings.io import atomic_path, json_default
