@@ -30,8 +30,8 @@ def conditions(signals: dict, truth: dict, force: str = "f_slave_rfob") -> dict:
     Parameters
     ----------
     signals : dict
-        Logged columns (design.md §4): ``penetration``, ``v_slave_pd``, ``k_hat``,
-        ``lambda_hat``, ``n_hat`` and the force column ``force``.
+        Logged columns (docs/contracts.md, "Logged signals"): ``penetration``,
+        ``v_slave_pd``, ``k_hat``, ``lambda_hat``, ``n_hat`` and the force column ``force``.
     truth : dict
         ``stiffness``, ``damping``, ``exponent`` of the simulated environment.
     force : str

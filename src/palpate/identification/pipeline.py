@@ -5,9 +5,9 @@ The pipeline (docs/identify.md), one named step each:
 1. check the arguments and read the recording (:func:`palpate.recordings.read_recording`) or
    take arrays, in SI units (:mod:`.arguments`; the file is read in a worker thread while the
    estimator is checked, :func:`_read`);
-2. detect the force sign per file (the contact force grows with the position, design.md §2)
-   and the sensor's free-motion level (tare); derive the velocity unless a column gives it;
-   choose the contact threshold (:mod:`.preprocessing`);
+2. detect the force sign per file (the contact force grows with the position,
+   docs/contracts.md, "Units and signs") and the sensor's free-motion level (tare); derive the
+   velocity unless a column gives it; choose the contact threshold (:mod:`.preprocessing`);
 3. run the online part once over the whole recording (:func:`_online`):
    :class:`palpate.identification.streaming.StreamingIdentifier` (velocity from the
    controller's pseudo-derivative unless a column or the Savitzky-Golay option gives it;
@@ -59,11 +59,12 @@ class Identification:
     Attributes
     ----------
     summary : dict
-        JSON-ready summary (design.md §5): ``model``, ``method``, ``parameters``, ``std``,
-        ``identifiable``, ``contact``, ``fit`` (rmse, nrmse of the online parameters on the used
-        samples), ``samples``, ``offline`` (least-squares fit and the online-vs-offline
-        difference), ``episodes``, ``warnings``, ``velocity`` (source), ``force``
-        (``sign_flipped``, ``offset``), ``sign_flipped``, ``range``, ``recording``.
+        JSON-ready summary (docs/contracts.md, "Command line"): ``model``, ``method``,
+        ``parameters``, ``std``, ``identifiable``, ``contact``, ``fit`` (rmse, nrmse of the
+        online parameters on the used samples), ``samples``, ``offline`` (least-squares fit
+        and the online-vs-offline difference), ``episodes``, ``warnings``, ``velocity``
+        (source), ``force`` (``sign_flipped``, ``offset``), ``sign_flipped``, ``range``,
+        ``recording``.
     signals : dict of ndarray
         Per-sample ``time``, ``penetration``, ``velocity``, ``force`` (as the estimator saw
         them: sign-corrected, tared, delay-matched), ``stiffness``, ``damping``, ``exponent``,

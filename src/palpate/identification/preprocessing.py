@@ -17,7 +17,7 @@ __all__ = ["correct_force_sign", "tare_offset", "derive_velocity", "contact_thre
 
 
 def correct_force_sign(x: np.ndarray, f: np.ndarray, force_sign: str):
-    """The contact force made compressive-positive (design.md §2).
+    """The contact force made compressive-positive (docs/contracts.md, "Units and signs").
 
     Parameters
     ----------

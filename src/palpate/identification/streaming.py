@@ -2,7 +2,8 @@
 
 :class:`StreamingIdentifier` turns samples ``(t, x, v, f)`` -- time (s), slave position (m,
 positive towards the environment), velocity (m/s, NaN to have it derived) and contact force
-(N, compressive-positive, design.md §2) -- into per-sample estimates of the environment:
+(N, compressive-positive, docs/contracts.md, "Units and signs") -- into per-sample estimates
+of the environment:
 
 1. **velocity**: where ``v`` is NaN, the controller's pseudo-derivative (Appendix A, cutoff
    ``derivative_cutoff``) of ``x``; ``x`` and ``f`` are then delayed by the filter's low-frequency

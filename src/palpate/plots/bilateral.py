@@ -62,7 +62,8 @@ def plot_initial_transient(run, ax=None, window=None):
     The listing logs the master DOB as ``eFm_dob = −(F_M + F_M^dist)`` (its sign follows the
     master motor's force, which opposes the operator's); it is drawn here negated so that
     F_M^DOB = F_M + F_M^dist as in (7.1).  The slave's forces are compressive-positive
-    (design.md §2), so its DOB is F_S + F_S^dist with F_S^dist = −FSDIS.  Two axes.
+    (docs/contracts.md, "Units and signs"), so its DOB is F_S + F_S^dist with
+    F_S^dist = −FSDIS.  Two axes.
 
     Parameters
     ----------
@@ -90,8 +91,8 @@ def plot_initial_transient(run, ax=None, window=None):
     a.plot(t[sel], s["f_master_rfob"][sel], "--", color=COLORS["third"], label="$F_M^{RFOB}$")
     b.plot(t[sel], s["f_contact"][sel], color=COLORS["slave"], label="$F_S$")
     if "f_slave_disturbance" in s:
-        # the slave's forces are compressive-positive (design.md §2): FSDIS = +1 N pushes
-        # the slave towards the environment, i.e. -1 N in this convention
+        # the slave's forces are compressive-positive (docs/contracts.md, "Units and signs"):
+        # FSDIS = +1 N pushes the slave towards the environment, i.e. -1 N in this convention
         b.plot(t[sel], s["f_slave_disturbance"][sel], color=COLORS["second"],
                label="$F_S^{dist}$ (identified)")
     b.plot(t[sel], s["f_slave_dob"][sel], color=COLORS["event"], lw=0.9, label="$F_S^{DOB}$")

@@ -50,7 +50,7 @@ __all__ = ["Recording", "read_recording", "inspect_file", "parse_unit", "UNITS",
 
 @dataclass
 class Recording:
-    """A recording in SI units (design.md §2).
+    """A recording in SI units (docs/contracts.md, "Units and signs").
 
     Attributes
     ----------

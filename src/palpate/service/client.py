@@ -1,4 +1,5 @@
-"""Python client of the UDP estimation service (``palpate serve``, design.md §10).
+"""Python client of the UDP estimation service (``palpate serve``, docs/contracts.md,
+"Online estimation service").
 
 >>> from palpate.service.client import EstimatorClient
 >>> with EstimatorClient("127.0.0.1", 47800) as c:          # doctest: +SKIP
@@ -29,7 +30,7 @@ _REPLY_BYTES = 13 * 8
 
 
 class Reply(NamedTuple):
-    """One reply of the server (design.md §10).
+    """One reply of the server (docs/contracts.md, "Online estimation service").
 
     Attributes
     ----------

@@ -1,4 +1,5 @@
-"""UDP estimation service: ``palpate serve`` (design.md §10, docs/serve.md).
+"""UDP estimation service: ``palpate serve`` (docs/contracts.md, "Online estimation
+service", docs/serve.md).
 
 A real-time controller streams its samples ``(t, x, v, f)`` in datagrams of little-endian
 float64 and gets the estimates back, one 13-double reply per well-formed request.  Each sender

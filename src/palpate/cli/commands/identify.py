@@ -1,4 +1,5 @@
-"""``palpate identify RECORDING``: identify the environment of a recording (design.md §5).
+"""``palpate identify RECORDING``: identify the environment of a recording
+(docs/contracts.md, "Command line").
 
 Parsing and output only; the work is :func:`palpate.identify`.  The options are added by
 small functions (``add_*``) so that other commands can reuse or extend them.

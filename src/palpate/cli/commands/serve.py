@@ -1,4 +1,5 @@
-"""``palpate serve``: the UDP estimation service of design.md §10 (docs/serve.md)."""
+"""``palpate serve``: the UDP estimation service of docs/contracts.md, "Online estimation
+service" (docs/serve.md)."""
 from __future__ import annotations
 
 import os
@@ -34,7 +35,8 @@ def add_estimator_options(parser) -> None:
 def register(sub) -> None:
     p = sub.add_parser("serve", help="UDP estimation service for an external control loop",
                        description="Estimate the environment online for controllers that "
-                       "stream their samples over UDP (design.md section 10, docs/serve.md).")
+                       'stream their samples over UDP (docs/contracts.md, "Online estimation '
+                       'service", docs/serve.md).')
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=47800,
                    help="UDP port (default 47800; 0 picks a free one, reported on stderr)")

@@ -15,7 +15,7 @@ from ...errors import PalpateInputError
 from .common import add_set_option, parse_overrides, print_json
 from .db import add_store_options, open_store, store_result
 
-#: Exit code of a run that diverged (design.md §5).
+#: Exit code of a run that diverged (docs/contracts.md, "Command line").
 EXIT_DIVERGED = 3
 
 

@@ -52,7 +52,8 @@ VE_POSITION = 4
 N_VIRTUAL_ENV = 5
 # --- end generated ---
 
-#: Logged columns of a reproduction (names of design.md section 4 where they exist).
+#: Logged columns of a reproduction (names of docs/contracts.md, "Logged signals" where they
+#: exist).
 VIRTUAL_LOG_NAMES = ("time", "x_master", "v_master", "v_master_pd", "f_operator",
                      "f_master_dob", "f_master_rfob", "f_virtual", "penetration", "contact",
                      "x_contact", "f_master_disturbance", "f_dither")

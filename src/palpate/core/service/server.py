@@ -1,4 +1,5 @@
-"""numba kernel of the UDP estimation service (``palpate serve``, design.md §10).
+"""numba kernel of the UDP estimation service (``palpate serve``, docs/contracts.md, "Online
+estimation service").
 
 :func:`serve_loop` is the whole receive loop (libc ``recvfrom``/``sendto``, request checks,
 the stream table with LRU eviction and idle expiry, the processing-time histogram), run

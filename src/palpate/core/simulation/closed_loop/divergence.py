@@ -1,5 +1,5 @@
-"""Divergence check of the closed loop, run once per block (design.md §5: "a run that diverges
-stops there").
+"""Divergence check of the closed loop, run once per block (docs/contracts.md, "Command
+line": "a run that diverges stops there").
 
 :func:`block_check` is the template's per-block hook (:mod:`.template`): it scans the stored
 loop state for a non-finite or absurd value (magnitude ``>= STATE_LIMIT`` in SI units) and
