@@ -123,7 +123,7 @@ class ElastoPlastic(ContactModel):
 
     def params(self) -> np.ndarray:
         """Parameter array for :func:`palpate.core.models.elastoplastic.elastoplastic_force`."""
-        from .core.models.elastoplastic import make_params
+        from ..core.models.elastoplastic import make_params
         return make_params(self.stiffness, self.damping, self.exponent,
                            self.damping_model == "hunt-crossley", self.yield_depth, self.hardening,
                            math.inf if self.ultimate_depth is None else self.ultimate_depth,
@@ -132,7 +132,7 @@ class ElastoPlastic(ContactModel):
     @staticmethod
     def initial_state() -> np.ndarray:
         """Fresh state array (virgin material), layout ``EP_S_*``."""
-        from .core.models.elastoplastic import make_state
+        from ..core.models.elastoplastic import make_state
         return make_state()
 
     def force(self, delta, delta_dot, state=None):
@@ -150,7 +150,7 @@ class ElastoPlastic(ContactModel):
         state : ndarray, optional
             History state from :meth:`initial_state`, updated in place.
         """
-        from .core.models.elastoplastic import elastoplastic_force_many
+        from ..core.models.elastoplastic import elastoplastic_force_many
         d, v = broadcast_penetration(delta, delta_dot)
         d = np.ascontiguousarray(np.atleast_1d(d).ravel())
         v = np.ascontiguousarray(np.atleast_1d(v).ravel())

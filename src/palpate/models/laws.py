@@ -46,7 +46,7 @@ def broadcast_penetration(delta, delta_dot):
     """
     d = np.asarray(delta, dtype=float)
     v = np.asarray(delta_dot, dtype=float)
-    return np.broadcastbroadcast_penetration(d, v)
+    return np.broadcast_arrays(d, v)
 
 
 def law_force(model, delta, delta_dot, clip):
