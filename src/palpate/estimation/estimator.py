@@ -392,6 +392,30 @@ class Estimator:
         return int(self._state[rls.S_NSKIP])
 
     @property
+    def clamped(self) -> tuple:
+        """Names of the parameters whose reported value is a bound of the estimator, not an
+        estimate: in the logarithmic parameterisation (``log``, ``gauss-newton``, and the
+        regressions with ``model="log"``), ln k within [-30, 60], |lambda / k| within
+        ``max_damping_ratio`` (the damping) and n within [``min_exponent``,
+        ``max_exponent``]; for the double stage, n on its bounds.  The bounds act on what is
+        reported (for Gauss-Newton, a projection consistent with P), never on the
+        recursion's own state: an estimate that leaves them comes back when the data say so.
+        """
+        state, prm = self._state, self._prm
+        code = int(prm[rls.M_METHOD])
+        log = code == codes.GN or (code != codes.DS and int(prm[rls.M_MODEL]) == codes.REG_LOG)
+        if code == codes.DS:
+            n = state[rls.S_TH + 2]
+            return ("exponent",) if n <= prm[rls.M_NMIN] or n >= prm[rls.M_NMAX] else ()
+        if not log or state[rls.S_NUPD] == 0.0:
+            return ()
+        bounds = ((rls.LNK_MIN, rls.LNK_MAX), (-prm[rls.M_CMAX], prm[rls.M_CMAX]),
+                  (prm[rls.M_NMIN], prm[rls.M_NMAX]))
+        return tuple(name for name, (lo, hi), t in
+                     zip(("stiffness", "damping", "exponent"), bounds,
+                         state[rls.S_TH:rls.S_TH + 3]) if not lo < t < hi)
+
+    @property
     def rejected_updates(self) -> int:
         """Candidate updates rejected because they were not finite."""
         return int(self._state[rls.S_NREJ])

@@ -406,6 +406,12 @@ def _summarise(model, online: _Online, prep: _Prepared, rec, warnings):
         warnings.append(f"the exponent {params['exponent']:.6g} is at the bound of the "
                         f"estimator's range [{lo_n}, {hi_n}] (options min_exponent, "
                         "max_exponent)")
+    clamped = tuple(getattr(ident.estimator, "clamped", ())) if nused > 0 else ()
+    for name in clamped:
+        if name != "exponent" or not any("exponent" in w and "bound" in w for w in warnings):
+            warnings.append(f"the {name} ends on a bound of the estimator (its reported value "
+                            "is the bound, not an estimate: options max_damping_ratio, "
+                            "min_exponent, max_exponent)")
     if not ident.episodes:
         warnings.append("no contact found in the recording (force never reached the threshold "
                         f"{thr:.6g} N" + (" above the tare" if offset else "") + ")"
@@ -441,6 +447,7 @@ def _summarise(model, online: _Online, prep: _Prepared, rec, warnings):
         "offline": None,
         "episodes": episodes,
         "warnings": warnings,
+        "clamped": list(clamped),
         "velocity": vel,
         "velocity_source": vel["source"],
         "force": {"sign_flipped": flipped, "offset": offset},

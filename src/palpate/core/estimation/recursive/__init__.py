@@ -17,9 +17,9 @@ the rejection is counted in ``state[S_NREJ]``.
 Modules: :mod:`.layout` (slots), :mod:`.linalg` (RLS/Kalman updates, Cholesky),
 :mod:`.forgetting` (4.22, 4.23), :mod:`.filters` (observer-matched regressors), one module
 per method family (:mod:`.double_stage`, :mod:`.gauss_newton`, :mod:`.linear`),
-:mod:`.common` (start, clamps, physical parameters) and :mod:`.step` (dispatch).
+:mod:`.common` (start, bounds, physical parameters) and :mod:`.step` (dispatch).
 """
-from .common import init_state, reset_covariance
+from .common import LNK_MAX, LNK_MIN, init_state, reset_covariance
 from .double_stage import listing_stage1, listing_stage2
 from .forgetting import error_forgetting, exponential_forgetting
 from .layout import *  # noqa: F401,F403  (the S_*, M_*, T_* slots)

@@ -1,5 +1,6 @@
 """State handling shared by every estimator family: start, covariance restart, physical
-parameters from the internal theta, clamps and the running residual variance.
+parameters from the internal theta, the bounds of the log parameterisation (on what is
+reported; projected consistently with P for Gauss-Newton) and the running residual variance.
 """
 import math
 
@@ -10,8 +11,8 @@ from .layout import (M_BETA0, M_CMAX, M_NMAX, M_NMIN, M_P0, M_TH0, S_BETA, S_FCO
     S_P, S_S2, S_TH)
 
 
-#: Clamp of ln k in the logarithmic parameterisations (keeps exp(theta) finite).
-_LNK_MIN, _LNK_MAX = -30.0, 60.0
+#: Bounds of ln k in the logarithmic parameterisations (keep exp(theta) finite).
+LNK_MIN, LNK_MAX = -30.0, 60.0
 
 
 def init_state(prm, state, buf):
@@ -53,21 +54,49 @@ def residual_variance(state, e):
 
 
 @njit(**LEAF_NONRT)
-def clamp_theta(state, prm, log_parameterisation):
-    """Keep exponent in [n_min, n_max] and ln k finite (log parameterisation only)."""
-    if log_parameterisation:
-        t = state[S_TH]
-        if t < _LNK_MIN:
-            state[S_TH] = _LNK_MIN
-        elif t > _LNK_MAX:
-            state[S_TH] = _LNK_MAX
-        c = state[S_TH + 1]
-        if c > prm[M_CMAX]:
-            state[S_TH + 1] = prm[M_CMAX]
-        elif c < -prm[M_CMAX]:
-            state[S_TH + 1] = -prm[M_CMAX]
-        n = state[S_TH + 2]
-        if n < prm[M_NMIN]:
-            state[S_TH + 2] = prm[M_NMIN]
-        elif n > prm[M_NMAX]:
-            state[S_TH + 2] = prm[M_NMAX]
+def theta_bound(i, prm):
+    """``(low, high)`` of the logarithmic parameterisation's coordinate ``i``: ln k within
+    [-30, 60] (exp finite), lambda / k within [-CMAX, CMAX] (s), n within [n_min, n_max]."""
+    if i == 0:
+        return LNK_MIN, LNK_MAX
+    if i == 1:
+        return -prm[M_CMAX], prm[M_CMAX]
+    return prm[M_NMIN], prm[M_NMAX]
+
+
+@njit(**LEAF_NONRT)
+def bounded_log_parameters(state, prm):
+    """(k, lambda, n) of the logarithmic parameterisation with each coordinate of theta
+    clipped to :func:`theta_bound`: the bounds apply to what is *reported*, never to the
+    recursion's own state (a linear regression's theta is its least-squares solution; clipping
+    it would leave theta and P inconsistent, and the estimate would not recover)."""
+    th0 = state[S_TH]
+    th1 = state[S_TH + 1]
+    th2 = state[S_TH + 2]
+    lo, hi = theta_bound(0, prm)
+    th0 = lo if th0 < lo else (hi if th0 > hi else th0)
+    lo, hi = theta_bound(1, prm)
+    th1 = lo if th1 < lo else (hi if th1 > hi else th1)
+    lo, hi = theta_bound(2, prm)
+    th2 = lo if th2 < lo else (hi if th2 > hi else th2)
+    return log_parameters(th0, th1, th2)
+
+
+@njit(**LEAF_NONRT)
+def project_theta(state, prm):
+    """Bring theta of the log parameterisation back within :func:`theta_bound`, consistently
+    with the covariance: a coordinate ``i`` past its bound ``b`` moves the whole estimate by
+    ``-P[:, i] (theta_i - b) / P[i, i]`` (the estimate conditioned on theta_i = b, as a
+    perfect measurement would; Simon 2010, "Kalman filtering with state constraints"), so the
+    correlated coordinates move with it, and P is left as it is.  For the Gauss-Newton
+    estimator, whose regressors depend on theta."""
+    for i in range(3):
+        lo, hi = theta_bound(i, prm)
+        t = state[S_TH + i]
+        d = t - lo if t < lo else (t - hi if t > hi else 0.0)
+        if d != 0.0:
+            pii = state[S_P + 4 * i]
+            if pii > 0.0 and pii < 1e300:
+                for j in range(3):
+                    state[S_TH + j] -= state[S_P + 3 * j + i] / pii * d
+            state[S_TH + i] = t - d  # exactly on the bound

@@ -6,7 +6,7 @@ from numba import njit
 
 from ...codes import OBS_OFF
 from ...jit import JIT_NONRT
-from .common import clamp_theta, residual_variance
+from .common import project_theta, residual_variance
 from .filters import hc_moments
 from .forgetting import forgetting_after, forgetting_now
 from .linalg import rls_update
@@ -78,7 +78,7 @@ def step_gauss_newton(state, prm, x, v, f, gate, row):
         state[S_TH] = lnk + d0 / sc
         state[S_TH + 1] = c + d1 / sc
         state[S_TH + 2] = n + d2 / sc
-    clamp_theta(state, prm, True)
+    project_theta(state, prm)
     ferr = f - fh
     forgetting_after(state, prm, ferr)
     state[S_FHAT] = fh

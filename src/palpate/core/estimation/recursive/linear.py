@@ -7,7 +7,7 @@ from numba import njit
 
 from ...codes import FF_ERROR, KALMAN, KV, NLMS, OBS_OFF, REG_HCN, REG_KV, REG_LOG, SW
 from ...jit import INLINE_NONRT, JIT_NONRT
-from .common import clamp_theta, log_parameters, residual_variance
+from .common import bounded_log_parameters, residual_variance
 from .filters import lowpass
 from .forgetting import forgetting_after, forgetting_now
 from .linalg import add_to_theta, accumulate, chol_solve, kalman_update, rls_update
@@ -65,7 +65,7 @@ def linear_parameters(state, prm):
     """(stiffness, damping, exponent) of the regression ``model`` from the internal theta."""
     model = int(prm[M_MODEL]) if MODEL < 0 else MODEL
     if model == REG_LOG:
-        return log_parameters(state[S_TH], state[S_TH + 1], state[S_TH + 2])
+        return bounded_log_parameters(state, prm)
     if model == REG_HCN:
         return state[S_TH], state[S_TH + 1], prm[M_NFIX]
     return state[S_TH], state[S_TH + 1], 1.0
@@ -144,7 +144,6 @@ def step_linear(state, prm, buf, x, v, f, gate, row):
     else:
         beta = forgetting_now(state, prm)
         rls_update(state, prm, p0, p1, p2, e, beta)
-    clamp_theta(state, prm, model == REG_LOG)
     ferr = f - fh
     if METHOD != SW and METHOD != KALMAN and METHOD != NLMS:
         forgetting_after(state, prm, ferr)

@@ -14,7 +14,7 @@ from ...codes import DS, ESTIMATOR_KERNELS, GN, KALMAN, KV, LOG, NLMS, REG_KV, R
 from ...jit import INLINE_NONRT, JIT_NONRT, specialise
 from ...numba_fastpaths import python_entry
 from ...samples import usable
-from .common import log_parameters, reset_covariance
+from .common import bounded_log_parameters, reset_covariance
 from .double_stage import step_double_stage
 from .gauss_newton import step_gauss_newton
 from .linear import linear_parameters, step_linear
@@ -42,7 +42,7 @@ def physical(state, prm):
     if method == DS:
         return state[S_TH], state[S_TH + 1], state[S_TH + 2]
     if method == GN:
-        return log_parameters(state[S_TH], state[S_TH + 1], state[S_TH + 2])
+        return bounded_log_parameters(state, prm)
     return linear_parameters(state, prm)
 
 
