@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from .arguments import BackgroundRead, as_recording, check_arguments, parse_range
+from .checks import self_checks
 from .offline import episode_fit, fit_dict, fit_metrics, offline_fit
 from .preprocessing import (contact_threshold, correct_force_sign, derive_velocity,
                             tare_offset)
@@ -463,6 +464,10 @@ def _summarise(model, online: _Online, prep: _Prepared, rec, warnings):
                                 / abs(od["parameters"][k]))
                             for k in ("stiffness", "damping", "exponent")}
         summary["offline"] = od
+    found, summary["suspect"] = self_checks(summary)
+    warnings.extend(found)
+    for name in clamped:
+        summary["suspect"].setdefault(name, []).append("bound")
     return summary, offline
 
 
