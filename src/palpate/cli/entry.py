@@ -25,6 +25,16 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+class _Version(argparse._VersionAction):
+    """``--version``: palpate's version, then whether numba's fast paths are on (one line)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from ..core.numba_fastpaths import status_line
+
+        sys.stdout.write(f"{self.version}\n{status_line()}\n")
+        parser.exit()
+
+
 def _build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser of every sub-command, or only of ``argv[0]`` when it names one: a run
     imports just its own command module (and what that needs), not all of them."""
@@ -34,7 +44,7 @@ def _build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     names = (args[0],) if args and args[0] in COMMANDS else COMMANDS
     parser = _Parser(prog=PROG, description="Online recognition of environment properties "
                      "through bilateral control.")
-    parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
+    parser.add_argument("--version", action=_Version, version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name in names:
         importlib.import_module(f".commands.{name}", __package__).register(sub)

@@ -4,10 +4,15 @@
 listing of Appendix A.  ``_nrt=False`` (estimators): these kernels never allocate, and without
 the reference-counting runtime the calls between small functions cost nothing (with it,
 about 100 ns per sample of atomic increfs).
+
+Every kernel compiles through :class:`palpate.core.numba_fastpaths.Pipeline` (numba's own
+compiler, run within palpate's compile scope: numba's fast paths are in place for palpate's
+compilations only).
 """
+from .numba_fastpaths import Pipeline
 
 #: Entry points and functions called once per block.
-JIT = dict(cache=True, fastmath=False)
+JIT = dict(cache=True, fastmath=False, pipeline_class=Pipeline)
 #: Small per-sample helpers: inlined at the numba-IR level into their callers.
 INLINE = dict(JIT, inline="always")
 #: Estimator kernels (no allocation: no reference-counting runtime).
@@ -104,6 +109,7 @@ def specialise(disp, replace, tag, memo=None, fastmath=None, inline=frozenset())
         memo[key] = disp
         return disp
     opts = {k: v for k, v in disp.targetoptions.items() if k in ("inline", "boundscheck", "_nrt")}
+    opts["pipeline_class"] = Pipeline
     if inlined:
         opts["inline"] = "always"
     if opts.get("inline", "never") != "always":
@@ -120,9 +126,3 @@ def specialise(disp, replace, tag, memo=None, fastmath=None, inline=frozenset())
     memo[key] = out = njit(**opts)(fn)
     return out
 
-
-from .numba_cache import install as _install_cache_guard
-from .numba_fastpaths import install as _install_fastpaths
-
-_install_cache_guard()  # a damaged cache file is a cache miss, reported once
-_install_fastpaths()  # numba's flags, scalar operators and SSA: cheaper, same results

@@ -2,9 +2,10 @@
 
 numba keeps each compiled kernel in an index file (``*.nbi``) and data files (``*.nbc``).  A
 file truncated by a full disk or a killed process makes numba raise an unpickling error on
-every later run until someone deletes it.  :func:`install` wraps numba's two readers so that
-such a file is treated as a cache miss: one line on stderr names it, it is deleted, and the
-kernel is compiled again (and cached afresh).
+every later run until someone deletes it.  Within palpate's compile scope
+(:func:`palpate.core.numba_fastpaths.compiling`), numba's two readers are wrapped
+(:func:`replacements`) so that such a file is treated as a cache miss: one line on stderr names
+it, it is deleted, and the kernel is compiled again (and cached afresh).
 """
 from __future__ import annotations
 
@@ -12,11 +13,12 @@ import contextlib
 import os
 import sys
 
-__all__ = ["install"]
+__all__ = ["replacements"]
 
 _REPORTED: set[str] = set()
 _BROKEN = (EOFError, ValueError, TypeError, AttributeError, ImportError, IndexError, KeyError,
            MemoryError)
+_BUILT: list = []
 
 
 def _report(path: str, exc: BaseException) -> None:
@@ -28,15 +30,16 @@ def _report(path: str, exc: BaseException) -> None:
         os.unlink(path)
 
 
-def install() -> None:
-    """Wrap ``numba.core.caching.IndexDataCacheFile`` (idempotent)."""
+def replacements() -> list:
+    """``[(owner, name, value)]``: the guarded ``_load_index`` and ``_load_data`` of
+    ``numba.core.caching.IndexDataCacheFile`` (built once; put in place by the scope)."""
+    if _BUILT:
+        return _BUILT
     import pickle
 
     from numba.core import caching
 
     cls = caching.IndexDataCacheFile
-    if getattr(cls, "_palpate_guarded", False):
-        return
     load_index, load_data = cls._load_index, cls._load_data
     broken = _BROKEN + (pickle.UnpicklingError,)
 
@@ -54,6 +57,5 @@ def install() -> None:
             _report(self._data_path(name), exc)
             raise OSError("damaged numba cache data file") from None  # load() -> cache miss
 
-    cls._load_index = _load_index
-    cls._load_data = _load_data
-    cls._palpate_guarded = True
+    _BUILT[:] = [(cls, "_load_index", _load_index), (cls, "_load_data", _load_data)]
+    return _BUILT

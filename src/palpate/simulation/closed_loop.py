@@ -285,6 +285,7 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
     """
     from ..core.simulation.closed_loop import run_block
     from ..core.simulation.closed_loop.divergence import STATE_LIMIT, diverged_slot
+    from ..core.numba_fastpaths import compiling
 
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario, **overrides)
@@ -348,11 +349,12 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         first = row
         # (both kernels divide as IEEE does, like the listing: a division by zero gives inf or
         # NaN, which the per-block check reports as a divergence)
-        row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s,
-                        kernel=sc.simulation.kernel)
-        slot = diverged_slot(s)
-        if slot is None and online.active:
-            online.process(i0, n, tr, log, s, row_base=base)
+        with compiling() if i0 == 0 else contextlib.nullcontext():  # (loads the kernels)
+            row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s,
+                            kernel=sc.simulation.kernel)
+            slot = diverged_slot(s)
+            if slot is None and online.active:
+                online.process(i0, n, tr, log, s, row_base=base)
         bar.update(n)
         if slot is not None:
             rows_blk = log[first:row]

@@ -238,13 +238,16 @@ def _can_fork() -> bool:
 def _compile_jobs(job, sig, first) -> int:
     """Compile the ``first`` module-level functions, then the job's kernel; 0 when done."""
     import importlib
-    for module, name, fsig in first:
-        getattr(importlib.import_module(module), name).compile(fsig)
-    if job[0] == "simulator":
-        from ..core.simulation.closed_loop import kernel_for
-        _, switches, kernel = job
-        kernel_for(tuple(switches), kernel=kernel).compile(sig)
-        return 0
+
+    from ..core.numba_fastpaths import compiling
+    with compiling(fast=True):  # palpate's compile scope (numba's fast paths)
+        for module, name, fsig in first:
+            getattr(importlib.import_module(module), name).compile(fsig)
+        if job[0] == "simulator":
+            from ..core.simulation.closed_loop import kernel_for
+            _, switches, kernel = job
+            kernel_for(tuple(switches), kernel=kernel).compile(sig)
+            return 0
     return 2
 
 

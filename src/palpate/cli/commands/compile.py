@@ -15,12 +15,16 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from ...core.numba_fastpaths import compiling, status_line
     from ...simulation.compilation import precompile
 
     def log(line):
         sys.stderr.write(line + "\n")
 
-    done = precompile(everything=args.all, log=None if args.quiet else log)
+    if not args.quiet:
+        log(status_line())
+    with compiling(fast=True):  # palpate's compile scope (numba's fast paths)
+        done = precompile(everything=args.all, log=None if args.quiet else log)
     if not args.quiet:
         print(f"compiled {len(done)} items in {sum(t for _, t in done):.1f} s")
     return 0

@@ -12,7 +12,6 @@ from numba import njit
 
 from ...codes import DS, ESTIMATOR_KERNELS, GN, KALMAN, KV, LOG, NLMS, REG_KV, REG_LOG, SW
 from ...jit import INLINE_NONRT, JIT_NONRT, specialise
-from ...numba_fastpaths import python_entry
 from ...samples import usable
 from .common import log_parameters, reset_covariance
 from .double_stage import step_double_stage
@@ -193,7 +192,7 @@ def kernels(method: int) -> Kernels:
         k = _FAMILIES[method] = Kernels(
             specialise(_update_one, frozen, tag, memo),
             specialise(_update_block, frozen, tag, memo),
-            python_entry(specialise(physical, frozen, tag, memo)))
+            specialise(physical, frozen, tag, memo))
     return k
 
 
