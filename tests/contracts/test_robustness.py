@@ -570,8 +570,10 @@ def test_window_message_names_the_given_value():
 
 def test_damaged_numba_cache_reported_once_and_bypassed(tmp_path):
     mod = tmp_path / "kern8.py"
-    mod.write_text("import palpate.core.jit\nfrom numba import njit\n\n"
-                   "@njit(cache=True)\ndef f(x):\n    return 2.0 * x + 1.0\n\nprint(f(3.0))\n")
+    mod.write_text("from palpate.core.numba_fastpaths import compiling\nfrom numba import njit\n"
+                   "\n@njit(cache=True)\ndef f(x):\n    return 2.0 * x + 1.0\n\n"
+                   "with compiling():  # palpate's scope: where palpate loads its kernels\n"
+                   "    print(f(3.0))\n")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
                PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
 
@@ -593,7 +595,9 @@ def test_damaged_numba_cache_reported_once_and_bypassed(tmp_path):
 
 def test_version():
     proc = subprocess.run(CLI + ["--version"], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0 and proc.stdout.strip() == f"palpate {palpate.__version__}"
+    lines = proc.stdout.splitlines()  # the version, then numba's fast paths on or off
+    assert proc.returncode == 0 and lines[0] == f"palpate {palpate.__version__}"
+    assert len(lines) == 2 and "numba's fast paths are" in lines[1]
 
 
 def test_detector_inputs_typed():

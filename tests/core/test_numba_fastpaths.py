@@ -1,4 +1,5 @@
-"""numba's typing paths made cheaper by palpate.core.numba_fastpaths give numba's own results."""
+"""numba's paths made cheaper by palpate.core.numba_fastpaths give numba's own results, and only
+within palpate's own compilations: numba outside them is numba as installed."""
 from __future__ import annotations
 
 import itertools
@@ -12,8 +13,23 @@ from numba.core.compiler import Flags
 from numba.core.registry import cpu_target
 from numba.core.typing import npydecl
 
-import palpate.core.jit  # noqa: F401  (installs the replacement)
+import palpate.core.jit  # noqa: F401
 from palpate.core import numba_fastpaths
+
+pytestmark = pytest.mark.skipif(not numba_fastpaths.status()[0],
+                                reason=numba_fastpaths.status_line())
+
+
+@pytest.fixture(autouse=True)
+def fast():
+    """Each test within palpate's compile scope, the fast paths in place."""
+    with numba_fastpaths.compiling(fast=True):
+        yield
+
+
+def numbas(owner, name):
+    """numba's own ``owner.name``, as it was before the scope put a replacement in place."""
+    return next(old for o, n, old in numba_fastpaths._undo if o is owner and n == name)
 
 
 def _reference_values(flags):
@@ -35,9 +51,10 @@ def _settings():
 
 
 def test_installed_on_this_numba():
-    assert numba_fastpaths.install() is True
-    assert targetconfig.TargetConfig._palpate_fast_values
-    assert npydecl.NumpyRulesArrayOperator._palpate_scalar_decline
+    assert numba_fastpaths.active() == [name for name, _ in numba_fastpaths._BUILDERS]
+    assert targetconfig.TargetConfig.values is not numbas(targetconfig.TargetConfig, "values")
+    assert (npydecl.NumpyRulesArrayOperator.generic
+            is not numbas(npydecl.NumpyRulesArrayOperator, "generic"))
 
 
 @pytest.mark.parametrize("i", range(9))
@@ -101,7 +118,7 @@ OPERANDS = [types.float64, types.int64, types.boolean, types.complex128,
 
 
 def test_operator_typing_equals_numbas_for_scalars_optionals_and_arrays():
-    original = npydecl.NumpyRulesArrayOperator._palpate_original_generic
+    original = numbas(npydecl.NumpyRulesArrayOperator, "generic")
     ctx = cpu_target.typing_context
     checked = declined = 0
     for cls in _operator_templates():
@@ -172,8 +189,7 @@ def test_ssa_reconstruction_equals_numbas(name):
     func = {"local": _loops_and_branches, "template": run_block_template,
             "deformation": deformation_detector_process.py_func,
             "gauss_newton": step_gauss_newton.py_func}[name]
-    assert ssa._palpate_skip_blocks
-    numbas_run_ssa = ssa._palpate_original[0]
+    numbas_run_ssa = numbas(ssa, "_run_ssa")
     func_ir = run_frontend(func)
     a, b = copy.deepcopy(func_ir.blocks), copy.deepcopy(func_ir.blocks)
     want = numbas_run_ssa(a)  # numba's own: without the skip, every block visited
@@ -197,14 +213,14 @@ def test_list_vars_equals_numbas(name, monkeypatch):
     func = {"local": _loops_and_branches, "template": run_block_template,
             "deformation": deformation_detector_process.py_func,
             "gauss_newton": step_gauss_newton.py_func}[name]
-    assert ir.Inst._palpate_list_vars
     func_ir = run_frontend(func)
     blocks = ssa._run_ssa(func_ir.blocks)
     insts = [stmt for blk in blocks.values() for stmt in blk.body]
     insts += [stmt.value for stmt in insts if isinstance(stmt, ir.Assign)
               and isinstance(stmt.value, ir.Expr)]
     got = [[id(v) for v in inst.list_vars()] for inst in insts]
-    rec, stmt_lv, expr_lv = ir.Inst._palpate_original_list_vars
+    rec, stmt_lv, expr_lv = (numbas(ir.Inst, "_rec_list_vars"), numbas(ir.Stmt, "list_vars"),
+                             numbas(ir.Expr, "list_vars"))
     with monkeypatch.context() as m:  # numba's own three methods, for the reference
         m.setattr(ir.Inst, "_rec_list_vars", rec)
         m.setattr(ir.Stmt, "list_vars", stmt_lv)
@@ -218,17 +234,21 @@ def test_list_vars_equals_numbas(name, monkeypatch):
 BLAS_PROBE = """
 import sys
 import numpy as np
-import palpate.core.jit  # installs the probe before numba loads its CPU target
 from numba import njit
+import palpate.core.jit  # noqa: F401
+from palpate.core.numba_fastpaths import compiling
 
 @njit
 def plus(x):
     return x + 1.0
 
-assert plus(1.0) == 2.0
+assert "numba.np.linalg" not in sys.modules
+with compiling():  # palpate's scope: numba loads its CPU target's registries within it
+    assert plus(1.0) == 2.0
 import numba.np.arraymath as am
 from numba.np import linalg as nl
-print(int("scipy.linalg" in sys.modules), int(am._HAVE_BLAS), int(nl._palpate_probe))
+print(int("scipy.linalg" in sys.modules), int(am._HAVE_BLAS),
+      int(nl.ensure_blas.__qualname__ == "ensure_blas"))  # numba's own again
 
 @njit
 def dot(a, b):
@@ -248,85 +268,13 @@ def test_blas_probe_defers_scipy_and_keeps_numbas_blas(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     out = subprocess.run([sys.executable, "-c", BLAS_PROBE], env=env, capture_output=True,
                          text=True, timeout=300, check=True).stdout.split("\n")
-    loaded_at_start, have_blas, probe = out[0].split()
-    assert (loaded_at_start, have_blas, probe) == ("0", "1", "1")  # no scipy.linalg import
+    loaded_at_start, have_blas, own = out[0].split()
+    assert (loaded_at_start, have_blas, own) == ("0", "1", "1")  # no scipy.linalg import
     got, want, loaded_after = out[1].split()
     assert float(got) == pytest.approx(float(want), rel=1e-15)  # np.dot through BLAS
     assert loaded_after == "1"  # numba's own ensure_blas imported SciPy when BLAS was used
     import numba.np.arraymath as am
     assert am._HAVE_BLAS == numba_fastpaths._cython_blas_file_exists()
-
-
-BARE = """
-import sys
-import numpy as np
-from numba import njit
-import palpate.core.jit  # noqa: F401  (installs the fast paths)
-from palpate.core import numba_fastpaths as nf
-
-nf.BARE_MODULES = ("palpate.", "__main__")
-
-@njit(cache=True)
-def helper(a, x):
-    a[0] += x
-    return a[0] * 2.0
-
-@njit(cache=True)
-def top(a, x):
-    return helper(a, x) + 1.0
-
-a = np.zeros(1)
-print(top(a, 1.5), top(a, 0.5))  # 4.0 5.0
-sig = next(iter(top.overloads))
-hkey = next(iter(helper.overloads), None)
-print(top._cache_hits.get(sig, 0), len(helper.overloads),
-      int(hkey is not None and hkey in helper.__dict__.get("_palpate_bare", ())))
-if sys.argv[1] == "python-call":
-    print(helper(a, 1.0), len(nf.rewrapped), len(helper.__dict__.get("_palpate_bare", ())))
-elif sys.argv[1] == "compile-result":
-    from numba.core import types
-    cres = helper.get_compile_result(types.float64(types.float64[::1], types.float64))
-    print(int(cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name) != 0),
-          len(nf.rewrapped))
-"""
-
-
-def _bare(tmp_path, mode):
-    import os
-    import subprocess
-    import sys
-
-    script = tmp_path / "bare_probe.py"
-    script.write_text(BARE)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
-    res = subprocess.run([sys.executable, str(script), mode], env=env, capture_output=True,
-                         text=True, timeout=300, cwd=tmp_path)
-    assert res.returncode == 0, res.stderr[-2000:]
-    return [line.split() for line in res.stdout.strip().split("\n")]
-
-
-def test_a_helper_compiled_for_a_kernel_is_bare_and_not_cached(tmp_path):
-    out = _bare(tmp_path, "plain")
-    assert out[0] == ["4.0", "5.0"]
-    assert out[1] == ["0", "1", "1"]  # top compiled; helper compiled once, bare
-    index = {p.name for p in (tmp_path / "cache").rglob("*.nbi")}
-    assert any(n.startswith("bare_probe.top") for n in index)
-    helper_entries = list((tmp_path / "cache").rglob("bare_probe.helper*.nbc"))
-    assert helper_entries == []  # a bare result is not saved
-    out = _bare(tmp_path, "plain")  # a second process: top from the cache, helper not needed
-    assert out[0] == ["4.0", "5.0"]
-    assert out[1] == ["1", "0", "0"]
-
-
-def test_python_calling_a_bare_helper_compiles_it_with_its_wrappers(tmp_path):
-    out = _bare(tmp_path, "python-call")
-    assert out[1] == ["0", "1", "1"]
-    assert out[2] == ["6.0", "1", "0"]  # (a[0] = 2.0 + 1.0) * 2: the wrapped compile ran
-
-
-def test_a_compile_result_of_a_bare_helper_has_its_cfunc_wrapper(tmp_path):
-    out = _bare(tmp_path, "compile-result")
-    assert out[2] == ["1", "1"]
 
 
 def test_the_fast_paths_leave_a_runs_signals_bit_for_bit(tmp_path):
@@ -353,42 +301,6 @@ def test_the_fast_paths_leave_a_runs_signals_bit_for_bit(tmp_path):
         a = tables["1"].column(name).to_numpy()
         b = tables["0"].column(name).to_numpy()
         np.testing.assert_array_equal(a, b, err_msg=name)
-
-
-def test_typing_memo_answers_as_numba_and_replays_the_implementation():
-    """A repeated resolution gives numba's own signature and leaves the same implementation
-    keys behind, for builtin templates and for an @overload one, under a compile's flags."""
-    import math
-    import operator
-
-    from numba.core import targetconfig
-    from numba.core.types import functions
-
-    assert functions.BaseFunction._palpate_typing_memo
-    original = functions.BaseFunction._palpate_original_get_call_type
-    ctx = cpu_target.typing_context
-    ctx.refresh()
-    f8, arr = types.float64, types.Array(types.float64, 1, "C")
-    cases = [(operator.mul, (f8, f8)), (operator.getitem, (arr, types.intp)),
-             (operator.setitem, (arr, types.intp, f8)), (math.exp, (f8,)),
-             (operator.add, (types.int64, f8))]
-    for flags_fm in (False, {"nsz", "arcp"}):
-        flags = Flags()
-        flags.fastmath = flags_fm
-        with targetconfig.ConfigStack().enter(flags):
-            for fn, args in cases:
-                fnty = ctx.resolve_value_type(fn)
-                want = original(fnty, ctx, args, {})
-                want_key = fnty._impl_keys[want.args]
-                first = fnty.get_call_type(ctx, args, {})
-                fnty._impl_keys.pop(first.args)  # forgotten: the hit must put it back
-                again = fnty.get_call_type(ctx, args, {})
-                assert want == first == again
-                assert fnty._impl_keys[again.args] is want_key
-    # an argument type no template accepts still fails the way numba fails
-    fnty = ctx.resolve_value_type(math.exp)
-    with pytest.raises(Exception):
-        fnty.get_call_type(ctx, (types.unicode_type,), {})
 
 
 def test_overloads_under_two_fastmath_settings_in_one_process():
@@ -448,7 +360,6 @@ def test_inline_cache_builds_each_callee_once_and_keeps_the_results(tmp_path):
     from numba.core import inline_closurecall as icc
 
     worker = icc.InlineWorker
-    assert worker._palpate_inline_cache
     runs = []
     real = worker.run_untyped_passes
 
@@ -464,7 +375,7 @@ def test_inline_cache_builds_each_callee_once_and_keeps_the_results(tmp_path):
         worker.run_untyped_passes = real
     assert sorted(set(runs)) == ["_inl_clip", "_inl_poly"] and len(runs) <= 3
     patched = worker.__dict__["inline_function"]
-    worker.inline_function = worker._palpate_original_inline_function  # numba's own
+    worker.inline_function = numbas(worker, "inline_function")  # numba's own
     try:
         plain = njit(_many_sites)(x)
     finally:
@@ -498,71 +409,6 @@ def _ramps(x):
     return s
 
 
-def _count_block_copies(monkeypatch):
-    """Count the deep copies ``inline_ir``'s ``copy_ir`` makes (through the stand-in for its
-    ``copy`` module)."""
-    import copy
-    from types import SimpleNamespace
-
-    from numba.core import inline_closurecall as icc
-
-    copies = []
-
-    def deepcopy(x, memo=None):
-        copies.append(type(x).__name__)
-        return copy.deepcopy(x, memo)
-
-    monkeypatch.setattr(icc.copy, "_module", SimpleNamespace(deepcopy=deepcopy))
-    return copies
-
-
-def test_inlining_copies_each_callee_block_once_per_site(monkeypatch):
-    """numba's inliner deep-copies the callee's blocks twice per call site and its callers
-    discard the second copy: with the fast path each block is copied once, and the function
-    compiled returns what numba's two-copy inlining gives and what Python gives."""
-    from numba.core import inline_closurecall as icc
-
-    worker = icc.InlineWorker
-    assert worker._palpate_inline_single_copy
-    copies = _count_block_copies(monkeypatch)
-    x = np.random.default_rng(11).standard_normal(129)
-    patched = worker.__dict__["inline_ir"]
-    for func in (_many_sites, _ramps):  # inline="always" njit helpers, an @overload
-        copies.clear()
-        single = njit(func)(x)
-        n_single = len(copies)
-        copies.clear()
-        monkeypatch.setattr(worker, "inline_ir", worker._palpate_original_inline_ir)  # numba's
-        double = njit(func)(x)
-        monkeypatch.setattr(worker, "inline_ir", patched)
-        assert set(copies) == {"Block"} and n_single > 0 and len(copies) == 2 * n_single
-        expected = _many_sites(x) if func is _many_sites else sum(
-            min(max(v, 0.0), 1.0) * min(max(1.0 - v, 0.0), 1.0) for v in x.tolist())
-        assert single == double == expected
-
-
-def test_inline_ir_called_from_elsewhere_keeps_numbas_unmutated_copy():
-    """A caller other than numba's two inlining passes gets numba's ``inline_ir``: the first
-    value returned is an unmutated copy of the callee (its own labels, its own blocks)."""
-    from numba.core import ir
-    from numba.core import inline_closurecall as icc
-    from numba.core.compiler import run_frontend
-
-    caller_ir = run_frontend(_clip_and_square)
-    sites = [(block, i) for block in caller_ir.blocks.values()
-             for i, stmt in enumerate(block.body)
-             if isinstance(stmt, ir.Assign) and isinstance(stmt.value, ir.Expr)
-             and stmt.value.op == "call"]
-    assert len(sites) == 1
-    callee_ir = run_frontend(_inl_clip.py_func)
-    labels = sorted(callee_ir.blocks)
-    original, callee_blocks, _, new_blocks = icc.InlineWorker().inline_ir(
-        caller_ir, *sites[0], callee_ir, ())
-    assert sorted(original.blocks) == labels  # not relabelled: the copy made before mutation
-    assert not {id(b) for b in original.blocks.values()} & {id(b) for b in callee_blocks.values()}
-    assert {id(b) for _, b in new_blocks} >= {id(b) for b in callee_blocks.values()}
-
-
 def test_live_map_equals_numbas_on_every_call_of_a_kernels_compilation(monkeypatch):
     """Each live-variable map computed while compiling a real kernel (the deformation
     detector, with everything it inlines) and a local function equals numba's own (the same
@@ -571,14 +417,13 @@ def test_live_map_equals_numbas_on_every_call_of_a_kernels_compilation(monkeypat
 
     from palpate.core.detection.deformation import deformation_detector_process
 
-    assert analysis._palpate_live_map
-    numbas = analysis._palpate_original_compute_live_map
+    numba_own = numbas(analysis, "compute_live_map")
     ours = analysis.compute_live_map
     compared = []
 
     def both(cfg, blocks, var_use_map, var_def_map):
         got = ours(cfg, blocks, var_use_map, var_def_map)
-        want = numbas(cfg, blocks, var_use_map, var_def_map)
+        want = numba_own(cfg, blocks, var_use_map, var_def_map)
         assert got == want
         compared.append(sum(map(len, got.values())))
         return got
@@ -598,8 +443,8 @@ def test_abi_size_memo_answers_as_llvm_does():
     from numba.np import numpy_support
 
     ctx = cpu_target.target_context
-    assert ctx._palpate_abi_size_memo
-    size, alignment = type(ctx)._palpate_original_abi
+    base = type(ctx).__mro__[-2]  # numba.core.base.BaseContext
+    size, alignment = numbas(base, "get_abi_sizeof"), numbas(base, "get_abi_alignment")
     record = np.dtype([("a", np.float64), ("b", np.int8), ("c", np.complex128)])
     numba_types = [types.float64, types.int8, types.boolean, types.complex128,
                    types.float64[::1], types.float64[:, ::1], types.int32[:, :, :],
@@ -615,8 +460,9 @@ def test_abi_size_memo_answers_as_llvm_does():
     if named.is_opaque:
         named.set_body(llvm_ir.DoubleType(), llvm_ir.IntType(8))
     assert ctx.get_abi_sizeof(named) == 16 == size(ctx, named)
-    memo = ctx.__dict__["_palpate_abi_memo"][1]
-    assert not any("palpate_test_named" in key[2] for key in memo)
+    memo = next(c.cell_contents for c in ctx.get_abi_sizeof.__closure__
+                if isinstance(c.cell_contents, dict))
+    assert not any("palpate_test_named" in key[3] for key in memo)
 
 
 def test_pass_dependencies_memo_equals_numbas_for_the_default_pipelines():
@@ -626,15 +472,14 @@ def test_pass_dependencies_memo_equals_numbas_for_the_default_pipelines():
     from numba.core.compiler import DefaultPassBuilder
 
     cls = compiler_machinery.PassManager
-    assert cls._palpate_pass_memo
-    numbas = cls._palpate_original_dependency_analysis
+    numba_own = numbas(cls, "dependency_analysis")
     state = compiler.StateDict()
     state.flags = Flags()
     state.func_ir = None
     for build in (DefaultPassBuilder.define_nopython_pipeline,
                   DefaultPassBuilder.define_objectmode_pipeline):
         first, second = build(state), build(state)  # (finalized: the memo was used)
-        want = numbas(first)
+        want = numba_own(first)
         assert first.dependency_analysis() == want == second.dependency_analysis()
         assert any(want.values())  # some pass requires another
         got = first.dependency_analysis()
@@ -642,76 +487,152 @@ def test_pass_dependencies_memo_equals_numbas_for_the_default_pipelines():
         assert second.dependency_analysis() == want
 
 
-LIGHT_LOAD = """
-import math
+
+
+PLAIN_NUMBA = r'''
 import sys
-import numpy as np
-from numba import njit
-import palpate.core.jit  # noqa: F401  (installs the fast paths, unless switched off)
+import warnings
 
-@njit(cache=True)
-def mixed(n):
-    a = np.empty(n)  # the runtime (NRT)
-    for i in range(n):
-        a[i] = math.exp(-0.1 * i) + math.cos(i)
-    names = {"stiffness": 1.0, "damping": 2.0, "exponent": 3.0}  # string hashing
-    m = np.array([[4.0, 1.0], [1.0, 3.0]])
-    x = np.linalg.solve(m, a[:2])  # LAPACK through SciPy
-    np.random.seed(7)
-    return a.sum() + names["damping"] * x[0] + x[1] + np.random.normal()
+import numba
+from numba.core import analysis, base, caching, compiler_machinery, event, ir, ssa, targetconfig
+from numba.core import inline_closurecall as icc
+from numba.core.typing import npydecl
+from numba.extending import overload
 
-value = mixed(50)
-# two of the modules numba's refresh imports that this function's code does not need
-refreshed = {"numba.cpython.setobj", "numba.np.random.generator_methods"} <= set(sys.modules)
-print(repr(value), len(mixed.stats.cache_hits), int(refreshed))
-"""
+# every function palpate may replace (numba's cache readers and BLAS probe too)
+OWNED = [(targetconfig.TargetConfig, n) for n in ("values", "__hash__", "__eq__")] + [
+    (npydecl.NumpyRulesArrayOperator, "generic"), (ssa, "_run_ssa"),
+    (ssa, "_run_block_rewrite"), (ir.Inst, "_rec_list_vars"), (ir.Stmt, "list_vars"),
+    (ir.Expr, "list_vars"), (analysis, "compute_live_map"), (base.BaseContext, "get_abi_sizeof"),
+    (base.BaseContext, "get_abi_alignment"), (compiler_machinery.PassManager,
+                                              "dependency_analysis"),
+    (icc.InlineWorker, "inline_function"), (caching.IndexDataCacheFile, "_load_index"),
+    (caching.IndexDataCacheFile, "_load_data")]
+MISSING = object()
 
 
-def _light(tmp_path, fastpaths):
+def snapshot():
+    return [vars(o).get(n, MISSING) for o, n in OWNED]
+
+
+def numbas_own():
+    """numba's functions are those captured before palpate was imported, and no import hook
+    of palpate's waits for numba's BLAS module."""
+    return (all(a is b for a, b in zip(snapshot(), BEFORE))
+            and not any(type(f).__module__.startswith("palpate.core") for f in sys.meta_path))
+
+
+BEFORE = snapshot()
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import palpate.estimators  # noqa: F401  (the old path)
+import palpate
+from palpate.core.jit import JIT
+assert numbas_own(), "importing palpate changed numba"
+
+seen = {}
+
+
+def prober(name):
+    def probe(x):
+        raise NotImplementedError
+
+    @overload(probe)
+    def probe_impl(x):  # runs while numba types a call of probe(): in the middle of a compile
+        seen.setdefault(name, []).append(numbas_own())
+        return lambda x: x + 1.0
+
+    return probe
+
+
+probe_palpate, probe_plain = prober("palpate"), prober("plain")
+
+
+class Listener(event.Listener):
+    def on_start(self, ev):
+        seen.setdefault("start", []).append(numbas_own())
+
+    def on_end(self, ev):
+        seen.setdefault("end", []).append(numbas_own())
+
+
+kernel = numba.njit(**dict(JIT, cache=False))(lambda x: probe_palpate(x) * 2.0)  # a palpate compilation
+assert kernel(1.0) == 4.0
+run = palpate.simulate("kv-7.4.1", simulation__steps=3000, progress=False)
+assert run.diverged is None
+assert numbas_own(), "a palpate compilation left numba changed"
+
+seen.pop("start", None)
+with event.install_listener("numba:compile", Listener()):
+    @numba.njit
+    def plain(x):
+        return probe_plain(x) + x * 2.0
+
+    assert plain(3.0) == 10.0
+assert numbas_own(), "after a plain compile"
+print(seen["palpate"], seen["plain"], all(seen["start"]), all(seen["end"]), len(seen["end"]))
+'''
+
+
+def test_numba_is_numba_outside_palpates_compilations(tmp_path):
+    """After ``import palpate.estimators`` (the old path) and palpate compilations (a kernel
+    with palpate's options, a short kv-7.4.1 run), numba's own functions are in place, by
+    identity, and a plain ``@numba.njit`` function compiles with them in place throughout
+    (checked when numba starts and ends compiling it and while it types a call), while a
+    palpate compilation did see the replacements."""
     import os
     import subprocess
     import sys
 
-    script = tmp_path / "light_probe.py"
-    script.write_text(LIGHT_LOAD)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"),
-               PALPATE_NUMBA_FASTPATHS=fastpaths)
-    res = subprocess.run([sys.executable, str(script)], env=env, capture_output=True,
-                         text=True, timeout=300, cwd=tmp_path)
-    assert res.returncode == 0, res.stderr[-2000:]
-    return res.stdout.split()
+    env = dict(os.environ, NUMBA_CACHE_DIR=os.environ.get("NUMBA_CACHE_DIR",
+                                                          str(tmp_path / "cache")))
+    res = subprocess.run([sys.executable, "-c", PLAIN_NUMBA], env=env, capture_output=True,
+                         text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-3000:]
+    palpates, plain, start, end, compiles = res.stdout.split()
+    assert palpates == "[False]"  # palpate's compilation typed with the replacements in place
+    assert (plain, start, end) == ("[True]", "True", "True") and int(compiles) >= 1
 
 
-@pytest.mark.skipif(not numba_fastpaths.install_light_cache_load(),
-                    reason="numba version not checked for the light cache load")
-def test_a_cached_function_loads_without_the_registries_and_gives_numbas_result(tmp_path):
-    """A function using the runtime, libm, string hashing, LAPACK and the random generator is
-    compiled into the cache, then loaded by a second process without numba's registries
-    (their modules are never imported) and gives the value it gave when compiled, and what
-    numba's own loading gives."""
-    compiled, hits, imported = _light(tmp_path, "1")
-    assert (hits, imported) == ("0", "1")  # compiled: the compiler refreshed the registries
-    light = _light(tmp_path, "1")
-    assert light == [compiled, "1", "0"]  # loaded; the registries' modules not imported
-    assert _light(tmp_path, "0") == [compiled, "1", "1"]  # numba's refresh imports them
+def test_status_line_names_the_version_and_the_gate(monkeypatch):
+    on, line = numba_fastpaths.status()
+    assert on and line.startswith("numba 0.68.") and "are on" in line
+    monkeypatch.setattr(numba_fastpaths, "_numba_version", lambda: "0.69.0")
+    assert numba_fastpaths.status() == (False, "numba 0.69.0 is not a tested version (0.68): "
+                                               "numba's fast paths are off")
+    monkeypatch.setattr(numba_fastpaths, "_numba_version", lambda: "0.68.1")
+    monkeypatch.setenv("PALPATE_NUMBA_FASTPATHS", "0")
+    assert numba_fastpaths.status_line() == ("numba 0.68.1: numba's fast paths are off "
+                                             "(PALPATE_NUMBA_FASTPATHS=0)")
 
 
-def test_only_known_numba_modules_register_symbols_with_llvm():
-    """What the light cache load relies on: in the numba installed, the modules that register
-    symbols with LLVM are those that do it when numba or its CPU context starts, when the
-    runtime is initialised (both done before a load) or when threads are launched, and
-    ``numba.cpython.hashing``, which the light load imports."""
-    import pathlib
+def test_another_numba_version_gets_no_replacement(monkeypatch):
+    """On an untested numba the scope puts nothing of the fast paths in place (the cache
+    guard only), and palpate's kernels still compile."""
+    from numba.core import ssa
 
-    import numba
+    monkeypatch.setattr(numba_fastpaths, "_numba_version", lambda: "0.69.0")
+    own = numbas(ssa, "_run_ssa")
+    with numba_fastpaths.compiling():  # (the fixture's scope is the outer one: leave it)
+        pass
+    numba_fastpaths._restore()  # back to numba's as at the end of the outer scope
+    numba_fastpaths._scope["fast"] = False
+    try:
+        with numba_fastpaths.compiling(fast=True):
+            assert ssa._run_ssa is own
+            f = njit(**dict(palpate.core.jit.JIT, cache=False))(lambda x: x * 3.0)
+            assert f(2.0) == 6.0 and ssa._run_ssa is own
+    finally:
+        numba_fastpaths._scope["fast"] = False
 
-    if not numba_fastpaths.install_light_cache_load():
-        pytest.skip("numba version not checked for the light cache load")
-    root = pathlib.Path(numba.__file__).parent
-    registering = {str(p.relative_to(root)) for p in root.rglob("*.py")
-                   if "tests" not in p.parts
-                   and ("add_symbol" in (text := p.read_text(errors="replace"))
-                        or "load_library_permanently" in text)}
-    assert registering == {"__init__.py", "core/base.py", "core/cpu.py", "core/externals.py",
-                           "core/runtime/nrt.py", "cpython/hashing.py",
-                           "misc/numba_sysinfo.py", "np/ufunc/parallel.py"}
+
+def test_palpate_version_and_compile_print_the_status_line():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "palpate", "--version"], capture_output=True,
+                         text=True, timeout=120, check=True).stdout.splitlines()
+    assert out[0].startswith("palpate ") and out[1] == numba_fastpaths.status_line()
+    assert len(out) == 2
+    from palpate.cli.commands import compile as command
+    assert "status_line()" in __import__("inspect").getsource(command.run)
