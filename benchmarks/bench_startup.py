@@ -12,8 +12,8 @@ closed loop's kernel compiled in this process rather than in a child beside it).
 
 The floor of a warm run is printed too: a bare ``import numpy, numba`` process calling one
 cached njit function (numba's own start-up), the same with ``pyarrow.parquet`` imported, and
-the same with ``palpate.core.jit`` imported first (numba's fast paths installed: no
-``scipy.linalg`` import for numba's BLAS probe).
+the same loaded within palpate's compile scope (``palpate.core.numba_fastpaths.compiling``:
+no ``scipy.linalg`` import for numba's BLAS probe; importing palpate alone changes nothing).
 ``PYTHONDONTWRITEBYTECODE`` is removed from the children's environment, and the sources are
 byte-compiled first, so that "warm bytecode" holds.
 
@@ -42,7 +42,7 @@ from numba import njit
 @njit(cache=True)
 def one(x):
     return x + 1.0
-one(1.0)
+{call}
 """
 
 
@@ -97,12 +97,15 @@ def main():
     first = {(t, n): [] for t, _ in trees for n in names}
     warm = {(t, n): [] for t, _ in trees for n in names}
     serial = {n: [] for n in names}
-    floors = {"numba": [], "numba + pyarrow": [], "numba + palpate.core": []}
+    floors = {"numba": [], "numba + pyarrow": [], "numba + palpate.core": []}  # (scope)
     floor_files = {}
-    for k, extra in (("numba", ""), ("numba + pyarrow", "import pyarrow.parquet"),
-                     ("numba + palpate.core", "import palpate.core.jit")):
+    scope = ("from palpate.core.numba_fastpaths import compiling",
+             "with compiling():\n    one(1.0)")
+    for k, (extra, call) in (("numba", ("", "one(1.0)")),
+                             ("numba + pyarrow", ("import pyarrow.parquet", "one(1.0)")),
+                             ("numba + palpate.core", scope)):
         floor_files[k] = work / f"floor{len(floor_files)}.py"
-        floor_files[k].write_text(FLOOR.format(extra=extra))
+        floor_files[k].write_text(FLOOR.format(extra=extra, call=call))
         run_floor(floor_files[k], str(work / "cache-floor"))
     loads = []
     for _ in range(args.rounds):

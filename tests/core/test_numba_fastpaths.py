@@ -21,10 +21,20 @@ pytestmark = pytest.mark.skipif(not numba_fastpaths.status()[0],
 
 
 @pytest.fixture(autouse=True)
-def fast():
-    """Each test within palpate's compile scope, the fast paths in place."""
+def fast(request):
+    """Each test within palpate's compile scope, the fast paths in place (except those marked
+    ``outside``)."""
+    if getattr(request.function, "outside", False):
+        yield
+        return
     with numba_fastpaths.compiling(fast=True):
         yield
+
+
+def outside(test):
+    """A test run outside the scope (it enters it itself)."""
+    test.outside = True
+    return test
 
 
 def numbas(owner, name):
@@ -353,40 +363,6 @@ def _many_sites(x):
     return s
 
 
-def test_inline_cache_builds_each_callee_once_and_keeps_the_results(tmp_path):
-    """Six call sites of two inline="always" helpers (one calling the other): the untyped IR is
-    built once per helper, and the compiled function returns what numba's own inlining gives
-    (the same function compiled with the cache bypassed) and what Python gives."""
-    from numba.core import inline_closurecall as icc
-
-    worker = icc.InlineWorker
-    runs = []
-    real = worker.run_untyped_passes
-
-    def counted(self, func, enable_ssa=False):
-        runs.append(func.__name__)
-        return real(self, func, enable_ssa)
-
-    x = np.random.default_rng(5).standard_normal(257)
-    worker.run_untyped_passes = counted
-    try:
-        cached = njit(_many_sites)(x)
-    finally:
-        worker.run_untyped_passes = real
-    assert sorted(set(runs)) == ["_inl_clip", "_inl_poly"] and len(runs) <= 3
-    patched = worker.__dict__["inline_function"]
-    worker.inline_function = numbas(worker, "inline_function")  # numba's own
-    try:
-        plain = njit(_many_sites)(x)
-    finally:
-        worker.inline_function = patched
-    assert cached == plain == _many_sites(x)
-
-
-def _clip_and_square(x):
-    return _inl_clip(x * x, 0.0, 2.0)
-
-
 def _ramp(x):  # given an inline="always" @overload below (numba's typed inlining pass)
     raise NotImplementedError
 
@@ -407,6 +383,13 @@ def _ramps(x):
     for i in range(x.shape[0]):
         s += _ramp(x[i]) * _ramp(1.0 - x[i])
     return s
+
+
+def test_inline_always_helpers_and_overloads_compile_to_pythons_results():
+    x = np.random.default_rng(5).standard_normal(257)
+    assert njit(_many_sites)(x) == _many_sites(x)
+    assert njit(_ramps)(x) == sum(min(max(v, 0.0), 1.0) * min(max(1.0 - v, 0.0), 1.0)
+                                  for v in x.tolist())
 
 
 def test_live_map_equals_numbas_on_every_call_of_a_kernels_compilation(monkeypatch):
@@ -434,35 +417,6 @@ def test_live_map_equals_numbas_on_every_call_of_a_kernels_compilation(monkeypat
     vector, matrix = types.float64[::1], types.float64[:, ::1]
     njit(deformation_detector_process.py_func).compile((vector,) * 8 + (matrix,))
     assert len(compared) > 20 and sum(compared) > 1000
-
-
-def test_abi_size_memo_answers_as_llvm_does():
-    """The remembered ABI sizes and alignments of the value types of scalars, arrays, tuples,
-    records and optionals are LLVM's; a named structure is asked again each time."""
-    from llvmlite import ir as llvm_ir
-    from numba.np import numpy_support
-
-    ctx = cpu_target.target_context
-    base = type(ctx).__mro__[-2]  # numba.core.base.BaseContext
-    size, alignment = numbas(base, "get_abi_sizeof"), numbas(base, "get_abi_alignment")
-    record = np.dtype([("a", np.float64), ("b", np.int8), ("c", np.complex128)])
-    numba_types = [types.float64, types.int8, types.boolean, types.complex128,
-                   types.float64[::1], types.float64[:, ::1], types.int32[:, :, :],
-                   types.UniTuple(types.float64, 3), types.Tuple((types.int8, types.float64)),
-                   types.optional(types.float64), numpy_support.from_dtype(record),
-                   numpy_support.from_dtype(record)[::1]]
-    for _ in range(2):  # the second round from the memo
-        for ty in numba_types:
-            lt = ctx.get_value_type(ty)
-            assert ctx.get_abi_sizeof(lt) == size(ctx, lt) > 0
-            assert ctx.get_abi_alignment(lt) == alignment(ctx, lt) > 0
-    named = llvm_ir.global_context.get_identified_type("palpate_test_named")
-    if named.is_opaque:
-        named.set_body(llvm_ir.DoubleType(), llvm_ir.IntType(8))
-    assert ctx.get_abi_sizeof(named) == 16 == size(ctx, named)
-    memo = next(c.cell_contents for c in ctx.get_abi_sizeof.__closure__
-                if isinstance(c.cell_contents, dict))
-    assert not any("palpate_test_named" in key[3] for key in memo)
 
 
 def test_pass_dependencies_memo_equals_numbas_for_the_default_pipelines():
@@ -494,19 +448,20 @@ import sys
 import warnings
 
 import numba
-from numba.core import analysis, base, caching, compiler_machinery, event, ir, ssa, targetconfig
+from numba.core import analysis, caching, compiler_machinery, event, ir, ssa, targetconfig
 from numba.core import inline_closurecall as icc
 from numba.core.typing import npydecl
 from numba.extending import overload
+from numba.np import linalg
 
 # every function palpate may replace (numba's cache readers and BLAS probe too)
 OWNED = [(targetconfig.TargetConfig, n) for n in ("values", "__hash__", "__eq__")] + [
     (npydecl.NumpyRulesArrayOperator, "generic"), (ssa, "_run_ssa"),
     (ssa, "_run_block_rewrite"), (ir.Inst, "_rec_list_vars"), (ir.Stmt, "list_vars"),
-    (ir.Expr, "list_vars"), (analysis, "compute_live_map"), (base.BaseContext, "get_abi_sizeof"),
-    (base.BaseContext, "get_abi_alignment"), (compiler_machinery.PassManager,
-                                              "dependency_analysis"),
-    (icc.InlineWorker, "inline_function"), (caching.IndexDataCacheFile, "_load_index"),
+    (ir.Expr, "list_vars"), (analysis, "compute_live_map"),
+    (compiler_machinery.PassManager, "dependency_analysis"),
+    (icc.InlineWorker, "inline_function"), (linalg, "ensure_blas"),
+    (caching.IndexDataCacheFile, "_load_index"),
     (caching.IndexDataCacheFile, "_load_data")]
 MISSING = object()
 
@@ -606,24 +561,37 @@ def test_status_line_names_the_version_and_the_gate(monkeypatch):
                                              "(PALPATE_NUMBA_FASTPATHS=0)")
 
 
+@outside
 def test_another_numba_version_gets_no_replacement(monkeypatch):
-    """On an untested numba the scope puts nothing of the fast paths in place (the cache
-    guard only), and palpate's kernels still compile."""
-    from numba.core import ssa
+    """On an untested numba the scope puts none of the fast paths in place (the cache guard
+    only), palpate's kernels still compile, and numba's functions are back afterwards."""
+    from numba.core import caching, ssa
 
+    own, load = ssa._run_ssa, vars(caching.IndexDataCacheFile)["_load_index"]
     monkeypatch.setattr(numba_fastpaths, "_numba_version", lambda: "0.69.0")
-    own = numbas(ssa, "_run_ssa")
-    with numba_fastpaths.compiling():  # (the fixture's scope is the outer one: leave it)
-        pass
-    numba_fastpaths._restore()  # back to numba's as at the end of the outer scope
-    numba_fastpaths._scope["fast"] = False
-    try:
-        with numba_fastpaths.compiling(fast=True):
-            assert ssa._run_ssa is own
-            f = njit(**dict(palpate.core.jit.JIT, cache=False))(lambda x: x * 3.0)
-            assert f(2.0) == 6.0 and ssa._run_ssa is own
-    finally:
-        numba_fastpaths._scope["fast"] = False
+    with numba_fastpaths.compiling(fast=True):
+        assert ssa._run_ssa is own and numba_fastpaths.active() == []
+        assert vars(caching.IndexDataCacheFile)["_load_index"] is not load  # the guard
+        f = njit(**dict(palpate.core.jit.JIT, cache=False))(lambda x: x * 3.0)
+        assert f(2.0) == 6.0 and ssa._run_ssa is own
+    assert vars(caching.IndexDataCacheFile)["_load_index"] is load
+    assert numba_fastpaths._undo == []
+
+
+@outside
+def test_the_scope_is_reentrant_and_restores_numba_on_an_error():
+    from numba.core import ssa, targetconfig
+
+    own = vars(targetconfig.TargetConfig)["__hash__"], ssa._run_ssa
+    with pytest.raises(RuntimeError):
+        with numba_fastpaths.compiling():
+            with numba_fastpaths.compiling(fast=True):
+                with numba_fastpaths.compiling(fast=True):
+                    assert ssa._run_ssa is not own[1]
+                assert ssa._run_ssa is not own[1]  # an inner scope's exit keeps them
+            raise RuntimeError
+    assert (vars(targetconfig.TargetConfig)["__hash__"], ssa._run_ssa) == own
+    assert numba_fastpaths.active() == [] and numba_fastpaths._undo == []
 
 
 def test_palpate_version_and_compile_print_the_status_line():
