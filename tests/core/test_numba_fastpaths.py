@@ -511,7 +511,8 @@ class Listener(event.Listener):
         seen.setdefault("end", []).append(numbas_own())
 
 
-kernel = numba.njit(**dict(JIT, cache=False))(lambda x: probe_palpate(x) * 2.0)  # a palpate compilation
+# a palpate compilation:
+kernel = numba.njit(**dict(JIT, cache=False))(lambda x: probe_palpate(x) * 2.0)
 assert kernel(1.0) == 4.0
 run = palpate.simulate("kv-7.4.1", simulation__steps=3000, progress=False)
 assert run.diverged is None

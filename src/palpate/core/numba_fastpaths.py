@@ -15,7 +15,7 @@ or with ``PALPATE_NUMBA_FASTPATHS=0``, none is put in place (:func:`status_line`
 ``palpate --version`` and ``palpate compile``); the cache guard always is.  Each returns what
 numba's function returns, none looks at its call site or skips a step of numba's.  Gain: CPU
 seconds a first ``palpate simulate kv-7.4.1`` (compile-ahead off) takes more without it than
-with all (``benchmarks/bench_compile.py --leave-out``, medians).
+with all (``benchmarks/bench_compile.py --leave-out``: medians of 3, two series; all: 9.7 s).
 """
 from __future__ import annotations
 
@@ -133,6 +133,7 @@ def __getattr__(name):
             with compiling(fast=True):
                 return super().compile_ir(func_ir, lifted, lifted_from)
 
+    Pipeline.__qualname__ = "Pipeline"  # (pickled by reference)
     globals()["Pipeline"] = Pipeline
     return Pipeline
 
@@ -145,7 +146,7 @@ def _flags():
     class with an option overridden keeps numba's); ``__hash__`` is numba's hash of the sorted
     option names, once per class; ``__eq__`` is at once true for the same options set to the
     same values.  The same hashes and answers as numba's, inside or outside the scope.
-    Gain: 1.6 s."""
+    Gain: 1.4-1.6 s."""
     from numba.core import targetconfig
 
     cls = targetconfig.TargetConfig
@@ -188,7 +189,7 @@ def _flags():
 def _scalar_operators():
     """``NumpyRulesArrayOperator.generic`` (tried first on every binary operator) declines at
     once when no operand (an optional one unwrapped) is an array, as numba's does after
-    matching a ufunc loop for the scalar types.  Gain: 1.2 s."""
+    matching a ufunc loop for the scalar types.  Gain: 1.2-1.6 s."""
     from numba.core import types
     from numba.core.typing import npydecl
 
@@ -208,7 +209,7 @@ def _ssa():
     """numba's SSA reconstruction rewrites every statement of every block twice for each
     variable it fixes; a block that does not mention the variable comes out as it went in, so
     it is copied without visiting its statements (each block's names gathered once per
-    reconstruction).  The IR is numba's, statement for statement.  Gain: 1.8 s."""
+    reconstruction).  The IR is numba's, statement for statement.  Gain: 1.7-1.8 s."""
     from numba.core import ir, ssa
 
     run_ssa, rewrite = ssa._run_ssa, ssa._run_block_rewrite
@@ -243,7 +244,7 @@ def _list_vars():
     """The variables of an IR statement collected in one walk appending to one list, instead
     of ``Inst._rec_list_vars`` building and concatenating a list per nested value (every
     dataflow analysis of numba's front end calls it): the same values visited in the same
-    order; an instruction with a ``list_vars`` of its own is still asked for it.  Gain: 0.65 s."""
+    order; an instruction with a ``list_vars`` of its own is still asked.  Gain: 0.65-0.9 s."""
     from numba.core import ir
 
     own = (ir.Stmt.list_vars, ir.Expr.list_vars)
@@ -288,7 +289,7 @@ def _list_vars():
 def _live_map():
     """``analysis.compute_live_map`` (after every pass that changes the IR) on integers as
     bit sets: the same two fixed points over the same blocks, edges and order, a union one
-    integer operation instead of a set of names copied along every edge.  Gain: 0.5 s."""
+    integer operation instead of a set of names copied along every edge.  Gain: 0.5-1.3 s."""
     from numba.core import analysis
 
     def compute_live_map(cfg, blocks, var_use_map, var_def_map):
@@ -344,7 +345,7 @@ _DIGITS = bytes.maketrans(b"01", b"\x00\x01")
 def _pass_dependencies():
     """``PassManager.dependency_analysis`` (each pass's transitive requirements, which only
     the pass classes declare) kept per tuple of pass classes, instead of walked again for each
-    of a first run's hundreds of pipelines; each gets sets of its own.  Gain: 0.3 s."""
+    of a first run's hundreds of pipelines; each gets sets of its own.  Gain: 0.3-1.0 s."""
     from numba.core.compiler_machinery import PassManager
 
     numbas, memo = PassManager.dependency_analysis, {}
@@ -371,8 +372,8 @@ def _blas_probe() -> None:
     finding SciPy's ``cython_blas`` extension file (numba's own ImportError when there is
     none); any later call is numba's own, which imports SciPy and checks it before a BLAS
     routine is compiled.  ``numba.np.linalg`` is imported for it a little earlier than numba
-    would (the refresh imports it anyway).  Gain: 0.18 s of every process that loads a
-    kernel, warm runs too (``benchmarks/bench_startup.py``: its floor)."""
+    would (the refresh imports it anyway).  Gain: 0.33 s of every process that loads a
+    kernel, warm runs too (one cached function loaded: 1.51 -> 1.18 s, 9 interleaved runs)."""
     if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
         return
     from numba.np import linalg
