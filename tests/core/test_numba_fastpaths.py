@@ -603,5 +603,22 @@ def test_palpate_version_and_compile_print_the_status_line():
                          text=True, timeout=120, check=True).stdout.splitlines()
     assert out[0].startswith("palpate ") and out[1] == numba_fastpaths.status_line()
     assert len(out) == 2
+
+
+@outside
+def test_palpate_compile_prints_the_status_line_and_compiles_in_the_scope(monkeypatch, capsys):
+    import argparse
+
     from palpate.cli.commands import compile as command
-    assert "status_line()" in __import__("inspect").getsource(command.run)
+    from palpate.simulation import compilation
+
+    depth = []
+
+    def precompile(everything, log):
+        depth.append((numba_fastpaths._scope["depth"], numba_fastpaths._scope["fast"]))
+        return [("item", 0.5)]
+
+    monkeypatch.setattr(compilation, "precompile", precompile)
+    assert command.run(argparse.Namespace(all=False, quiet=False)) == 0
+    assert capsys.readouterr().err.splitlines() == [numba_fastpaths.status_line()]
+    assert depth == [(1, True)] and numba_fastpaths._undo == []
