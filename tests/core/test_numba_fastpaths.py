@@ -27,7 +27,7 @@ def fast(request):
     if getattr(request.function, "outside", False):
         yield
         return
-    with numba_fastpaths.compiling(fast=True):
+    with numba_fastpaths.compiling():
         yield
 
 
@@ -570,7 +570,7 @@ def test_another_numba_version_gets_no_replacement(monkeypatch):
 
     own, load = ssa._run_ssa, vars(caching.IndexDataCacheFile)["_load_index"]
     monkeypatch.setattr(numba_fastpaths, "_numba_version", lambda: "0.69.0")
-    with numba_fastpaths.compiling(fast=True):
+    with numba_fastpaths.compiling():
         assert ssa._run_ssa is own and numba_fastpaths.active() == []
         assert vars(caching.IndexDataCacheFile)["_load_index"] is not load  # the guard
         f = njit(**dict(palpate.core.jit.JIT, cache=False))(lambda x: x * 3.0)
@@ -586,8 +586,8 @@ def test_the_scope_is_reentrant_and_restores_numba_on_an_error():
     own = vars(targetconfig.TargetConfig)["__hash__"], ssa._run_ssa
     with pytest.raises(RuntimeError):
         with numba_fastpaths.compiling():
-            with numba_fastpaths.compiling(fast=True):
-                with numba_fastpaths.compiling(fast=True):
+            with numba_fastpaths.compiling():
+                with numba_fastpaths.compiling():
                     assert ssa._run_ssa is not own[1]
                 assert ssa._run_ssa is not own[1]  # an inner scope's exit keeps them
             raise RuntimeError
@@ -615,7 +615,7 @@ def test_palpate_compile_prints_the_status_line_and_compiles_in_the_scope(monkey
     depth = []
 
     def precompile(everything, log):
-        depth.append((numba_fastpaths._scope["depth"], numba_fastpaths._scope["fast"]))
+        depth.append((numba_fastpaths._scope["depth"], bool(numba_fastpaths.active())))
         return [("item", 0.5)]
 
     monkeypatch.setattr(compilation, "precompile", precompile)

@@ -6,8 +6,8 @@ replacements below in place while palpate compiles or loads its kernels, holding
 when the outermost scope exits (re-entrant).  palpate's kernels compile through
 :class:`Pipeline` (the ``pipeline_class`` of :mod:`palpate.core.jit`'s options), which enters
 it; the call sites that load kernels (a run's first block, ``palpate compile``, the
-compile-ahead child, the server's warm-up) enter it too, for the BLAS probe and the cache
-guard (:mod:`.numba_cache`).  A user's own numba code sees numba as installed.
+compile-ahead child, the server's warm-up) enter it too (a cache load needs the BLAS probe and
+the cache guard of :mod:`.numba_cache`).  A user's own numba code sees numba as installed.
 
 **Version gate.**  The replacements are numba's code of :data:`TESTED_NUMBA` made cheaper
 (``tests/core/test_numba_fastpaths.py`` compares each with numba's own).  On any other version,
@@ -34,7 +34,7 @@ LEFT_OUT: set = set()
 
 _MISSING = object()
 _undo: list = []  # (owner, name, what owner's own __dict__ held), in the order put in place
-_scope = {"depth": 0, "fast": False, "active": []}
+_scope = {"depth": 0, "active": []}
 _built: dict = {}  # replacement name -> [(owner, attribute, value)], built once
 
 
@@ -78,11 +78,10 @@ def _restore() -> None:
 
 
 @contextlib.contextmanager
-def compiling(fast: bool = False):
-    """Within this scope (numba's compiler lock held), numba's cache guard and BLAS probe are
-    in place, and with ``fast`` (as a compile starts) the fast paths too, if :func:`status`
-    says they are on; numba's functions are back when the outermost scope exits.  Also a
-    decorator (``@compiling()``)."""
+def compiling():
+    """Within this scope (numba's compiler lock held), the fast paths and the BLAS probe are
+    in place if :func:`status` says they are on, and numba's cache guard always; numba's
+    functions are back when the outermost scope exits.  Also a decorator (``@compiling()``)."""
     from numba.core.compiler_lock import global_compiler_lock
 
     from . import numba_cache
@@ -94,20 +93,16 @@ def compiling(fast: bool = False):
                     _put(owner, name, value)
                 if status()[0]:
                     _blas_probe()
-            if fast and not _scope["fast"]:
-                _scope["fast"] = True
-                _fast_paths_on()
+                    _fast_paths_on()
             yield
         finally:
             _scope["depth"] -= 1
             if _scope["depth"] == 0:
-                _scope.update(fast=False, active=[])
+                _scope["active"] = []
                 _restore()
 
 
 def _fast_paths_on() -> None:
-    if not status()[0]:
-        return
     for name, build in _BUILDERS:
         if name not in LEFT_OUT:
             if name not in _built:
@@ -123,14 +118,14 @@ def __getattr__(name):
     from numba.core.compiler import Compiler  # (only now: status_line() needs no numba)
 
     class Pipeline(Compiler):
-        """numba's default compiler, run within :func:`compiling` (with the fast paths)."""
+        """numba's default compiler, run within :func:`compiling`."""
 
         def compile_extra(self, func):
-            with compiling(fast=True):
+            with compiling():
                 return super().compile_extra(func)
 
         def compile_ir(self, func_ir, lifted=(), lifted_from=None):
-            with compiling(fast=True):
+            with compiling():
                 return super().compile_ir(func_ir, lifted, lifted_from)
 
     Pipeline.__qualname__ = "Pipeline"  # (pickled by reference)

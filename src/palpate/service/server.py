@@ -485,7 +485,7 @@ class Server:
         out["max"] = 10.0 ** ((int(np.nonzero(h)[0][-1]) + 1) / 100.0) / 1e3
         return out
 
-    @compiling(fast=True)  # palpate's compile scope (numba's fast paths)
+    @compiling()  # palpate's compile scope (numba's fast paths)
     def _warm_up(self):
         """Compile (or load from the cache) the kernels before the first datagram."""
         st, buf = self.pipeline.new_stream()

@@ -349,7 +349,7 @@ def simulate(scenario: Scenario | str | Path = "appendix-a", *, progress: bool |
         first = row
         # (both kernels divide as IEEE does, like the listing: a division by zero gives inf or
         # NaN, which the per-block check reports as a divergence)
-        with compiling() if i0 == 0 else contextlib.nullcontext():  # (loads the kernels)
+        with compiling() if i0 == 0 else contextlib.nullcontext():  # (palpate's kernels)
             row = run_block(p, s, i0, n, log, row, noise, table_t, table_f, tr, env_p, env_s,
                             kernel=sc.simulation.kernel)
             slot = diverged_slot(s)

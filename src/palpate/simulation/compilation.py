@@ -240,7 +240,7 @@ def _compile_jobs(job, sig, first) -> int:
     import importlib
 
     from ..core.numba_fastpaths import compiling
-    with compiling(fast=True):  # palpate's compile scope (numba's fast paths)
+    with compiling():  # palpate's compile scope (numba's fast paths)
         for module, name, fsig in first:
             getattr(importlib.import_module(module), name).compile(fsig)
         if job[0] == "simulator":

@@ -23,7 +23,7 @@ def run(args) -> int:
 
     if not args.quiet:
         log(status_line())
-    with compiling(fast=True):  # palpate's compile scope (numba's fast paths)
+    with compiling():  # palpate's compile scope (numba's fast paths)
         done = precompile(everything=args.all, log=None if args.quiet else log)
     if not args.quiet:
         print(f"compiled {len(done)} items in {sum(t for _, t in done):.1f} s")
