@@ -288,6 +288,7 @@ def _run_blocks(loop: _Loop, sink, progress):
     elapsed : float
         Wall time of the blocks [s].
     """
+    from ..core.numba_fastpaths import compiling
     from ..core.simulation.closed_loop import run_block
     from ..core.simulation.closed_loop.divergence import diverged_slot
 
@@ -315,11 +316,12 @@ def _run_blocks(loop: _Loop, sink, progress):
         first = row
         # (both kernels divide as IEEE does, like the listing: a division by zero gives inf or
         # NaN, which the per-block check reports as a divergence)
-        row = run_block(p, s, i0, n, log, row, noise, loop.table_t, loop.table_f, tr,
-                        loop.env_p, loop.env_s, kernel=sc.simulation.kernel)
-        slot = diverged_slot(s)
-        if slot is None and online.active:
-            online.process(i0, n, tr, log, s, row_base=base)
+        with compiling() if i0 == 0 else contextlib.nullcontext():  # (palpate's kernels)
+            row = run_block(p, s, i0, n, log, row, noise, loop.table_t, loop.table_f, tr,
+                            loop.env_p, loop.env_s, kernel=sc.simulation.kernel)
+            slot = diverged_slot(s)
+            if slot is None and online.active:
+                online.process(i0, n, tr, log, s, row_base=base)
         bar.update(n)
         if slot is not None:
             diverged, row = _divergence(loop, slot, i0, n, first, row, base)
