@@ -59,7 +59,9 @@ def test_a_model_that_does_not_fit_warns():
     rng = np.random.default_rng(3)
     t = np.arange(4000) * 1e-3
     x = 1e-3 * (1 - np.cos(2 * np.pi * 0.5 * t))
-    f = np.where(x > 0, 200.0 * x + 0.6 * rng.standard_normal(t.size), 0.0)
+    # a force at 7 Hz that neither the position nor the velocity (0.5 Hz) explains
+    f = np.where(x > 0, 0.2 + 200.0 * x * (1.0 + np.sin(2 * np.pi * 7.0 * t))
+                 + 0.01 * rng.standard_normal(t.size), 0.0)
     s = palpate.identify((t, x, f), model="kv", env_position=0.0).summary
     assert s["fit"]["nrmse"] > 0.2
     assert "nrmse" in s["suspect"]["stiffness"]
