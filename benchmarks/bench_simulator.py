@@ -81,7 +81,8 @@ def host_line() -> str:
     except (OSError, StopIteration):
         pass
     libc = "".join(platform.libc_ver())
-    return (f"host: {model}; LLVM target {llvm.get_host_cpu_name()}; {libc}; "
+    target = numba.config.CPU_NAME or llvm.get_host_cpu_name()  # NUMBA_CPU_NAME, else host
+    return (f"host: {model}; LLVM target {target}; {libc}; "
             f"numba {numba.__version__}, llvmlite {llvmlite.__version__}")
 
 
