@@ -9,8 +9,7 @@ names only.
 from __future__ import annotations
 
 import importlib
-import importlib.abc
-import importlib.util
+import importlib.machinery
 import os
 import sys
 import warnings
@@ -90,8 +89,10 @@ def _caller_level() -> int:
     return level
 
 
-class _Alias(importlib.abc.Loader):
-    """Loads an old path as the module at its new path (the same object)."""
+class _Alias:
+    """Loads an old path as the module at its new path (the same object).  A loader by its
+    protocol (``create_module``, ``exec_module``): subclassing ``importlib.abc.Loader`` would
+    import ``importlib.resources`` into every process (~35 ms)."""
 
     def __init__(self, old: str, new: str):
         self.old, self.new = old, new
@@ -107,13 +108,15 @@ class _Alias(importlib.abc.Loader):
         module.__spec__ = self._spec  # importlib set the old path's spec on the module
 
 
-class _Finder(importlib.abc.MetaPathFinder):
+class _Finder:
+    """A meta-path finder (by its protocol, as :class:`_Alias`) for the old paths only."""
+
     def find_spec(self, fullname, path=None, target=None):
         if not fullname.startswith("palpate."):
             return None
         new = new_path(fullname)
-        return None if new is None else importlib.util.spec_from_loader(fullname,
-                                                                        _Alias(fullname, new))
+        return None if new is None else importlib.machinery.ModuleSpec(fullname,
+                                                                       _Alias(fullname, new))
 
 
 _FINDER = _Finder()
