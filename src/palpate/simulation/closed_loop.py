@@ -392,6 +392,7 @@ def _assemble(loop: _Loop, signals: dict, acc: SummaryAccumulator, diverged, ela
     sc, s, env_s = loop.sc, loop.s, loop.env_s
     summary = acc.result(s, diverged)
     loop.online.summarize(summary, s)
+    summary.setdefault("warnings", [])  # the self-checks (issue 24): always a list
     if sc.environment.model == "elasto-plastic":
         from ..core.models import elastoplastic as E
         summary["environment"] = {"permanent_set": finite_or_none(env_s[E.EP_S_SET]),

@@ -321,6 +321,13 @@ class OnlinePipeline:
             summary["estimator"]["std"] = {k: finite_or_none(v)
                                            for k, v in self.estimator.std.items()}
             summary["estimator"]["rejected_samples"] = self.estimator.rejected
+            # a parameter that ends on a bound of the estimator is not an estimate (issue 24)
+            clamped = list(getattr(self.estimator, "clamped", ()))
+            summary["estimator"]["clamped"] = clamped
+            for name in clamped:
+                summary.setdefault("warnings", []).append(
+                    f"the estimated {name} ends on a bound of the estimator (its reported value "
+                    "is the bound, not an estimate)")
         if self.contact is not None:
             c = self.contact.summary(true_position=self.sc.environment.position)
             summary["contact"] = {k: finite_or_none(v) if isinstance(v, float) else v

@@ -105,6 +105,8 @@ def run(args) -> int:
         print(f"{s['scenario']}: {s['steps']} steps; contact at {_fmt(c['time'])} s, "
               f"{_fmt(c['position'])} m; k={_fmt(est['stiffness'])} "
               f"lambda={_fmt(est['damping'])} n={_fmt(est['exponent'])}")
+    for w in s.get("warnings", ()):
+        sys.stderr.write(f"palpate: warning: {w}\n")
     if result.diverged is not None:
         from ...errors import describe_divergence
         sys.stderr.write(f"palpate: {describe_divergence(result.diverged)}; the run stops there"
