@@ -104,3 +104,19 @@ def test_identify_warns_and_marks_a_parameter_on_a_bound():
     free = palpate.identify((t, x, f), velocity=v, model="hc", method="log", env_position=0.01)
     assert free.summary["clamped"] == []
     assert not any("ends on a bound" in w for w in free.summary["warnings"])
+
+
+def test_simulate_warns_when_its_library_estimator_ends_on_a_bound(monkeypatch):
+    # hc-7.4.3's environment has lambda / k = 0.11 s: a bound of 0.05 s holds the damping
+    monkeypatch.setitem(HuntCrossleyLog._defaults, "max_damping_ratio", 0.05)
+    run = palpate.simulate("hc-7.4.3", estimator__method="log", progress=False)
+    s = run.summary
+    assert s["estimator"]["clamped"] == ["damping"]
+    assert s["estimate"]["damping"] == pytest.approx(0.05 * s["estimate"]["stiffness"])
+    assert any(w.startswith("the estimated damping ends on a bound") for w in s["warnings"])
+    monkeypatch.undo()
+    free = palpate.simulate("hc-7.4.3", estimator__method="log", progress=False).summary
+    assert free["estimator"]["clamped"] == [] and free["warnings"] == []
+    # the bound never reached the recursion: stiffness and exponent are the same
+    assert free["estimate"]["stiffness"] == s["estimate"]["stiffness"]
+    assert free["estimate"]["exponent"] == s["estimate"]["exponent"]
