@@ -610,7 +610,7 @@ def test_palpate_compile_prints_the_status_line_and_compiles_in_the_scope(monkey
     import argparse
 
     from palpate.cli.commands import compile as command
-    from palpate.simulation import compilation
+    from palpate.simulation import deployment
 
     depth = []
 
@@ -618,7 +618,7 @@ def test_palpate_compile_prints_the_status_line_and_compiles_in_the_scope(monkey
         depth.append((numba_fastpaths._scope["depth"], bool(numba_fastpaths.active())))
         return [("item", 0.5)]
 
-    monkeypatch.setattr(compilation, "precompile", precompile)
+    monkeypatch.setattr(deployment, "precompile", precompile)
     assert command.run(argparse.Namespace(all=False, quiet=False)) == 0
     assert capsys.readouterr().err.splitlines() == [numba_fastpaths.status_line()]
     assert depth == [(1, True)] and numba_fastpaths._undo == []

@@ -117,6 +117,7 @@ def test_simulate_warns_when_its_library_estimator_ends_on_a_bound(monkeypatch):
     monkeypatch.undo()
     free = palpate.simulate("hc-7.4.3", estimator__method="log", progress=False).summary
     assert free["estimator"]["clamped"] == [] and free["warnings"] == []
-    # the bound never reached the recursion: stiffness and exponent are the same
-    assert free["estimate"]["stiffness"] == s["estimate"]["stiffness"]
-    assert free["estimate"]["exponent"] == s["estimate"]["exponent"]
+    # the bound never reached the recursion, only its start (the prior's mean: the default
+    # lambda0 / k0 = 0.1 s starts on the 0.05 s bound), whose pull is ~1e-9 here
+    assert free["estimate"]["stiffness"] == pytest.approx(s["estimate"]["stiffness"], rel=1e-7)
+    assert free["estimate"]["exponent"] == pytest.approx(s["estimate"]["exponent"], rel=1e-7)

@@ -6,9 +6,10 @@ import math
 
 from numba import njit
 
+from ...codes import DS, GN, REG_LOG
 from ...jit import JIT_NONRT, LEAF_NONRT
-from .layout import (M_BETA0, M_CMAX, M_NMAX, M_NMIN, M_P0, M_TH0, S_BETA, S_FCOLD, S_GAP, S_NUPD,
-    S_P, S_S2, S_TH)
+from .layout import (M_BETA0, M_CMAX, M_METHOD, M_MODEL, M_NMAX, M_NMIN, M_P0, M_TH0, S_BETA,
+    S_FCOLD, S_GAP, S_NUPD, S_P, S_S2, S_TH)
 
 
 #: Bounds of ln k in the logarithmic parameterisations (keep exp(theta) finite).
@@ -23,6 +24,13 @@ def init_state(prm, state, buf):
     state[:] = 0.0
     buf[:, :] = 0.0
     state[S_TH:S_TH + 3] = prm[M_TH0:M_TH0 + 3]
+    method, model = int(prm[M_METHOD]), int(prm[M_MODEL])
+    if method == GN or (method != DS and model == REG_LOG):
+        # a start outside the bounds starts on them (the prior's mean; P is the prior's
+        # spread): the recursion itself is never clipped (bounded_log_parameters)
+        for i, (lo, hi) in enumerate(((LNK_MIN, LNK_MAX), (-prm[M_CMAX], prm[M_CMAX]),
+                                      (prm[M_NMIN], prm[M_NMAX]))):
+            state[S_TH + i] = min(max(state[S_TH + i], lo), hi)
     state[S_P:S_P + 9:4] = prm[M_P0:M_P0 + 3]  # the diagonal of the 3 x 3 P
     state[S_BETA] = prm[M_BETA0]
     state[S_FCOLD] = 1.0
