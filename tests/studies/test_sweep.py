@@ -478,8 +478,10 @@ def test_dask_cluster_gives_the_same_table_and_survives_a_killed_worker(twelve, 
         proc.kill()
     assert proc.returncode == 0, err
     assert workers[0].returncode is not None and st["processing"][workers[0].pid] > 0
-    assert json.loads(stdout)["failed"] == 0
-    pd.testing.assert_frame_equal(pd.read_parquet(out2), baseline)
+    table = pd.read_parquet(out2)
+    failed = table.loc[table["status"] != "ok", ["run_id", "error"]].to_dict("records")
+    assert json.loads(stdout)["failed"] == 0, (failed, err[-2000:])
+    pd.testing.assert_frame_equal(table, baseline)
 
 
 def test_dask_local_cluster_matches_the_local_pool(tmp_path):
