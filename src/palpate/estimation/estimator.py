@@ -395,7 +395,7 @@ class Estimator:
     def clamped(self) -> tuple:
         """Names of the parameters whose reported value is a bound of the estimator, not an
         estimate: in the logarithmic parameterisation (``log``, ``gauss-newton``, and the
-        regressions with ``model="log"``), ln k within [-30, 60], |lambda / k| within
+        regressions with ``model="log"``), ln k within [-30, 60], ``|lambda / k|`` within
         ``max_damping_ratio`` (the damping) and n within [``min_exponent``,
         ``max_exponent``]; for the double stage, n on its bounds.  The bounds act on what is
         reported (for Gauss-Newton, a projection consistent with P), never on the
