@@ -210,9 +210,9 @@ def test_bad_operator_profile_exits_2(tmp_path):
 
 
 def test_divergence_is_reported_at_the_first_non_finite_row():
-    from palpate.database.reproduction import _divergence
+    from palpate.database.reproduction import first_divergence
     sig = {"time": np.arange(10) * 1e-3, "x_master": np.zeros(10), "f_virtual": np.zeros(10)}
-    assert _divergence(sig, 10) is None
+    assert first_divergence(sig, 10) is None
     sig["f_virtual"][7] = np.inf
     sig["x_master"][5] = np.nan
-    assert _divergence(sig, 10) == {"time": 0.005, "step": 50, "signal": "x_master", "row": 5}
+    assert first_divergence(sig, 10) == {"time": 0.005, "step": 50, "signal": "x_master", "row": 5}

@@ -154,9 +154,9 @@ def test_parameter_std_twin_of_estimator_std(method):
     if method == "profile":
         K.profile_std(e._state, e._stats, out)
     else:
-        from palpate.service.server import _log_parameterised, _std_mode
+        from palpate.service.server import std_mode
         state, prm, _, _ = e.kernel_arrays
-        K.parameter_std(state, prm, _std_mode(e), _log_parameterised(e), out)
+        K.parameter_std(state, prm, std_mode(e), e.log_parameterised, out)
     for j, name in enumerate(("stiffness", "damping", "exponent")):
         ref = e.std[name]
         if math.isnan(ref):

@@ -218,7 +218,7 @@ def _run_direct(sc, env):
     rows = V.run_virtual_block(p, env, s, 0, steps, log, 0, noise, table_t, table_f)
     elapsed = _time.perf_counter() - t0
     raw = {n: log[:rows, j] for j, n in enumerate(V.VIRTUAL_LOG_NAMES)}
-    diverged = _divergence(raw, count)
+    diverged = first_divergence(raw, count)
     if diverged is not None:  # keep what came before (design: exit code 3)
         keep = diverged.pop("row")
         raw = {k: v[:keep] for k, v in raw.items()}
@@ -263,8 +263,21 @@ def _run_bilateral(sc, rendered):
     return run_sc, sig, run.summary["contact"]["time"], run.diverged, run.elapsed
 
 
-def _divergence(sig: dict, log_every: int) -> dict | None:
-    """The first logged row with a non-finite value: ``{"time", "step", "signal", "row"}``."""
+def first_divergence(sig: dict, log_every: int) -> dict | None:
+    """The first logged row with a non-finite value: ``{"time", "step", "signal", "row"}``.
+
+    Parameters
+    ----------
+    sig : dict of ndarray
+        The reproduction's logged columns (``time`` in s first).
+    log_every : int
+        Steps per logged row.
+
+    Returns
+    -------
+    dict or None
+        None when every value is finite.
+    """
     bad = None
     for name, v in sig.items():
         idx = np.flatnonzero(~np.isfinite(v))

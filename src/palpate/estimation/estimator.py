@@ -402,18 +402,21 @@ class Estimator:
         recursion's own state: an estimate that leaves them comes back when the data say so.
         """
         state, prm = self._state, self._prm
-        code = int(prm[rls.M_METHOD])
-        log = code == codes.GN or (code != codes.DS and int(prm[rls.M_MODEL]) == codes.REG_LOG)
-        if code == codes.DS:
+        if int(prm[rls.M_METHOD]) == codes.DS:
             n = state[rls.S_TH + 2]
             return ("exponent",) if n <= prm[rls.M_NMIN] or n >= prm[rls.M_NMAX] else ()
-        if not log or state[rls.S_NUPD] == 0.0:
+        if not self.log_parameterised or state[rls.S_NUPD] == 0.0:
             return ()
-        bounds = ((rls.LNK_MIN, rls.LNK_MAX), (-prm[rls.M_CMAX], prm[rls.M_CMAX]),
-                  (prm[rls.M_NMIN], prm[rls.M_NMAX]))
         return tuple(name for name, (lo, hi), t in
-                     zip(("stiffness", "damping", "exponent"), bounds,
+                     zip(("stiffness", "damping", "exponent"), rls.log_bounds(prm),
                          state[rls.S_TH:rls.S_TH + 3]) if not lo < t < hi)
+
+    @property
+    def log_parameterised(self) -> bool:
+        """Whether theta is [ln k, lambda / k, n] (4.32): the ``log`` and ``gauss-newton``
+        methods and the regressions with ``model="log"`` (their standard deviations then
+        follow by the delta method)."""
+        return rls.log_parameterised(self._prm)
 
     @property
     def rejected_updates(self) -> int:

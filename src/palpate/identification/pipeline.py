@@ -402,14 +402,16 @@ def _summarise(model, online: _Online, prep: _Prepared, rec, warnings):
         stds["exponent"] = 0.0
     eo = ident.estimator.options
     lo_n, hi_n = eo.get("min_exponent"), eo.get("max_exponent")
-    if params.get("exponent") is not None and mname == "hunt-crossley" and lo_n is not None \
-            and (params["exponent"] <= lo_n or params["exponent"] >= hi_n):
+    exponent_on_bound = (params.get("exponent") is not None and mname == "hunt-crossley"
+                         and lo_n is not None
+                         and (params["exponent"] <= lo_n or params["exponent"] >= hi_n))
+    if exponent_on_bound:
         warnings.append(f"the exponent {params['exponent']:.6g} is at the bound of the "
                         f"estimator's range [{lo_n}, {hi_n}] (options min_exponent, "
                         "max_exponent)")
     clamped = tuple(getattr(ident.estimator, "clamped", ())) if nused > 0 else ()
     for name in clamped:
-        if name != "exponent" or not any("exponent" in w and "bound" in w for w in warnings):
+        if name != "exponent" or not exponent_on_bound:  # (said above, with its range)
             warnings.append(f"the {name} ends on a bound of the estimator (its reported value "
                             "is the bound, not an estimate: options max_damping_ratio, "
                             "min_exponent, max_exponent)")

@@ -81,15 +81,19 @@ def _kernel_arrays(est):
     return K.EST_RLS, prm.copy(), state.copy(), buf.copy()
 
 
-def _log_parameterised(est) -> bool:
-    """Whether an RLS-family estimator's theta is [ln k, λ/k, n] (so its std uses the delta
-    method): the log and Gauss-Newton methods, and the regressions with ``model="log"``."""
-    return est.method in ("log", "gauss-newton", "unbiased") or (
-        est.method != "double-stage" and est.options.get("model") == "log")
+def std_mode(est) -> int:
+    """How :func:`palpate.core.service.server.parameter_std` reads an estimator's covariance.
 
+    Parameters
+    ----------
+    est : palpate.estimation.Estimator
+        An estimator of the RLS family.
 
-def _std_mode(est) -> int:
-    """How :func:`palpate.core.service.server.parameter_std` reads an estimator's covariance."""
+    Returns
+    -------
+    int
+        One of the ``STD_*`` codes of :mod:`palpate.core.service.layout`.
+    """
     return {"kalman": K.STD_KALMAN, "double-stage": K.STD_DOUBLE_STAGE,
             "nlms": K.STD_NONE}.get(est.method, K.STD_GENERIC)
 
@@ -166,8 +170,9 @@ class StreamPipeline:
         conf[K.CF_MINUPD] = float(min_updates)
         kind, prm, state, buf = _kernel_arrays(self.estimator)
         conf[K.CF_KIND] = kind
-        conf[K.CF_LOGPAR] = 1.0 if _log_parameterised(self.estimator) else 0.0
-        conf[K.CF_STDMODE] = _std_mode(self.estimator)
+        rls_family = kind == K.EST_RLS  # (the profile least squares has no theta of its own)
+        conf[K.CF_LOGPAR] = 1.0 if rls_family and self.estimator.log_parameterised else 0.0
+        conf[K.CF_STDMODE] = std_mode(self.estimator)
         conf[K.CF_EST:K.CF_EST + prm.size] = prm
         conf[K.CF_EST0:K.CF_EST0 + state.size] = state  # initial state, restored by a reset
         self.conf = conf

@@ -19,7 +19,8 @@ Modules: :mod:`.layout` (slots), :mod:`.linalg` (RLS/Kalman updates, Cholesky),
 per method family (:mod:`.double_stage`, :mod:`.gauss_newton`, :mod:`.linear`),
 :mod:`.common` (start, bounds, physical parameters) and :mod:`.step` (dispatch).
 """
-from .common import LNK_MAX, LNK_MIN, init_state, reset_covariance
+from .common import (LNK_MAX, LNK_MIN, init_state, log_bounds, log_parameterised,
+                     reset_covariance)
 from .double_stage import listing_stage1, listing_stage2
 from .forgetting import error_forgetting, exponential_forgetting
 from .layout import *  # noqa: F401,F403  (the S_*, M_*, T_* slots)

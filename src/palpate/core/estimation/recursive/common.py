@@ -24,17 +24,29 @@ def init_state(prm, state, buf):
     state[:] = 0.0
     buf[:, :] = 0.0
     state[S_TH:S_TH + 3] = prm[M_TH0:M_TH0 + 3]
-    method, model = int(prm[M_METHOD]), int(prm[M_MODEL])
-    if method == GN or (method != DS and model == REG_LOG):
+    if log_parameterised(prm):
         # a start outside the bounds starts on them (the prior's mean; P is the prior's
         # spread): the recursion itself is never clipped (bounded_log_parameters)
-        for i, (lo, hi) in enumerate(((LNK_MIN, LNK_MAX), (-prm[M_CMAX], prm[M_CMAX]),
-                                      (prm[M_NMIN], prm[M_NMAX]))):
+        for i, (lo, hi) in enumerate(log_bounds(prm)):
             state[S_TH + i] = min(max(state[S_TH + i], lo), hi)
     state[S_P:S_P + 9:4] = prm[M_P0:M_P0 + 3]  # the diagonal of the 3 x 3 P
     state[S_BETA] = prm[M_BETA0]
     state[S_FCOLD] = 1.0
     state[S_GAP] = 1e300  # "long gap" before the very first contact
+
+
+def log_parameterised(prm) -> bool:
+    """Whether the estimator of ``prm`` keeps theta = [ln k, lambda / k, n] (4.32): the log
+    and Gauss-Newton methods, and the Kalman, NLMS and sliding-window regressions with
+    ``model="log"``.  Plain Python (on the ``prm`` array)."""
+    method = int(prm[M_METHOD])
+    return method == GN or (method != DS and int(prm[M_MODEL]) == REG_LOG)
+
+
+def log_bounds(prm) -> tuple:
+    """The ``(low, high)`` bounds of the three coordinates of the log parameterisation, as
+    :func:`theta_bound` gives them to the kernels (plain Python, for callers outside numba)."""
+    return ((LNK_MIN, LNK_MAX), (-prm[M_CMAX], prm[M_CMAX]), (prm[M_NMIN], prm[M_NMAX]))
 
 
 @njit(**JIT_NONRT)
